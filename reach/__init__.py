@@ -1,0 +1,59 @@
+"""reach: sound set-based reachability for highway-env's kinematic bicycle.
+
+The package sees numbers and sets, never an environment. Public API:
+
+* sets: :class:`Zonotope`, :class:`Interval` (a box is a zonotope);
+* the plant: :class:`BicycleParams`, :func:`simulate_bicycle` (highway-env's ``Vehicle.step``
+  to the letter);
+* reachability: :func:`reach_bicycle` -> :class:`Flowpipe`;
+* occupancy: :func:`ego_occupancy`, :func:`other_vehicle_occupancy`, :func:`clearance`.
+"""
+
+from reach.bicycle import BicycleParams, bicycle_euler_step, bicycle_ode_rhs, simulate_bicycle
+from reach.errors import (
+    InvalidInputError,
+    NonFiniteError,
+    ShapeError,
+    SimplexDriveError,
+    SolverError,
+    UnknownOptionError,
+)
+from reach.occupancy import (
+    Clearance,
+    OtherVehicleBounds,
+    clearance,
+    ego_occupancy,
+    footprint_offsets,
+    other_vehicle_occupancy,
+    other_vehicle_reach,
+)
+from reach.sets import Interval, Zonotope
+from reach.solve import INTEGRATIONS, CorrelatedInputSet, Flowpipe, reach_bicycle
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Zonotope",
+    "Interval",
+    "BicycleParams",
+    "simulate_bicycle",
+    "bicycle_euler_step",
+    "bicycle_ode_rhs",
+    "reach_bicycle",
+    "Flowpipe",
+    "CorrelatedInputSet",
+    "INTEGRATIONS",
+    "ego_occupancy",
+    "other_vehicle_occupancy",
+    "other_vehicle_reach",
+    "OtherVehicleBounds",
+    "footprint_offsets",
+    "clearance",
+    "Clearance",
+    "SimplexDriveError",
+    "InvalidInputError",
+    "ShapeError",
+    "NonFiniteError",
+    "UnknownOptionError",
+    "SolverError",
+]

@@ -1,0 +1,274 @@
+"""2-D occupancy of vehicle footprints, and the clearance between two occupancies.
+
+* :func:`ego_occupancy`: the footprint (length x width rectangle, rotated by the heading)
+  over a 4-D state set (a step set or an interval set of a :class:`~reach.Flowpipe`).
+* :func:`other_vehicle_reach` / :func:`other_vehicle_occupancy`: another vehicle's
+  reachable occupancy under a bounded-acceleration, bounded-speed, bounded-heading,
+  no-reversing assumption (:class:`OtherVehicleBounds`), on a straight road along +x.
+* :func:`clearance`: whether two 2-D occupancies are disjoint, and a lower bound on the gap.
+
+Every function returns an over-approximation of the true occupancy (stated per function).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from reach._validate import as_vector, check_positive_float
+from reach.errors import InvalidInputError, ShapeError
+from reach.sets.zonotope import Interval, Zonotope
+
+__all__ = [
+    "footprint_offsets",
+    "ego_occupancy",
+    "OtherVehicleBounds",
+    "other_vehicle_reach",
+    "other_vehicle_occupancy",
+    "Clearance",
+    "clearance",
+]
+
+
+def _rect_half_extents(length_m: float, width_m: float, dpsi_rad: float) -> tuple[float, float]:
+    """Half-extents, in a frame rotated by ``psi_c``, of ``R(d) rect`` over ``|d| <= dpsi``.
+
+    Sound: ``|qx cos d - qy sin d| <= L/2 + W/2 sin(dpsi)`` and
+    ``|qx sin d + qy cos d| <= L/2 sin(dpsi) + W/2`` for ``dpsi < pi/2``; beyond, the
+    circumscribed circle.
+    """
+    if dpsi_rad >= math.pi / 2:
+        r = 0.5 * math.hypot(length_m, width_m)
+        return r, r
+    s = math.sin(dpsi_rad)
+    return 0.5 * length_m + 0.5 * width_m * s, 0.5 * length_m * s + 0.5 * width_m
+
+
+def footprint_offsets(
+    heading_center_rad: float, heading_radius_rad: float, length_m: float, width_m: float
+) -> Zonotope:
+    """A 2-D zonotope containing ``{R(psi) q : |psi - psi_c| <= r, q in rect}``.
+
+    Over-approximation (exact when ``r = 0``): the rotated box of :func:`_rect_half_extents`.
+    """
+    hx, hy = _rect_half_extents(length_m, width_m, max(heading_radius_rad, 0.0))
+    cpsi, spsi = math.cos(heading_center_rad), math.sin(heading_center_rad)
+    Rm = np.array([[cpsi, -spsi], [spsi, cpsi]])
+    return Zonotope._trusted(np.zeros(2), Rm @ np.diag([hx, hy]))
+
+
+def ego_occupancy(state_set: Zonotope, length_m: float = 5.0, width_m: float = 2.0) -> Zonotope:
+    """The footprint's occupancy over a 4-D state set (x_m, y_m, heading_rad, speed_mps).
+
+    Returns ``proj_xy(S) + footprint_offsets(heading range of S)``. Over-approximation: the
+    footprint offset is taken independent of the position.
+    """
+    if not isinstance(state_set, Zonotope):
+        raise InvalidInputError(
+            f"ego_occupancy: expected a reach.Zonotope over the 4-D state, got {type(state_set).__name__}"
+        )
+    if state_set.dim < 3:
+        raise ShapeError(
+            f"ego_occupancy: expected a set over (x, y, heading, ...), got dimension {state_set.dim}"
+        )
+    L = check_positive_float(length_m, where="ego_occupancy", name="length_m")
+    W = check_positive_float(width_m, where="ego_occupancy", name="width_m")
+    c, G = state_set.center, state_set.generators
+    r_psi = float(np.abs(G[2]).sum())
+    off = footprint_offsets(float(c[2]), r_psi, L, W)
+    return Zonotope._trusted(c[:2], np.hstack([G[:2], off.generators]))
+
+
+@dataclass(frozen=True)
+class OtherVehicleBounds:
+    """The declared model of another vehicle's motion on a straight road along +x.
+
+    Attributes:
+        accel_min_mps2, accel_max_mps2: longitudinal acceleration bounds (min <= 0 <= max).
+        speed_min_mps, speed_max_mps: speed bounds, ``0 <= min <= max`` (no reversing).
+        heading_max_rad: ``|heading| <= heading_max`` at all times (< pi/2).
+        lateral_speed_max_mps: ``|dy/dt| <= this`` (``inf``: only the heading bound).
+        y_min_m, y_max_m: the centre stays in this band (the road), or ``None``.
+        length_m, width_m: the footprint.
+    """
+
+    accel_min_mps2: float = -6.0
+    accel_max_mps2: float = 6.0
+    speed_min_mps: float = 0.0
+    speed_max_mps: float = 40.0
+    heading_max_rad: float = math.pi / 3
+    lateral_speed_max_mps: float = math.inf
+    y_min_m: float | None = None
+    y_max_m: float | None = None
+    length_m: float = 5.0
+    width_m: float = 2.0
+
+    def __post_init__(self) -> None:
+        w = "OtherVehicleBounds"
+        if not self.accel_min_mps2 <= 0.0 <= self.accel_max_mps2:
+            raise InvalidInputError(
+                f"{w}: expected accel_min <= 0 <= accel_max, got {self.accel_min_mps2}, {self.accel_max_mps2}"
+            )
+        if not 0.0 <= self.speed_min_mps <= self.speed_max_mps or not math.isfinite(self.speed_max_mps):
+            raise InvalidInputError(
+                f"{w}: expected 0 <= speed_min <= speed_max < inf, got {self.speed_min_mps}, {self.speed_max_mps}"
+            )
+        if not 0.0 <= self.heading_max_rad < math.pi / 2:
+            raise InvalidInputError(f"{w}: expected 0 <= heading_max < pi/2, got {self.heading_max_rad}")
+        if not self.lateral_speed_max_mps >= 0.0:
+            raise InvalidInputError(f"{w}: expected lateral_speed_max >= 0, got {self.lateral_speed_max_mps}")
+        if (self.y_min_m is None) != (self.y_max_m is None) or (
+            self.y_min_m is not None and self.y_max_m is not None and self.y_min_m > self.y_max_m
+        ):
+            raise InvalidInputError(f"{w}: expected y_min <= y_max, both or neither, got {self.y_min_m}, {self.y_max_m}")
+        if self.length_m <= 0 or self.width_m <= 0:
+            raise InvalidInputError(f"{w}: expected a positive footprint, got {self.length_m} x {self.width_m}")
+
+
+def _travel_bounds(v0: float, b: OtherVehicleBounds, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact min / max path length over [0, t] under the speed and acceleration bounds."""
+    t = np.asarray(t, dtype=float)
+    hi = np.empty_like(t)
+    lo = np.empty_like(t)
+    vmax = max(b.speed_max_mps, v0)
+    vmin = min(b.speed_min_mps, v0)
+    # fastest: accelerate at a_max until vmax
+    if b.accel_max_mps2 > 0:
+        ts = (vmax - v0) / b.accel_max_mps2
+        s_at = v0 * ts + 0.5 * b.accel_max_mps2 * ts * ts
+        hi = np.where(t <= ts, v0 * t + 0.5 * b.accel_max_mps2 * t * t, s_at + vmax * (t - ts))
+    else:
+        hi = v0 * t
+    if b.accel_min_mps2 < 0:
+        ts = (v0 - vmin) / (-b.accel_min_mps2)
+        s_at = v0 * ts + 0.5 * b.accel_min_mps2 * ts * ts
+        lo = np.where(t <= ts, v0 * t + 0.5 * b.accel_min_mps2 * t * t, s_at + vmin * (t - ts))
+    else:
+        lo = v0 * t
+    return lo, hi
+
+
+def other_vehicle_reach(
+    state: Any, bounds: OtherVehicleBounds, times_s: Any, *, position_error_m: float = 0.0, speed_error_mps: float = 0.0
+) -> list[Interval]:
+    """Boxes over (x_m, y_m) containing the *centre* of another vehicle at each time.
+
+    Args:
+        state: (x_m, y_m, heading_rad, speed_mps) now (speed >= 0).
+        bounds: the assumption model.
+        times_s: increasing times >= 0.
+        position_error_m, speed_error_mps: measurement error bounds on the state.
+
+    Sound under the assumption model: the displacement along the path lies in
+    ``[s_lo(t), s_hi(t)]`` (exact extremes of the speed/acceleration bounds), the heading
+    stays in ``[-h, h]``, so ``dx in [s_lo cos h, s_hi]`` and
+    ``|dy| <= min(s_hi sin h, lateral_speed_max t)``. A heading measured beyond ``h``
+    widens ``h`` to it.
+    """
+    where = "other_vehicle_reach"
+    s = as_vector(state, where=where, name="state", dim=4)
+    t = as_vector(times_s, where=where, name="times_s")
+    if np.any(t < 0) or np.any(np.diff(t) < 0):
+        raise InvalidInputError(f"{where}: expected increasing times >= 0, got {t.tolist()}")
+    if not isinstance(bounds, OtherVehicleBounds):
+        raise InvalidInputError(f"{where}: expected bounds an OtherVehicleBounds, got {type(bounds).__name__}")
+    pe = check_positive_float(position_error_m, where=where, name="position_error_m", allow_zero=True)
+    ve = check_positive_float(speed_error_mps, where=where, name="speed_error_mps", allow_zero=True)
+    h = min(max(bounds.heading_max_rad, abs(float(s[2]))), math.pi / 2)
+    lo_f, hi_f = _travel_bounds(max(float(s[3]) - ve, 0.0), bounds, t)
+    lo_s, hi_s = _travel_bounds(max(float(s[3]) + ve, 0.0), bounds, t)
+    s_lo = np.minimum(lo_f, lo_s)
+    s_hi = np.maximum(hi_f, hi_s)
+    dy = np.minimum(np.maximum(s_hi, 0.0) * math.sin(h), bounds.lateral_speed_max_mps * t)
+    out = []
+    for i in range(t.shape[0]):
+        x_lo = s[0] + min(s_lo[i] * math.cos(h), s_lo[i]) - pe
+        x_hi = s[0] + s_hi[i] + pe
+        y_lo = s[1] - dy[i] - pe
+        y_hi = s[1] + dy[i] + pe
+        if bounds.y_min_m is not None and bounds.y_max_m is not None:
+            y_lo = max(y_lo, min(bounds.y_min_m, s[1] - pe))
+            y_hi = min(y_hi, max(bounds.y_max_m, s[1] + pe))
+        out.append(Interval._trusted_bounds(np.array([x_lo, y_lo]), np.array([x_hi, y_hi])))
+    return out
+
+
+def other_vehicle_occupancy(
+    state: Any,
+    bounds: OtherVehicleBounds,
+    times_s: Any,
+    *,
+    over_intervals: bool = False,
+    position_error_m: float = 0.0,
+    speed_error_mps: float = 0.0,
+) -> list[Interval]:
+    """Boxes over (x_m, y_m) containing the other vehicle's *footprint* at each time, or
+    (``over_intervals=True``) over each interval between consecutive times.
+
+    Over-approximation: the centre boxes of :func:`other_vehicle_reach` plus the footprint
+    rotated by any heading in ``[-h, h]``.
+    """
+    centres = other_vehicle_reach(
+        state, bounds, times_s, position_error_m=position_error_m, speed_error_mps=speed_error_mps
+    )
+    h = min(max(bounds.heading_max_rad, abs(float(np.asarray(state, dtype=float)[2]))), math.pi / 2 - 1e-12)
+    hx, hy = _rect_half_extents(bounds.length_m, bounds.width_m, h)
+    pad = np.array([hx, hy])
+    boxes = [Interval._trusted_bounds(b.lower - pad, b.upper + pad) for b in centres]
+    if not over_intervals:
+        return boxes
+    return [
+        Interval._trusted_bounds(np.minimum(a.lower, b.lower), np.maximum(a.upper, b.upper))
+        for a, b in zip(boxes[:-1], boxes[1:])
+    ]
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """The result of :func:`clearance`.
+
+    Attributes:
+        disjoint: the two sets do not intersect (decided exactly by the separating-axis
+            theorem over every edge normal of both polygons).
+        gap_lower_bound_m: a lower bound on the Euclidean distance between the sets
+            (0 when they intersect).
+        direction: the unit separating direction that gave the bound (from set 2 to set 1).
+    """
+
+    disjoint: bool
+    gap_lower_bound_m: float
+    direction: tuple[float, float]
+
+
+def clearance(first: Zonotope, second: Zonotope) -> Clearance:
+    """Disjointness and a gap lower bound between two 2-D zonotopes (or intervals).
+
+    Algorithm: the set ``D = Z1 + (-Z2)`` has center ``c1 - c2`` and generators
+    ``[G1 G2]``; for a unit ``n``, ``min_{d in D} n.d = n.(c1 - c2) - ||[G1 G2]^T n||_1`` is
+    a lower bound on ``dist(Z1, Z2)``. The maximum over the edge normals of D (normals of
+    every generator) and the centre direction is positive iff the sets are disjoint
+    (separating-axis theorem for convex polygons). Sound.
+    """
+    for name, z in (("first", first), ("second", second)):
+        if not isinstance(z, Zonotope) or z.dim != 2:
+            raise InvalidInputError(
+                f"clearance: expected {name} a 2-D reach.Zonotope, got "
+                f"{type(z).__name__}{'' if not isinstance(z, Zonotope) else f' of dimension {z.dim}'}"
+            )
+    cd = first.center - second.center
+    Gd = np.hstack([first.generators, second.generators])
+    Gd = Gd[:, np.linalg.norm(Gd, axis=0) > 0]
+    cands = [np.array([-Gd[1, j], Gd[0, j]]) for j in range(Gd.shape[1])]
+    if np.linalg.norm(cd) > 0:
+        cands.append(cd.copy())
+    cands += [np.array([1.0, 0.0]), np.array([0.0, 1.0])]
+    N = np.array(cands)
+    N = N / np.linalg.norm(N, axis=1, keepdims=True)
+    N = np.vstack([N, -N])
+    vals = N @ cd - np.abs(N @ Gd).sum(axis=1)
+    i = int(np.argmax(vals))
+    best = float(vals[i])
+    return Clearance(disjoint=best > 0.0, gap_lower_bound_m=max(best, 0.0), direction=(float(N[i, 0]), float(N[i, 1])))

@@ -1,0 +1,5 @@
+"""Set representations: :class:`Zonotope` and :class:`Interval` (a box is a zonotope)."""
+
+from reach.sets.zonotope import Interval, Zonotope
+
+__all__ = ["Zonotope", "Interval"]

@@ -1,0 +1,786 @@
+"""Sound reachability of highway-env's kinematic bicycle: ``reach_bicycle``.
+
+Semantics (what a returned set must contain):
+
+* ``integration="euler"``: every run of ``Vehicle.step(dt)`` with ``dt = policy_period_s /
+  substeps``, the input held over each policy period and equal to *some* value of that
+  period's input set (values of different periods independent), from *any* initial state in
+  ``initial``. ``step_sets[j]`` contains the state after ``j`` sub-steps (``j = 0`` is the
+  initial set). ``interval_sets[j]`` contains every point of the segment between the states
+  after ``j`` and ``j + 1`` sub-steps (the discrete model's motion, interpolated linearly).
+* ``integration="continuous"``: every solution of the ODE ``x' = v cos(psi + beta),
+  y' = v sin(psi + beta), psi' = v sin(beta) / (L/2), v' = a`` with the input held over each
+  period (no speed clamp: the clamp is the simulator's, not the vehicle's).
+  ``interval_sets[j]`` contains the trajectory over the whole time interval
+  ``[t_j, t_{j+1}]``.
+
+Method (conservative linearization, CORA's 'lin' [1]): the state is augmented with the held
+input, ``z = (x, y, psi, v, a, beta)`` with ``beta = arctan(tan(delta) / 2)`` (steering
+saturated first). Each sub-step map ``F`` is linearized at the center of the zonotope and the
+Lagrange remainder ``1/2 dz^T H(xi) dz`` is bounded by interval arithmetic on the closed-form
+second derivatives over the set's interval hull (Taylor's theorem, Eq. 3.7 of [1]); the
+remainder box is added as new generators. Generators are order-reduced (Girard [2]).
+
+The speed saturation of ``Vehicle.clip_actions`` is discontinuous at the limit: where the
+speed set straddles a limit, the correction term ``-dt max(0, a - (v_max - v))`` is enclosed
+by its interval over the part of the set beyond the limit together with 0 (both branches);
+where the whole set lies beyond a limit, the ReLU is enclosed by its DeepZ relaxation [3].
+
+For ``continuous`` each sub-step of length ``h`` uses the midpoint-quadrature map (heading
+and speed exactly, position by the midpoint rule) plus the quadrature error
+``h^3 / 24 * sup |g''|`` bounded over the step; interval sets add the deviation of the curve
+from its chord, ``h^2 / 8 * sup |z''|``.
+
+References:
+    [1] M. Althoff, O. Stursberg, M. Buss, "Reachability analysis of nonlinear systems with
+        uncertain parameters using conservative linearization", CDC 2008.
+    [2] A. Girard, "Reachability of uncertain linear systems using zonotopes", HSCC 2005.
+    [3] G. Singh et al., "Fast and effective robustness certification" (DeepZ), NeurIPS 2018.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Union
+
+import numpy as np
+
+from reach._validate import check_option, check_positive_float, check_positive_int
+from reach.bicycle.params import BicycleParams
+from reach.errors import InvalidInputError, ShapeError
+from reach.interval_arith import iabs_max, icos, imul, isin
+from reach.sets.zonotope import Interval, Zonotope
+
+__all__ = ["reach_bicycle", "Flowpipe", "CorrelatedInputSet", "INTEGRATIONS"]
+
+INTEGRATIONS = ("euler", "continuous")
+X, Y, PSI, V, A, B = range(6)
+_BETA_DD_MAX = 2.2  # max |d^2/d delta^2 arctan(tan(delta)/2)| on (-pi/2, pi/2) is 2.131
+_REL_MARGIN = 1e-9
+_ABS_MARGIN = 1e-12
+# Scale of the Lagrange remainder. 1.0 is the sound method; the test-suite's canary (and the
+# mutation check) set it to 0.0 to show that the soundness tests catch its absence.
+_REMAINDER_SCALE = 1.0
+
+
+@dataclass(frozen=True)
+class CorrelatedInputSet:
+    """An input set that shares generators with the state set it was computed from.
+
+    A closed-loop ``inputs`` callable receives the 4-D state set (``p`` generators) at the
+    start of a period and may return this wrapper: the first ``shared`` generator columns of
+    ``set`` multiply the *same* factors as the state set's ``p`` generators (so ``shared``
+    must equal ``p``), the remaining columns are the input's own. A plain set returned
+    instead is taken as independent of the state.
+    """
+
+    set: Zonotope
+    shared: int
+
+
+InputSpec = Union[
+    Zonotope,
+    Sequence[Zonotope],
+    Callable[[Zonotope], Union[Zonotope, CorrelatedInputSet]],
+]
+
+
+@dataclass(frozen=True)
+class Flowpipe:
+    """The result of :func:`reach_bicycle`.
+
+    Attributes:
+        step_sets: ``periods * substeps + 1`` zonotopes over (x_m, y_m, heading_rad,
+            speed_mps): the state at every sub-step, the initial set first.
+        interval_sets: ``periods * substeps`` zonotopes, each enclosing the motion between
+            two consecutive sub-steps (see the module docstring for the semantics).
+        times_s: the time of each step set, shape ``(periods * substeps + 1,)``.
+        policy_period_s, substeps, integration, params: the problem it solves.
+        pieces: how many input-split runs were merged into each set (1 without splitting).
+    """
+
+    step_sets: list[Zonotope]
+    interval_sets: list[Zonotope]
+    times_s: np.ndarray
+    policy_period_s: float
+    substeps: int
+    integration: str
+    params: BicycleParams
+    pieces: int = 1
+    augmented_step_sets: list[Zonotope] = field(default_factory=list, repr=False)
+
+    @property
+    def dt_s(self) -> float:
+        """The simulation step ``policy_period_s / substeps``."""
+        return self.policy_period_s / self.substeps
+
+    @property
+    def final_set(self) -> Zonotope:
+        """The set at the last sub-step."""
+        return self.step_sets[-1]
+
+
+# ---------------------------------------------------------------------------------------
+# steering -> slip angle
+
+
+def _beta(delta: float) -> float:
+    return math.atan(0.5 * math.tan(delta))
+
+
+def _beta_affine(lo: float, hi: float, smax: float) -> tuple[float, float, float]:
+    """``(m, e_lo, e_hi)`` with ``beta(sat(d)) in m d + [e_lo, e_hi]`` for all d in [lo, hi].
+
+    Sound. Inside the actuator range the secant slope is used; the error ``beta(d) - m d``
+    has its extrema at the ends or where ``beta'(d) = 2 / (1 + 3 cos^2 d) = m`` (closed
+    form). Where [lo, hi] leaves the range the slope is 0 (the interval of beta).
+    """
+    if lo < -smax or hi > smax:
+        b_lo = _beta(min(max(lo, -smax), smax))
+        b_hi = _beta(min(max(hi, -smax), smax))
+        pad = _ABS_MARGIN + _REL_MARGIN * max(abs(b_lo), abs(b_hi))
+        return 0.0, b_lo - pad, b_hi + pad
+    width = hi - lo
+    if width <= 1e-7:
+        mid = 0.5 * (lo + hi)
+        m = 2.0 / (1.0 + 3.0 * math.cos(mid) ** 2)
+        e0 = _beta(mid) - m * mid
+        pad = _BETA_DD_MAX * width * width / 8.0 + _ABS_MARGIN + _REL_MARGIN * abs(e0)
+        # |beta(d) - [beta(mid) + m (d - mid)]| <= M (d - mid)^2 / 2 <= M width^2 / 8
+        return m, e0 - pad, e0 + pad
+    m = (_beta(hi) - _beta(lo)) / width
+    cands = [lo, hi]
+    q = (2.0 / m - 1.0) / 3.0
+    if 0.0 <= q <= 1.0:
+        d0 = math.acos(math.sqrt(q))
+        cands += [d for d in (d0, -d0) if lo < d < hi]
+    errs = [_beta(d) - m * d for d in cands]
+    pad = _ABS_MARGIN + _REL_MARGIN * max(abs(e) for e in errs)
+    return m, min(errs) - pad, max(errs) + pad
+
+
+# ---------------------------------------------------------------------------------------
+# input handling
+
+
+def _as_input_set(value: Any, where: str) -> Zonotope:
+    if not isinstance(value, Zonotope):
+        raise InvalidInputError(
+            f"{where}: expected an input set (reach.Zonotope or reach.Interval over "
+            f"(accel_mps2, steering_rad)), got {type(value).__name__}"
+        )
+    if value.dim != 2:
+        raise ShapeError(f"{where}: expected a 2-D input set, got dimension {value.dim}")
+    return value
+
+
+def _augment(
+    c4: np.ndarray, G4: np.ndarray, u: Zonotope, shared: int, params: BicycleParams, aligned: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """The 6-D set (state, accel, beta) at a period start."""
+    p = G4.shape[1]
+    Gu = u.generators
+    own = Gu[:, shared:]
+    q = own.shape[1]
+    c = np.empty(6)
+    c[:4] = c4
+    G = np.zeros((6, p + q + 1))
+    G[:4, :p] = G4
+    c[A] = u.center[0]
+    c[B] = u.center[1]
+    if shared:
+        G[A, :p] = Gu[0, :shared]
+        G[B, :p] = Gu[1, :shared]
+    G[A, p : p + q] = own[0]
+    G[B, p : p + q] = own[1]
+    rd = float(np.abs(G[B]).sum())
+    m, e_lo, e_hi = _beta_affine(c[B] - rd, c[B] + rd, params.steering_max_rad)
+    c[B] = m * c[B] + 0.5 * (e_lo + e_hi)
+    G[B] *= m
+    G[B, -1] = 0.5 * (e_hi - e_lo)
+    if not aligned:
+        G = G[:, np.any(G != 0.0, axis=0)]
+    return c, G
+
+
+def _ival_product(lo_a: float, hi_a: float, lo_b: float, hi_b: float) -> tuple[float, float]:
+    return imul((lo_a, hi_a), (lo_b, hi_b))
+
+
+def _neg_half_q(ival: tuple[float, float], q: float) -> tuple[float, float]:
+    """Range of ``-0.5 * w * s`` for ``w`` in ``ival`` and ``s`` in ``[0, q]``."""
+    return (-0.5 * q * max(ival[1], 0.0), -0.5 * q * min(ival[0], 0.0))
+
+
+# ---------------------------------------------------------------------------------------
+# one Euler sub-step of Vehicle.step
+
+
+def _saturation(
+    c: np.ndarray,
+    G: np.ndarray,
+    cn: np.ndarray,
+    Gn: np.ndarray,
+    r: np.ndarray,
+    dt: float,
+    params: BicycleParams,
+) -> tuple[float, float]:
+    """Apply ``clip_actions`` to rows A and V of (cn, Gn) in place.
+
+    highway-env's ``clip_actions`` overwrites the stored acceleration, so the clipped value
+    ``a' = a - s`` persists over the remaining sub-steps of the period; the speed gains
+    ``dt a'``. Row A therefore receives the correction ``-s`` and row V ``-dt s`` (the same
+    factor). Returns ``(mid, rad)``: an extra correction ``mid +- rad`` of the acceleration
+    (to be added, times ``dt`` for the speed, as one new generator), ``(0, 0)`` if none.
+    """
+    vmin, vmax = params.min_speed_mps, params.max_speed_mps
+    v_lo, v_hi = c[V] - r[V], c[V] + r[V]
+    a_lo, a_hi = c[A] - r[A], c[A] + r[A]
+    if v_lo >= vmin and v_hi <= vmax:
+        return 0.0, 0.0
+    p0 = G.shape[1]
+    if v_lo > vmax or v_hi < vmin:
+        # the whole set beyond one limit: a' = a -/+ relu(z), z linear in the factors
+        if v_lo > vmax:
+            zc, zg, sign = c[A] + c[V] - vmax, G[A] + G[V], -1.0
+        else:
+            zc, zg, sign = vmin - c[V] - c[A], -(G[A] + G[V]), 1.0
+        zr = float(np.abs(zg).sum())
+        zl, zu = zc - zr, zc + zr
+        if zu <= 0.0:
+            return 0.0, 0.0
+        if zl >= 0.0:
+            lam, mu = 1.0, 0.0
+        else:
+            lam = zu / (zu - zl)
+            mu = -lam * zl / 2.0  # DeepZ: relu(z) in lam z + mu +- mu
+        for row, k in ((A, 1.0), (V, dt)):
+            cn[row] += sign * k * (lam * zc + mu)
+            Gn[row, :p0] += sign * k * lam * zg
+        return 0.0, mu
+    # straddling a limit: both branches (s = 0 below the limit, s in [0, s_max] beyond)
+    lo = 0.0
+    hi = 0.0
+    if v_hi > vmax:
+        lo = -max(0.0, a_hi + v_hi - vmax)
+    if v_lo < vmin:
+        hi = max(0.0, vmin - v_lo - a_lo)
+    return 0.5 * (lo + hi), 0.5 * (hi - lo)
+
+
+def _euler_substep(
+    c: np.ndarray, G: np.ndarray, dt: float, params: BicycleParams, aligned: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One ``Vehicle.step(dt)`` on the zonotope (c, G); returns ``(c', G', ci, Gi)`` with
+    (ci, Gi) enclosing the segments between every state and its successor."""
+    lr = params.lr_m
+    x, y, psi, v, a, b = c
+    th = psi + b
+    cth, sth = math.cos(th), math.sin(th)
+    sb, cb = math.sin(b), math.cos(b)
+    absG = np.abs(G)
+    r = absG.sum(axis=1)
+    gth = G[PSI] + G[B]
+    rth = float(np.abs(gth).sum())
+    rv, rb = float(r[V]), float(r[B])
+
+    cn = c.copy()
+    cn[X] = x + dt * v * cth
+    cn[Y] = y + dt * v * sth
+    cn[PSI] = psi + dt * v * sb / lr
+    cn[V] = v + dt * a
+    p0 = G.shape[1]
+    Gn = np.empty((6, p0 + 5))
+    Gn[:, :p0] = G
+    Gn[:, p0:] = 0.0
+    Gn[X, :p0] += dt * (-v * sth * gth + cth * G[V])
+    Gn[Y, :p0] += dt * (v * cth * gth + sth * G[V])
+    Gn[PSI, :p0] += (dt / lr) * (sb * G[V] + v * cb * G[B])
+    Gn[V, :p0] += dt * G[A]
+
+    # Lagrange remainders (Hessians of v cos(th), v sin(th) in (v, th); v sin(b) in (v, b))
+    th_i = (th - rth, th + rth)
+    v_i = (v - rv, v + rv)
+    b_i = (b - rb, b + rb)
+    s_i, c_i = isin(th_i), icos(th_i)
+    P, Q = rv * rth, rth * rth
+    t1 = iabs_max(s_i) * P
+    t2 = _neg_half_q(imul(v_i, c_i), Q)
+    rx = (dt * (t2[0] - t1), dt * (t2[1] + t1))
+    t1 = iabs_max(c_i) * P
+    t2 = _neg_half_q(imul(v_i, s_i), Q)
+    ry = (dt * (t2[0] - t1), dt * (t2[1] + t1))
+    t1 = iabs_max(icos(b_i)) * rv * rb
+    t2 = _neg_half_q(imul(v_i, isin(b_i)), rb * rb)
+    k = dt / lr
+    rpsi = (k * (t2[0] - t1), k * (t2[1] + t1))
+    sat_mid, sat_rad = _saturation(c, G, cn, Gn, r, dt, params)
+    if sat_mid != 0.0 or sat_rad != 0.0:
+        cn[A] += sat_mid
+        cn[V] += dt * sat_mid
+        Gn[A, p0 + 4] = sat_rad
+        Gn[V, p0 + 4] = dt * sat_rad
+    if _REMAINDER_SCALE != 1.0:
+        rx, ry, rpsi = ((_REMAINDER_SCALE * lo, _REMAINDER_SCALE * hi) for lo, hi in (rx, ry, rpsi))
+
+    for row, (lo, hi) in ((X, rx), (Y, ry), (PSI, rpsi)):
+        cn[row] += 0.5 * (lo + hi)
+        Gn[row, p0 + row] = 0.5 * (hi - lo)
+    # rounding margin on every state row (axis-aligned columns only)
+    rn = np.abs(Gn).sum(axis=1)
+    for row in (X, Y, PSI, V):
+        Gn[row, p0 + row] += _ABS_MARGIN + _REL_MARGIN * 1e-3 * (abs(cn[row]) + rn[row])
+    ci = 0.5 * (c + cn)
+    Gi = np.hstack([0.5 * (G + Gn[:, :p0]), 0.5 * (Gn[:, :p0] - G), 0.5 * (cn - c)[:, None], Gn[:, p0:]])
+    if not aligned:
+        Gn = Gn[:, np.any(Gn != 0.0, axis=0)]
+    return cn, Gn, ci, Gi
+
+
+# ---------------------------------------------------------------------------------------
+# one sub-step of the continuous ODE (midpoint quadrature + rigorous error)
+
+
+def _ihull(c: np.ndarray, r: np.ndarray, i: int) -> tuple[float, float]:
+    return (float(c[i] - r[i]), float(c[i] + r[i]))
+
+
+def _iadd(*ivals: tuple[float, float]) -> tuple[float, float]:
+    return (sum(v[0] for v in ivals), sum(v[1] for v in ivals))
+
+
+def _isc(k: float, a: tuple[float, float]) -> tuple[float, float]:
+    lo, hi = k * a[0], k * a[1]
+    return (lo, hi) if lo <= hi else (hi, lo)
+
+
+def _quadratic_form_bound(
+    H: list[list[tuple[float, float]]], rad: Sequence[float]
+) -> tuple[float, float]:
+    """Range of ``1/2 dz^T H dz`` for ``|dz_j| <= rad_j`` and ``H_jk`` in interval ``H[j][k]``."""
+    lo = hi = 0.0
+    n = len(rad)
+    for j in range(n):
+        for kk in range(n):
+            h = H[j][kk]
+            if j == kk:
+                t = imul(h, (0.0, rad[j] * rad[j]))
+            else:
+                w = rad[j] * rad[kk]
+                t = imul(h, (-w, w))
+            lo += t[0]
+            hi += t[1]
+    return 0.5 * lo, 0.5 * hi
+
+
+def _continuous_substep(
+    c: np.ndarray, G: np.ndarray, h: float, params: BicycleParams, aligned: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    lr = params.lr_m
+    x, y, psi, v, a, b = c
+    sb, cb = math.sin(b), math.cos(b)
+    kk = sb / lr
+    w = v * h / 2 + a * h * h / 8
+    Wf = v * h + a * h * h / 2
+    thm = psi + b + kk * w
+    vm = v + a * h / 2
+    cth, sth = math.cos(thm), math.sin(thm)
+    # gradients over (psi, v, a, beta) at the center
+    gth = np.array([1.0, kk * h / 2, kk * h * h / 8, 1.0 + cb / lr * w])
+    gu = np.array([0.0, 1.0, h / 2, 0.0])
+    cn = c.copy()
+    cn[X] = x + h * vm * cth
+    cn[Y] = y + h * vm * sth
+    cn[PSI] = psi + kk * Wf
+    cn[V] = v + a * h
+    p0 = G.shape[1]
+    Gs = G[[PSI, V, A, B], :]
+    Gn = np.zeros((6, p0 + 4))
+    Gn[:, :p0] = G
+    Gn[X, :p0] += h * ((cth * gu - vm * sth * gth) @ Gs)
+    Gn[Y, :p0] += h * ((sth * gu + vm * cth * gth) @ Gs)
+    gpsi = np.array([0.0, kk * h, kk * h * h / 2, cb / lr * Wf])
+    Gn[PSI, :p0] += gpsi @ Gs
+    Gn[V, :p0] += h * G[A]
+
+    r = np.abs(G).sum(axis=1)
+    psi_i, v_i, a_i, b_i = (_ihull(c, r, i) for i in (PSI, V, A, B))
+    sb_i, cb_i = isin(b_i), icos(b_i)
+    k_i = _isc(1 / lr, sb_i)
+    kc_i = _isc(1 / lr, cb_i)
+    w_i = _iadd(_isc(h / 2, v_i), _isc(h * h / 8, a_i))
+    W_i = _iadd(_isc(h, v_i), _isc(h * h / 2, a_i))
+    th_i = _iadd(psi_i, b_i, imul(k_i, w_i))
+    u_i = _iadd(v_i, _isc(h / 2, a_i))
+    z0 = (0.0, 0.0)
+    one = (1.0, 1.0)
+    dth = [one, _isc(h / 2, k_i), _isc(h * h / 8, k_i), _iadd(one, imul(kc_i, w_i))]
+    du = [z0, one, (h / 2, h / 2), z0]
+    d2th = [[z0] * 4 for _ in range(4)]
+    d2th[1][3] = d2th[3][1] = _isc(h / 2, kc_i)
+    d2th[2][3] = d2th[3][2] = _isc(h * h / 8, kc_i)
+    d2th[3][3] = imul(_isc(-1.0, k_i), w_i)
+    s_i, c_i = isin(th_i), icos(th_i)
+    us_i, uc_i = imul(u_i, s_i), imul(u_i, c_i)
+
+    def hess(trig_a: tuple[float, float], uc: tuple[float, float], us: tuple[float, float], sign: float) -> list[list[tuple[float, float]]]:
+        # x: d2 (u cos th) = -sin th (du dth^T + dth du^T) - u cos th dth dth^T - u sin th d2th
+        # y: d2 (u sin th) = cos th (du dth^T + dth du^T) - u sin th dth dth^T + u cos th d2th
+        Hm = [[z0] * 4 for _ in range(4)]
+        for j in range(4):
+            for q in range(4):
+                cross = _iadd(imul(du[j], dth[q]), imul(dth[j], du[q]))
+                t = _iadd(
+                    imul(trig_a, cross),
+                    imul(_isc(-1.0, uc), imul(dth[j], dth[q])),
+                    imul(_isc(sign, us), d2th[j][q]),
+                )
+                Hm[j][q] = _isc(h, t)
+        return Hm
+
+    rad = [float(r[i]) for i in (PSI, V, A, B)]
+    rx = _quadratic_form_bound(hess(_isc(-1.0, s_i), uc_i, us_i, -1.0), rad)
+    ry = _quadratic_form_bound(hess(c_i, us_i, uc_i, 1.0), rad)
+    Hp = [[z0] * 4 for _ in range(4)]
+    Hp[1][3] = Hp[3][1] = _isc(h, kc_i)
+    Hp[2][3] = Hp[3][2] = _isc(h * h / 2, kc_i)
+    Hp[3][3] = imul(_isc(-1.0, k_i), W_i)
+    rpsi = _quadratic_form_bound(Hp, rad)
+
+    # midpoint-rule error h^3/24 g''(xi) over the step's a-priori enclosure
+    vs_i = _iadd(v_i, imul(a_i, (0.0, h)))
+    ths_i = _iadd(psi_i, b_i, imul(k_i, _iadd(imul(v_i, (0.0, h)), imul(a_i, (0.0, h * h / 2)))))
+    ss_i, cs_i = isin(ths_i), icos(ths_i)
+    akv = imul(imul(a_i, k_i), vs_i)
+    k2v3 = imul(imul(k_i, k_i), imul(vs_i, imul(vs_i, vs_i)))
+    gx = _iadd(_isc(-3.0, imul(akv, ss_i)), _isc(-1.0, imul(k2v3, cs_i)))
+    gy = _iadd(_isc(3.0, imul(akv, cs_i)), _isc(-1.0, imul(k2v3, ss_i)))
+    q3 = h**3 / 24
+    rx = _iadd(rx, _isc(q3, gx))
+    ry = _iadd(ry, _isc(q3, gy))
+
+    if _REMAINDER_SCALE != 1.0:
+        rx, ry, rpsi = ((_REMAINDER_SCALE * lo, _REMAINDER_SCALE * hi) for lo, hi in (rx, ry, rpsi))
+    for row, (lo, hi) in ((X, rx), (Y, ry), (PSI, rpsi)):
+        cn[row] += 0.5 * (lo + hi)
+        Gn[row, p0 + row] = 0.5 * (hi - lo)
+    rn = np.abs(Gn).sum(axis=1)
+    for row in (X, Y, PSI, V):
+        Gn[row, p0 + row] += _ABS_MARGIN + _REL_MARGIN * 1e-3 * (abs(cn[row]) + rn[row])
+
+    # the curve's deviation from its chord over [0, h]: h^2/8 sup |z''|
+    kv2 = imul(k_i, imul(vs_i, vs_i))
+    xdd = _iadd(imul(a_i, cs_i), _isc(-1.0, imul(kv2, ss_i)))
+    ydd = _iadd(imul(a_i, ss_i), imul(kv2, cs_i))
+    pdd = imul(k_i, a_i)
+    dev = np.zeros(6)
+    dev[X] = h * h / 8 * iabs_max(xdd)
+    dev[Y] = h * h / 8 * iabs_max(ydd)
+    dev[PSI] = h * h / 8 * iabs_max(pdd)
+    dev *= 1.0 + _REL_MARGIN
+    ci = 0.5 * (c + cn)
+    Gi = np.hstack(
+        [
+            0.5 * (G + Gn[:, :p0]),
+            0.5 * (Gn[:, :p0] - G),
+            0.5 * (cn - c)[:, None],
+            Gn[:, p0:],
+            np.diag(dev)[:, [X, Y, PSI]],
+        ]
+    )
+    if not aligned:
+        Gn = Gn[:, np.any(Gn != 0.0, axis=0)]
+    return cn, Gn, ci, Gi
+
+
+# ---------------------------------------------------------------------------------------
+# helpers on raw (c, G)
+
+
+def _reduce_raw(c: np.ndarray, G: np.ndarray, order: float) -> np.ndarray:
+    n, p = G.shape
+    target = int(order * n)
+    if p <= target:
+        return G
+    keep = max(target - n, 0)
+    absG = np.abs(G)
+    score = absG.sum(axis=0) - absG.max(axis=0)
+    idx = np.argpartition(-score, keep)[:keep] if keep < p else np.arange(p)
+    mask = np.ones(p, dtype=bool)
+    mask[idx] = False
+    box = absG[:, mask].sum(axis=1)
+    out = np.hstack([G[:, idx], np.diag(box)])
+    return out[:, np.any(out != 0.0, axis=0)]
+
+
+def _enclose(c1: np.ndarray, G1: np.ndarray, c2: np.ndarray, G2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A zonotope containing conv(Z1 u Z2) (CORA's ``enclose``). Sound."""
+    p = max(G1.shape[1], G2.shape[1])
+    if G1.shape[1] < p:
+        G1 = np.hstack([G1, np.zeros((G1.shape[0], p - G1.shape[1]))])
+    if G2.shape[1] < p:
+        G2 = np.hstack([G2, np.zeros((G2.shape[0], p - G2.shape[1]))])
+    c = 0.5 * (c1 + c2)
+    G = np.hstack([0.5 * (G1 + G2), 0.5 * (c1 - c2)[:, None], 0.5 * (G1 - G2)])
+    return c, G
+
+
+def _enclose_many(sets: list[tuple[np.ndarray, np.ndarray]], order: float) -> tuple[np.ndarray, np.ndarray]:
+    level = sets
+    while len(level) > 1:
+        nxt = []
+        for i in range(0, len(level) - 1, 2):
+            c, G = _enclose(*level[i], *level[i + 1])
+            nxt.append((c, _reduce_raw(c, G, order)))
+        if len(level) % 2:
+            nxt.append(level[-1])
+        level = nxt
+    return level[0]
+
+
+def _chain(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A zonotope containing every row of ``points``: center ``(w_0 + w_last) / 2``,
+    generators ``(w_{j+1} - w_j) / 2`` (``w_k = w_0 + sum_{j<k} (w_{j+1} - w_j)``). Sound
+    for any order; tight (the symmetric hull of a convex arc) when the rows follow a curve."""
+    c = 0.5 * (points[0] + points[-1])
+    return c, 0.5 * np.diff(points, axis=0).T
+
+
+def _merge_aligned(
+    runs: list[tuple[np.ndarray, np.ndarray]], grid: tuple[int, ...], order: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Enclose the union of zonotopes with aligned generators, one per cell of ``grid``.
+
+    ``Z_i = c_i + G_i a``; with the means ``c_bar, G_bar``:
+    ``Z_i in c_bar + G_bar a + {c_i - c_bar} + box(max_i |G_i - G_bar| 1)``. The centre
+    offsets are enclosed by main effects along each grid axis (chains) plus a residual box.
+    Sound.
+    """
+    C = np.array([r[0] for r in runs])  # (m, n)
+    Gs = np.array([r[1] for r in runs])  # (m, n, p)
+    n = C.shape[1]
+    # shared part lam_j * mean_j per generator column (any lam_j is sound); lam_j is chosen
+    # to minimise sum_rows |lam g_bar_j| + max_i |g_ij - lam g_bar_j| (a width proxy)
+    Gmean = Gs.mean(axis=0)
+    lams = np.linspace(0.0, 1.0, 5)
+    cost = np.stack(
+        [np.abs(l * Gmean).sum(axis=0) + np.abs(Gs - l * Gmean).max(axis=0).sum(axis=0) for l in lams]
+    )  # (5, p)
+    Gbar = Gmean * lams[np.argmin(cost, axis=0)]
+    dG = np.abs(Gs - Gbar).sum(axis=2).max(axis=0)
+    P = C.reshape(*grid, n)
+    m = P.reshape(-1, n).mean(axis=0)
+    resid = P - m
+    gens = [Gbar]
+    center = m.copy()
+    axes = tuple(range(len(grid)))
+    for k, nk in enumerate(grid):
+        if nk == 1:
+            continue
+        other = tuple(a for a in axes if a != k)
+        eff = P.mean(axis=other) - m if other else P - m  # (nk, n)
+        ck, Gk = _chain(eff)
+        center = center + ck
+        gens.append(Gk)
+        shape = [1] * len(grid) + [n]
+        shape[k] = nk
+        resid = resid - eff.reshape(shape)
+    box = np.abs(resid).reshape(-1, n).max(axis=0) + dG
+    box = box * (1.0 + _REL_MARGIN) + _ABS_MARGIN
+    G = np.hstack(gens + [np.diag(box)])
+    G = G[:, np.any(G != 0.0, axis=0)]
+    return center, _reduce_raw(center, G, order)
+
+
+# ---------------------------------------------------------------------------------------
+# the public entry point
+
+
+def _split_box(u: Zonotope, splits: tuple[int, int]) -> list[Zonotope]:
+    if splits == (1, 1):
+        return [u]
+    if not isinstance(u, Interval):
+        u = u.interval_hull()
+    lo, hi = u.lower, u.upper
+    ea = np.linspace(lo[0], hi[0], splits[0] + 1)
+    ed = np.linspace(lo[1], hi[1], splits[1] + 1)
+    return [
+        Interval._trusted_bounds(np.array([ea[i], ed[j]]), np.array([ea[i + 1], ed[j + 1]]))
+        for i in range(splits[0])
+        for j in range(splits[1])
+    ]
+
+
+def reach_bicycle(
+    initial: Zonotope,
+    inputs: InputSpec,
+    periods: int,
+    *,
+    policy_period_s: float = 0.5,
+    substeps: int = 5,
+    params: BicycleParams | None = None,
+    integration: str = "euler",
+    order: float = 8.0,
+    input_splits: int | tuple[int, int] = 1,
+    max_pieces: int = 4096,
+) -> Flowpipe:
+    """Over-approximate every state of the bicycle over ``periods`` policy periods.
+
+    Args:
+        initial: a 4-D set over (x_m, y_m, heading_rad, speed_mps).
+        inputs: one 2-D set over (accel_mps2, steering_rad) used for every period; or a
+            sequence of one such set per period; or a callable ``(state_set) -> input set``
+            evaluated on the 4-D state set at the start of each period (closed loop), which
+            may return a :class:`CorrelatedInputSet` to share generators with the state set.
+            Within a period the input is one constant value of its set.
+        periods: number of policy periods (>= 1).
+        policy_period_s: the policy period Δt (> 0).
+        substeps: simulation steps per period (>= 1); ``dt = policy_period_s / substeps``.
+        params: the vehicle; default :meth:`BicycleParams.highway_env`.
+        integration: ``"euler"`` (highway-env's ``Vehicle.step``) or ``"continuous"`` (the ODE).
+        order: zonotope order kept after each sub-step (Girard reduction above it).
+        input_splits: split every period's input box into ``n`` steering pieces, or
+            ``(n_accel, n_steering)`` pieces, run each combination and enclose the union at
+            every sub-step (tighter for large input sets; set inputs only).
+        max_pieces: refuse a split whose number of runs (pieces per period ** periods)
+            exceeds this.
+
+    Returns:
+        A :class:`Flowpipe`: sound over-approximations of the states at every sub-step
+        (``step_sets``) and of the motion between sub-steps (``interval_sets``).
+
+    Raises:
+        InvalidInputError / ShapeError: bad sets, counts or periods.
+        UnknownOptionError: an unknown ``integration``.
+    """
+    where = "reach_bicycle"
+    if not isinstance(initial, Zonotope):
+        raise InvalidInputError(
+            f"{where}: expected initial to be a reach.Zonotope or reach.Interval over "
+            f"(x_m, y_m, heading_rad, speed_mps), got {type(initial).__name__}"
+        )
+    if initial.dim != 4:
+        raise ShapeError(f"{where}: expected a 4-D initial set, got dimension {initial.dim}")
+    n_periods = check_positive_int(periods, where=where, name="periods")
+    n_sub = check_positive_int(substeps, where=where, name="substeps")
+    T = check_positive_float(policy_period_s, where=where, name="policy_period_s")
+    check_option(integration, INTEGRATIONS, where=where, name="integration")
+    if not np.isfinite(order) or order < 2:
+        raise InvalidInputError(f"{where}: expected order >= 2, got {order!r}")
+    prm = params if params is not None else BicycleParams.highway_env()
+    if not isinstance(prm, BicycleParams):
+        raise InvalidInputError(f"{where}: expected params a BicycleParams, got {type(prm).__name__}")
+    if isinstance(input_splits, (int, np.integer)) and not isinstance(input_splits, bool):
+        splits = (1, int(input_splits))
+    elif isinstance(input_splits, tuple) and len(input_splits) == 2:
+        splits = (int(input_splits[0]), int(input_splits[1]))
+    else:
+        raise InvalidInputError(
+            f"{where}: expected input_splits an int or (n_accel, n_steering), got {input_splits!r}"
+        )
+    if min(splits) < 1:
+        raise InvalidInputError(f"{where}: expected input_splits >= 1, got {input_splits!r}")
+
+    if callable(inputs) and not isinstance(inputs, Zonotope):
+        if splits != (1, 1):
+            raise InvalidInputError(f"{where}: input_splits needs set inputs, got a callable")
+        schedule: list[Any] | Callable[..., Any] = inputs
+    elif isinstance(inputs, Zonotope):
+        schedule = [_as_input_set(inputs, f"{where} (inputs)")] * n_periods
+    elif isinstance(inputs, Sequence) and not isinstance(inputs, (str, bytes)):
+        if len(inputs) != n_periods:
+            raise InvalidInputError(
+                f"{where}: expected {n_periods} input sets (one per period), got {len(inputs)}"
+            )
+        schedule = [_as_input_set(u, f"{where} (inputs[{i}])") for i, u in enumerate(inputs)]
+    else:
+        raise InvalidInputError(
+            f"{where}: expected inputs a 2-D set, a sequence of sets or a callable, "
+            f"got {type(inputs).__name__}"
+        )
+
+    step = _euler_substep if integration == "euler" else _continuous_substep
+    dt = T / n_sub
+    times = np.arange(n_periods * n_sub + 1) * dt
+
+    if callable(schedule):
+        runs = [None]
+    else:
+        per_period = [_split_box(u, splits) for u in schedule]
+        n_runs = math.prod(len(pp) for pp in per_period)
+        if n_runs > max_pieces:
+            raise InvalidInputError(
+                f"{where}: input_splits={input_splits!r} over {n_periods} periods needs {n_runs} "
+                f"runs, more than max_pieces={max_pieces}"
+            )
+        runs = list(itertools.product(*per_period)) if n_runs > 1 else [tuple(schedule)]
+
+    aligned = len(runs) > 1
+    grid: tuple[int, ...] = ()
+    if aligned:
+        grid = tuple(n for _ in range(n_periods) for n in splits)
+    all_steps: list[list[tuple[np.ndarray, np.ndarray]]] = []
+    all_ints: list[list[tuple[np.ndarray, np.ndarray]]] = []
+    for run in runs:
+        c4 = np.array(initial.center)
+        G4 = np.array(initial.generators)
+        steps = [(c4, G4)]
+        ints = []
+        for k in range(n_periods):
+            if run is None:
+                state_set = Zonotope._trusted(c4, G4)
+                out = schedule(state_set)  # type: ignore[operator]
+                if isinstance(out, CorrelatedInputSet):
+                    u = _as_input_set(out.set, f"{where} (inputs callable, period {k})")
+                    if out.shared != G4.shape[1] or u.num_generators < out.shared:
+                        raise InvalidInputError(
+                            f"{where}: expected the CorrelatedInputSet of period {k} to share "
+                            f"{G4.shape[1]} generators (the state set's), got shared={out.shared} "
+                            f"with {u.num_generators} generators"
+                        )
+                    shared = out.shared
+                else:
+                    u = _as_input_set(out, f"{where} (inputs callable, period {k})")
+                    shared = 0
+            else:
+                u, shared = run[k], 0
+            c, G = _augment(c4, G4, u, shared, prm, aligned)
+            for _ in range(n_sub):
+                cn, Gn, ci, Gi = step(c, G, dt, prm, aligned)
+                if not aligned:
+                    Gn = _reduce_raw(cn, Gn, order)
+                    Gi = _reduce_raw(ci[:4], Gi[:4], order)
+                ints.append((ci[:4], Gi[:4]))
+                c, G = cn, Gn
+                steps.append((c[:4].copy(), G[:4].copy()))
+            c4, G4 = c[:4].copy(), G[:4].copy()
+            if not aligned:
+                G4 = G4[:, np.any(G4 != 0.0, axis=0)]
+        all_steps.append(steps)
+        all_ints.append(ints)
+
+    if len(runs) == 1:
+        step_sets = [Zonotope._trusted(c_, G_) for c_, G_ in all_steps[0]]
+        interval_sets = [Zonotope._trusted(c_, G_) for c_, G_ in all_ints[0]]
+    else:
+        step_sets = []
+        for j in range(len(times)):
+            cj, Gj = _merge_aligned([s[j] for s in all_steps], grid, order)
+            step_sets.append(Zonotope._trusted(cj, Gj))
+        interval_sets = []
+        for j in range(len(times) - 1):
+            cj, Gj = _merge_aligned([s[j] for s in all_ints], grid, order)
+            interval_sets.append(Zonotope._trusted(cj, Gj))
+    return Flowpipe(
+        step_sets=step_sets,
+        interval_sets=interval_sets,
+        times_s=times,
+        policy_period_s=T,
+        substeps=n_sub,
+        integration=integration,
+        params=prm,
+        pieces=len(runs),
+    )

@@ -1,0 +1,126 @@
+"""Soundness of reach_bicycle against independent simulators (zero escapes, exact membership).
+
+Each hypothesis case runs at least 1000 trajectories, including every vertex of the initial
+set with every constant bang-bang input, through highway-env's own ``Vehicle`` (euler) or
+``solve_ivp`` at rtol 1e-10 (continuous). A canary shows that the same check catches a
+variant without the Lagrange remainder.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+
+import reach.solve.bicycle_reach as br
+from reach import BicycleParams, Interval, reach_bicycle
+
+from .oracle import count_escapes, sample_cases
+from .strategies import reach_cases
+
+N_TRAJ = 1000
+PARAMS = BicycleParams.table2()
+
+
+@given(reach_cases())
+def test_euler_sets_contain_highway_env_trajectories(case: dict) -> None:
+    fp = reach_bicycle(case["initial"], case["inputs"], case["periods"], params=PARAMS)
+    X0, U = sample_cases(case["initial"], case["inputs"], case["periods"], N_TRAJ)
+    esc = count_escapes(fp, X0, U)
+    assert esc["step"] == 0, esc
+    assert esc["interval"] == 0, esc
+
+
+@settings(max_examples=4)
+@given(reach_cases())
+def test_continuous_sets_contain_ode_solutions(case: dict) -> None:
+    fp = reach_bicycle(case["initial"], case["inputs"], case["periods"], params=PARAMS, integration="continuous")
+    X0, U = sample_cases(case["initial"], case["inputs"], case["periods"], N_TRAJ)
+    esc = count_escapes(fp, X0, U)
+    assert esc["step"] == 0, esc
+    assert esc["interval"] == 0, esc
+
+
+@pytest.mark.parametrize("limit", [20.0, 20.4])
+def test_speed_limit_straddle_contains_both_branches(limit: float) -> None:
+    """A speed set straddling MAX_SPEED: just under gains a*dt, just over is pulled back
+    (below the unsaturated branch's lower bound, so a model without the clip escapes)."""
+    params = BicycleParams.highway_env(speed_range=(0.0, limit), steering_max_rad=math.pi / 6)
+    init = Interval.from_center_radius([0, 0, 0, 20.95], [0.5, 0.2, 0.02, 1.05])
+    u = Interval([4.0, -0.05], [5.0, 0.05])
+    fp = reach_bicycle(init, u, 3, params=params)
+    X0, U = sample_cases(init, u, 3, N_TRAJ)
+    esc = count_escapes(fp, X0, U)
+    assert esc == {"step": 0, "interval": 0, "points": esc["points"]}
+
+
+def test_whole_set_above_speed_limit() -> None:
+    params = BicycleParams.highway_env(speed_range=(0.0, 15.0))
+    init = Interval.from_center_radius([0, 0, 0, 20.0], [0.5, 0.2, 0.02, 1.0])
+    u = Interval([-5.0, -0.1], [5.0, 0.1])
+    fp = reach_bicycle(init, u, 2, params=params)
+    X0, U = sample_cases(init, u, 2, N_TRAJ)
+    assert count_escapes(fp, X0, U)["step"] == 0
+
+
+def test_split_inputs_full_actuator_box() -> None:
+    init = Interval.from_center_radius([0, 0, 0, 20.0], [0.5, 0.2, 0.02, 0.5])
+    u = Interval([-5.0, -math.pi / 6], [5.0, math.pi / 6])
+    fp = reach_bicycle(init, u, 1, params=PARAMS, input_splits=(2, 16))
+    assert fp.pieces == 32
+    X0, U = sample_cases(init, u, 1, N_TRAJ)
+    esc = count_escapes(fp, X0, U)
+    assert esc["step"] == 0 and esc["interval"] == 0, esc
+
+
+def test_closed_loop_correlated_input() -> None:
+    """A state-feedback input set sharing generators with the state set (steering toward y=0)."""
+    init = Interval.from_center_radius([0, 1.0, 0, 20.0], [0.5, 0.5, 0.02, 0.5])
+    gain = -0.02
+
+    def feedback(S):  # delta = gain * y + own noise
+        p = S.num_generators
+        G = np.zeros((2, p + 2))
+        G[1, :p] = gain * S.generators[1]
+        G[0, p] = 0.5
+        G[1, p + 1] = 0.005
+        return br.CorrelatedInputSet(br.Zonotope([0.0, gain * S.center[1]], G), shared=p)
+
+    fp = reach_bicycle(init, feedback, 3, params=PARAMS)
+    # the oracle: the same feedback on each concrete state at each period start
+    X0, _ = sample_cases(init, Interval([-0.5, -0.005], [0.5, 0.005]), 1, 400)
+    rng = np.random.default_rng(3)
+    from .oracle import run_highway_env
+
+    escapes = 0
+    for x0 in X0:
+        state = x0
+        for k in range(3):
+            u = np.array([[rng.choice([-0.5, 0.5]), gain * state[1] + rng.choice([-0.005, 0.005])]])
+            traj = run_highway_env(state[None], u[None], 5, 0.1, PARAMS)[0]
+            for j in range(6):
+                escapes += int(not fp.step_sets[5 * k + j].contains_points(traj[j][None])[0])
+            state = traj[-1]
+    assert escapes == 0
+
+
+def test_canary_without_remainder_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same soundness check must fail when the Lagrange remainder is dropped."""
+    monkeypatch.setattr(br, "_REMAINDER_SCALE", 0.0)
+    init = Interval.from_center_radius([0, 0, 0, 20.0], [0.5, 0.2, 0.02, 0.5])
+    u = Interval([-2.0, -0.05], [2.0, 0.05])
+    fp = reach_bicycle(init, u, 4, params=PARAMS)
+    X0, U = sample_cases(init, u, 4, N_TRAJ)
+    esc = count_escapes(fp, X0, U)
+    assert esc["step"] > 0
+
+
+def test_canary_continuous_without_remainder_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(br, "_REMAINDER_SCALE", 0.0)
+    init = Interval.from_center_radius([0, 0, 0, 20.0], [0.5, 0.2, 0.02, 0.5])
+    u = Interval([-2.0, -0.05], [2.0, 0.05])
+    fp = reach_bicycle(init, u, 4, params=PARAMS, integration="continuous")
+    X0, U = sample_cases(init, u, 4, N_TRAJ)
+    assert count_escapes(fp, X0, U)["step"] > 0
