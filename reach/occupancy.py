@@ -222,7 +222,7 @@ def other_vehicle_occupancy(
         return boxes
     return [
         Interval._trusted_bounds(np.minimum(a.lower, b.lower), np.maximum(a.upper, b.upper))
-        for a, b in zip(boxes[:-1], boxes[1:])
+        for a, b in zip(boxes[:-1], boxes[1:], strict=True)
     ]
 
 

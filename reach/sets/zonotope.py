@@ -340,6 +340,8 @@ class Zonotope:
         verts = self.polygon_vertices(dims)
         if verts.shape[0] == 1:
             return Point(verts[0])
+        if verts.shape[0] < 3:
+            return LineString(verts)
         poly = Polygon(verts)
         if poly.area == 0.0:
             return LineString(verts)

@@ -96,21 +96,30 @@ class Flowpipe:
         step_sets: ``periods * substeps + 1`` zonotopes over (x_m, y_m, heading_rad,
             speed_mps): the state at every sub-step, the initial set first.
         interval_sets: ``periods * substeps`` zonotopes, each enclosing the motion between
-            two consecutive sub-steps (see the module docstring for the semantics).
+            two consecutive sub-steps (see the module docstring for the semantics);
+            computed (and order-reduced) on first access.
         times_s: the time of each step set, shape ``(periods * substeps + 1,)``.
         policy_period_s, substeps, integration, params: the problem it solves.
         pieces: how many input-split runs were merged into each set (1 without splitting).
     """
 
     step_sets: list[Zonotope]
-    interval_sets: list[Zonotope]
     times_s: np.ndarray
     policy_period_s: float
     substeps: int
     integration: str
     params: BicycleParams
     pieces: int = 1
-    augmented_step_sets: list[Zonotope] = field(default_factory=list, repr=False)
+    _interval_builder: Callable[[], list[Zonotope]] | None = field(default=None, repr=False, compare=False)
+    _interval_cache: list[list[Zonotope]] = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def interval_sets(self) -> list[Zonotope]:
+        """Enclosures of the motion between consecutive sub-steps (lazily computed)."""
+        if not self._interval_cache:
+            built = self._interval_builder() if self._interval_builder is not None else []
+            self._interval_cache.append(built)
+        return self._interval_cache[0]
 
     @property
     def dt_s(self) -> float:
@@ -204,10 +213,6 @@ def _augment(
     if not aligned:
         G = G[:, np.any(G != 0.0, axis=0)]
     return c, G
-
-
-def _ival_product(lo_a: float, hi_a: float, lo_b: float, hi_b: float) -> tuple[float, float]:
-    return imul((lo_a, hi_a), (lo_b, hi_b))
 
 
 def _neg_half_q(ival: tuple[float, float], q: float) -> tuple[float, float]:
@@ -516,31 +521,6 @@ def _reduce_raw(c: np.ndarray, G: np.ndarray, order: float) -> np.ndarray:
     return out[:, np.any(out != 0.0, axis=0)]
 
 
-def _enclose(c1: np.ndarray, G1: np.ndarray, c2: np.ndarray, G2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A zonotope containing conv(Z1 u Z2) (CORA's ``enclose``). Sound."""
-    p = max(G1.shape[1], G2.shape[1])
-    if G1.shape[1] < p:
-        G1 = np.hstack([G1, np.zeros((G1.shape[0], p - G1.shape[1]))])
-    if G2.shape[1] < p:
-        G2 = np.hstack([G2, np.zeros((G2.shape[0], p - G2.shape[1]))])
-    c = 0.5 * (c1 + c2)
-    G = np.hstack([0.5 * (G1 + G2), 0.5 * (c1 - c2)[:, None], 0.5 * (G1 - G2)])
-    return c, G
-
-
-def _enclose_many(sets: list[tuple[np.ndarray, np.ndarray]], order: float) -> tuple[np.ndarray, np.ndarray]:
-    level = sets
-    while len(level) > 1:
-        nxt = []
-        for i in range(0, len(level) - 1, 2):
-            c, G = _enclose(*level[i], *level[i + 1])
-            nxt.append((c, _reduce_raw(c, G, order)))
-        if len(level) % 2:
-            nxt.append(level[-1])
-        level = nxt
-    return level[0]
-
-
 def _chain(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A zonotope containing every row of ``points``: center ``(w_0 + w_last) / 2``,
     generators ``(w_{j+1} - w_j) / 2`` (``w_k = w_0 + sum_{j<k} (w_{j+1} - w_j)``). Sound
@@ -706,6 +686,7 @@ def reach_bicycle(
     dt = T / n_sub
     times = np.arange(n_periods * n_sub + 1) * dt
 
+    runs: list[Any]
     if callable(schedule):
         runs = [None]
     else:
@@ -752,7 +733,6 @@ def reach_bicycle(
                 cn, Gn, ci, Gi = step(c, G, dt, prm, aligned)
                 if not aligned:
                     Gn = _reduce_raw(cn, Gn, order)
-                    Gi = _reduce_raw(ci[:4], Gi[:4], order)
                 ints.append((ci[:4], Gi[:4]))
                 c, G = cn, Gn
                 steps.append((c[:4].copy(), G[:4].copy()))
@@ -764,23 +744,31 @@ def reach_bicycle(
 
     if len(runs) == 1:
         step_sets = [Zonotope._trusted(c_, G_) for c_, G_ in all_steps[0]]
-        interval_sets = [Zonotope._trusted(c_, G_) for c_, G_ in all_ints[0]]
+        raw = all_ints[0]
+
+        def build() -> list[Zonotope]:
+            return [Zonotope._trusted(c_, _reduce_raw(c_, G_, order)) for c_, G_ in raw]
+
     else:
         step_sets = []
         for j in range(len(times)):
             cj, Gj = _merge_aligned([s[j] for s in all_steps], grid, order)
             step_sets.append(Zonotope._trusted(cj, Gj))
-        interval_sets = []
-        for j in range(len(times) - 1):
-            cj, Gj = _merge_aligned([s[j] for s in all_ints], grid, order)
-            interval_sets.append(Zonotope._trusted(cj, Gj))
+
+        def build() -> list[Zonotope]:
+            out = []
+            for j in range(len(times) - 1):
+                cj, Gj = _merge_aligned([s[j] for s in all_ints], grid, order)
+                out.append(Zonotope._trusted(cj, Gj))
+            return out
+
     return Flowpipe(
         step_sets=step_sets,
-        interval_sets=interval_sets,
         times_s=times,
         policy_period_s=T,
         substeps=n_sub,
         integration=integration,
         params=prm,
+        _interval_builder=build,
         pieces=len(runs),
     )

@@ -84,7 +84,7 @@ def run_ode(X0: np.ndarray, U: np.ndarray, substeps: int, dt: float, params: Bic
         beta = np.arctan(0.5 * np.tan(d))
         sb = np.sin(beta)
 
-        def rhs(t: float, z: np.ndarray) -> np.ndarray:
+        def rhs(t: float, z: np.ndarray, a: np.ndarray = a, beta: np.ndarray = beta, sb: np.ndarray = sb) -> np.ndarray:
             s = z.reshape(n, 4)
             th = s[:, 2] + beta
             out = np.empty_like(s)

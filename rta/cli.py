@@ -1,0 +1,90 @@
+"""The ``simplex-drive`` command line.
+
+Sub-commands dispatch lazily to each package, so importing this module imports none of
+them. Available now:
+
+* ``simplex-drive reach-demo [--out DIR] [--periods K] [--samples N]``: a flowpipe of the
+  highway-env bicycle with sampled trajectories of highway-env's own vehicle drawn over it
+  (PNG + JSON), and the escape count (zero for a sound set).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _reach_demo(args: argparse.Namespace) -> int:
+    import math
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from reach import BicycleParams, Interval, reach_bicycle, simulate_bicycle
+    from reach.plotting import plot_flowpipe_xy
+
+    params = BicycleParams.table2()
+    init = Interval.from_center_radius([0.0, 0.0, 0.0, 20.0], [0.5, 0.2, 0.02, 0.5])
+    u = Interval([-2.0, -0.05], [2.0, 0.05])
+    fp = reach_bicycle(init, u, args.periods, params=params)
+    rng = np.random.default_rng(args.seed)
+    trajs = []
+    corners = u.vertices()
+    for i in range(args.samples):
+        x0 = init.vertices()[i % 16] if i < 16 * 4 else rng.uniform(init.lower, init.upper)
+        U = corners[rng.integers(4, size=args.periods)]
+        trajs.append(simulate_bicycle(x0, U, params=params))
+    T = np.array(trajs)
+    escapes = sum(int((~fp.step_sets[j].contains_points(T[:, j])).sum()) for j in range(T.shape[1]))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(9, 4))
+    plot_flowpipe_xy(ax, fp, T)
+    ax.set_title(f"reach_bicycle: {args.periods} periods x {fp.substeps} sub-steps, {len(T)} sampled runs, {escapes} escapes")
+    fig.tight_layout()
+    fig.savefig(out / "flowpipe_xy.png", dpi=130)
+    summary = {
+        "periods": args.periods,
+        "substeps": fp.substeps,
+        "samples": len(T),
+        "escapes": escapes,
+        "final_interval_hull": {
+            "lower": fp.final_set.interval_hull().lower.tolist(),
+            "upper": fp.final_set.interval_hull().upper.tolist(),
+        },
+        "steering_max_rad": params.steering_max_rad,
+        "pi_over_6": math.pi / 6,
+    }
+    (out / "flowpipe.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary, indent=2))
+    print(f"wrote {out / 'flowpipe_xy.png'}")
+    return 0 if escapes == 0 else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="simplex-drive", description="Runtime safety assurance toolkit for highway-env driving policies.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    rd = sub.add_parser("reach-demo", help="compute a flowpipe and draw sampled trajectories over it")
+    rd.add_argument("--out", default="out/reach-demo", help="output folder (PNG + JSON)")
+    rd.add_argument("--periods", type=int, default=4, help="policy periods of 0.5 s")
+    rd.add_argument("--samples", type=int, default=300, help="sampled trajectories")
+    rd.add_argument("--seed", type=int, default=0)
+    rd.set_defaults(func=_reach_demo)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if getattr(args, "periods", 1) < 1:
+        print("simplex-drive: --periods must be >= 1", file=sys.stderr)
+        return 2
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
