@@ -187,7 +187,7 @@ def _as_input_set(value: Any, where: str) -> Zonotope:
 
 
 def _augment(
-    c4: np.ndarray, G4: np.ndarray, u: Zonotope, shared: int, params: BicycleParams, aligned: bool = False
+    c4: np.ndarray, G4: np.ndarray, u: Zonotope, shared: int, params: BicycleParams
 ) -> tuple[np.ndarray, np.ndarray]:
     """The 6-D set (state, accel, beta) at a period start."""
     p = G4.shape[1]
@@ -210,8 +210,7 @@ def _augment(
     c[B] = m * c[B] + 0.5 * (e_lo + e_hi)
     G[B] *= m
     G[B, -1] = 0.5 * (e_hi - e_lo)
-    if not aligned:
-        G = G[:, np.any(G != 0.0, axis=0)]
+    G = G[:, np.any(G != 0.0, axis=0)]
     return c, G
 
 
@@ -277,7 +276,7 @@ def _saturation(
 
 
 def _euler_substep(
-    c: np.ndarray, G: np.ndarray, dt: float, params: BicycleParams, aligned: bool = False
+    c: np.ndarray, G: np.ndarray, dt: float, params: BicycleParams
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One ``Vehicle.step(dt)`` on the zonotope (c, G); returns ``(c', G', ci, Gi)`` with
     (ci, Gi) enclosing the segments between every state and its successor."""
@@ -340,8 +339,7 @@ def _euler_substep(
         Gn[row, p0 + row] += _ABS_MARGIN + _REL_MARGIN * 1e-3 * (abs(cn[row]) + rn[row])
     ci = 0.5 * (c + cn)
     Gi = np.hstack([0.5 * (G + Gn[:, :p0]), 0.5 * (Gn[:, :p0] - G), 0.5 * (cn - c)[:, None], Gn[:, p0:]])
-    if not aligned:
-        Gn = Gn[:, np.any(Gn != 0.0, axis=0)]
+    Gn = Gn[:, np.any(Gn != 0.0, axis=0)]
     return cn, Gn, ci, Gi
 
 
@@ -382,7 +380,7 @@ def _quadratic_form_bound(
 
 
 def _continuous_substep(
-    c: np.ndarray, G: np.ndarray, h: float, params: BicycleParams, aligned: bool = False
+    c: np.ndarray, G: np.ndarray, h: float, params: BicycleParams
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     lr = params.lr_m
     x, y, psi, v, a, b = c
@@ -496,8 +494,7 @@ def _continuous_substep(
             np.diag(dev)[:, [X, Y, PSI]],
         ]
     )
-    if not aligned:
-        Gn = Gn[:, np.any(Gn != 0.0, axis=0)]
+    Gn = Gn[:, np.any(Gn != 0.0, axis=0)]
     return cn, Gn, ci, Gi
 
 
@@ -521,58 +518,122 @@ def _reduce_raw(c: np.ndarray, G: np.ndarray, order: float) -> np.ndarray:
     return out[:, np.any(out != 0.0, axis=0)]
 
 
-def _chain(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A zonotope containing every row of ``points``: center ``(w_0 + w_last) / 2``,
-    generators ``(w_{j+1} - w_j) / 2`` (``w_k = w_0 + sum_{j<k} (w_{j+1} - w_j)``). Sound
-    for any order; tight (the symmetric hull of a convex arc) when the rows follow a curve."""
-    c = 0.5 * (points[0] + points[-1])
-    return c, 0.5 * np.diff(points, axis=0).T
+def _facet_normals(D: np.ndarray) -> np.ndarray:
+    """Unit normals orthogonal to every (n-1)-subset of the columns of ``D`` (both signs)."""
+    n, m = D.shape
+    combos = np.array(list(itertools.combinations(range(m), n - 1)), dtype=np.intp)
+    sub = np.moveaxis(D[:, combos], 1, 0)  # (k, n, n-1)
+    N = np.empty((combos.shape[0], n))
+    rows = np.arange(n)
+    for i in range(n):
+        N[:, i] = ((-1) ** i) * np.linalg.det(sub[:, rows != i, :])
+    norms = np.linalg.norm(N, axis=1)
+    N = N[norms > 1e-9 * max(norms.max(initial=0.0), 1e-300)]
+    N = N / np.linalg.norm(N, axis=1, keepdims=True)
+    return np.vstack([N, -N])
 
 
-def _merge_aligned(
-    runs: list[tuple[np.ndarray, np.ndarray]], grid: tuple[int, ...], order: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Enclose the union of zonotopes with aligned generators, one per cell of ``grid``.
+def _merge_template(pieces: list[tuple[np.ndarray, np.ndarray]], order: float) -> tuple[np.ndarray, np.ndarray]:
+    """Enclose the union of zonotopes by one zonotope with template generator directions.
 
-    ``Z_i = c_i + G_i a``; with the means ``c_bar, G_bar``:
-    ``Z_i in c_bar + G_bar a + {c_i - c_bar} + box(max_i |G_i - G_bar| 1)``. The centre
-    offsets are enclosed by main effects along each grid axis (chains) plus a residual box.
-    Sound.
+    Template ``D``: the axes, the chords of the pieces' centres (ordered along their
+    principal axis), planar (x, y) directions and the dominant generators of the middle
+    piece. For fixed ``D`` the facet normals of ``c + D diag(s) b`` do not depend on ``s``,
+    so containment of every piece is exactly ``rho_i(f) <= f.c + sum_j s_j |f.d_j|`` for every
+    facet normal ``f``: linear in ``(c, s >= 0)``. Two linear programs:
+
+    1. minimise ``t``, the largest ratio of the set's width to the union's width over a fixed
+       set of directions (coordinates scaled by the union's interval hull);
+    2. minimise the summed (x, y) extent with the ratio held within 2 % of ``t*``.
+
+    Sound whatever the solver returns: the scales are then raised until every facet
+    constraint holds with its computed slack; if both LPs fail, the union's interval hull.
     """
-    C = np.array([r[0] for r in runs])  # (m, n)
-    Gs = np.array([r[1] for r in runs])  # (m, n, p)
+    from scipy.optimize import linprog
+
+    C = np.array([p[0] for p in pieces])
     n = C.shape[1]
-    # shared part lam_j * mean_j per generator column (any lam_j is sound); lam_j is chosen
-    # to minimise sum_rows |lam g_bar_j| + max_i |g_ij - lam g_bar_j| (a width proxy)
-    Gmean = Gs.mean(axis=0)
-    lams = np.linspace(0.0, 1.0, 5)
-    cost = np.stack(
-        [np.abs(l * Gmean).sum(axis=0) + np.abs(Gs - l * Gmean).max(axis=0).sum(axis=0) for l in lams]
-    )  # (5, p)
-    Gbar = Gmean * lams[np.argmin(cost, axis=0)]
-    dG = np.abs(Gs - Gbar).sum(axis=2).max(axis=0)
-    P = C.reshape(*grid, n)
-    m = P.reshape(-1, n).mean(axis=0)
-    resid = P - m
-    gens = [Gbar]
-    center = m.copy()
-    axes = tuple(range(len(grid)))
-    for k, nk in enumerate(grid):
-        if nk == 1:
-            continue
-        other = tuple(a for a in axes if a != k)
-        eff = P.mean(axis=other) - m if other else P - m  # (nk, n)
-        ck, Gk = _chain(eff)
-        center = center + ck
-        gens.append(Gk)
-        shape = [1] * len(grid) + [n]
-        shape[k] = nk
-        resid = resid - eff.reshape(shape)
-    box = np.abs(resid).reshape(-1, n).max(axis=0) + dG
-    box = box * (1.0 + _REL_MARGIN) + _ABS_MARGIN
-    G = np.hstack(gens + [np.diag(box)])
-    G = G[:, np.any(G != 0.0, axis=0)]
-    return center, _reduce_raw(center, G, order)
+    lo = np.min([c - np.abs(G).sum(axis=1) for c, G in pieces], axis=0)
+    hi = np.max([c + np.abs(G).sum(axis=1) for c, G in pieces], axis=0)
+    scale = np.maximum(0.5 * (hi - lo), 1e-9)
+    dirs = [np.eye(n)[i] * scale[i] for i in range(n)]
+    Cs = (C - C.mean(axis=0)) / scale
+    if len(pieces) > 1 and np.linalg.norm(Cs) > 0:
+        _, _, vt = np.linalg.svd(Cs, full_matrices=False)
+        chain = C[np.argsort(Cs @ vt[0])]
+        k = max(1, (len(chain) - 1) // 8)
+        knots = chain[::k]
+        if not np.array_equal(knots[-1], chain[-1]):
+            knots = np.vstack([knots, chain[-1]])
+        dirs += list(np.diff(knots, axis=0))
+    if n >= 2:
+        for ang in np.linspace(0.0, math.pi, 8, endpoint=False)[1:]:
+            d = np.zeros(n)
+            d[0], d[1] = math.cos(ang) * scale[0], math.sin(ang) * scale[1]
+            dirs.append(d)
+    mid = pieces[len(pieces) // 2][1]
+    if mid.shape[1]:
+        nrm = np.linalg.norm(mid / scale[:, None], axis=0)
+        dirs += [mid[:, j] for j in np.argsort(-nrm)[:3]]
+    Dn = np.array(dirs).T / scale[:, None]
+    Dn = Dn[:, np.linalg.norm(Dn, axis=0) > 1e-12]
+    Dn = Dn / np.linalg.norm(Dn, axis=0, keepdims=True)
+    keep = [0]
+    for j in range(1, Dn.shape[1]):  # drop near-duplicate directions
+        if np.max(np.abs(Dn[:, keep].T @ Dn[:, j])) < 0.995:
+            keep.append(j)
+    Dn = Dn[:, keep]
+    D = Dn * scale[:, None]
+    m = D.shape[1]
+    N = _facet_normals(Dn) / scale  # normals in original coordinates
+    N = N / np.linalg.norm(N, axis=1, keepdims=True)
+    absND = np.abs(N @ D)
+    rho = np.max([N @ c + np.abs(N @ G).sum(axis=1) for c, G in pieces], axis=0)
+    # width directions (scaled coordinates), deterministic
+    rng = np.random.default_rng(12345)
+    Q = rng.normal(size=(96, n))
+    Q = np.vstack([Q / np.linalg.norm(Q, axis=1, keepdims=True), np.eye(n)]) / scale  # original coords
+    wU = np.max([Q @ c + np.abs(Q @ G).sum(axis=1) for c, G in pieces], axis=0) + np.max(
+        [-(Q @ c) + np.abs(Q @ G).sum(axis=1) for c, G in pieces], axis=0
+    )
+    wU = np.maximum(wU, 1e-12)
+    absQD = np.abs(Q @ D)  # (q, m)
+    # variables (c, s, t); containment: -N c - |N D| s <= -rho ; width: 2 |Q D| s - wU t <= 0
+    nv = n + m + 1
+    A1 = np.hstack([-N, -absND, np.zeros((N.shape[0], 1))])
+    A2 = np.hstack([np.zeros((Q.shape[0], n)), 2.0 * absQD, -wU[:, None]])
+    A_ub = np.vstack([A1, A2])
+    b_ub = np.concatenate([-rho, np.zeros(Q.shape[0])])
+    bounds = [(None, None)] * n + [(0.0, None)] * m + [(0.0, None)]
+    cost_t = np.zeros(nv)
+    cost_t[-1] = 1.0
+    res = linprog(cost_t, A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    x = None
+    if res.status == 0:
+        x = res.x
+        cost_xy = np.zeros(nv)
+        cost_xy[n : n + m] = np.abs(Dn[0]) + (np.abs(Dn[1]) if n > 1 else 0.0)
+        t_cap = np.zeros((1, nv))
+        t_cap[0, -1] = 1.0
+        res2 = linprog(
+            cost_xy,
+            A_ub=np.vstack([A_ub, t_cap]),
+            b_ub=np.concatenate([b_ub, [1.02 * res.x[-1] + 1e-12]]),
+            bounds=bounds,
+            method="highs",
+        )
+        if res2.status == 0:
+            x = res2.x
+    if x is None:
+        c = 0.5 * (lo + hi)
+        return c, np.diag(0.5 * (hi - lo) * (1 + _REL_MARGIN) + _ABS_MARGIN)
+    c = x[:n]
+    sc = np.maximum(x[n : n + m], 0.0)
+    slack = N @ c + absND @ sc - rho
+    deficit = max(0.0, -float(slack.min()))
+    base = float(absND.sum(axis=1).min())
+    sc = sc * (1.0 + _REL_MARGIN) + (deficit / base) * (1.0 + 1e-6) + _ABS_MARGIN
+    return c, (D * sc[None, :])[:, sc > 0]
 
 
 # ---------------------------------------------------------------------------------------
@@ -699,10 +760,6 @@ def reach_bicycle(
             )
         runs = list(itertools.product(*per_period)) if n_runs > 1 else [tuple(schedule)]
 
-    aligned = len(runs) > 1
-    grid: tuple[int, ...] = ()
-    if aligned:
-        grid = tuple(n for _ in range(n_periods) for n in splits)
     all_steps: list[list[tuple[np.ndarray, np.ndarray]]] = []
     all_ints: list[list[tuple[np.ndarray, np.ndarray]]] = []
     for run in runs:
@@ -728,17 +785,15 @@ def reach_bicycle(
                     shared = 0
             else:
                 u, shared = run[k], 0
-            c, G = _augment(c4, G4, u, shared, prm, aligned)
+            c, G = _augment(c4, G4, u, shared, prm)
             for _ in range(n_sub):
-                cn, Gn, ci, Gi = step(c, G, dt, prm, aligned)
-                if not aligned:
-                    Gn = _reduce_raw(cn, Gn, order)
+                cn, Gn, ci, Gi = step(c, G, dt, prm)
+                Gn = _reduce_raw(cn, Gn, order)
                 ints.append((ci[:4], Gi[:4]))
                 c, G = cn, Gn
                 steps.append((c[:4].copy(), G[:4].copy()))
             c4, G4 = c[:4].copy(), G[:4].copy()
-            if not aligned:
-                G4 = G4[:, np.any(G4 != 0.0, axis=0)]
+            G4 = G4[:, np.any(G4 != 0.0, axis=0)]
         all_steps.append(steps)
         all_ints.append(ints)
 
@@ -752,13 +807,13 @@ def reach_bicycle(
     else:
         step_sets = []
         for j in range(len(times)):
-            cj, Gj = _merge_aligned([s[j] for s in all_steps], grid, order)
+            cj, Gj = _merge_template([s[j] for s in all_steps], order)
             step_sets.append(Zonotope._trusted(cj, Gj))
 
         def build() -> list[Zonotope]:
             out = []
             for j in range(len(times) - 1):
-                cj, Gj = _merge_aligned([s[j] for s in all_ints], grid, order)
+                cj, Gj = _merge_template([s[j] for s in all_ints], order)
                 out.append(Zonotope._trusted(cj, Gj))
             return out
 
