@@ -1,0 +1,465 @@
+"""ORCA-Drive, the baseline controller (BC): Algorithm 1 of the paper, with hard constraints.
+
+Every prediction period (Δt = 0.5 s), from the *full* world state (rear vehicles included):
+
+1. for each other vehicle B: its reachable velocity set ``V_B`` over Δt — longitudinal speed
+   ``v_B ± a_max Δt`` (clipped to the speed bounds) and a lateral velocity bound (small for a
+   lane-keeping vehicle, larger for one changing lanes toward the ego) — (Alg. 1 line 4);
+2. the velocity obstacle ``VO^τ`` (τ = 2 s) of the Minkowski sum of the two footprints (a
+   box: the headings are near the road's), (line 5), and its Minkowski sum with ``V_B``
+   (line 6). That set is convex: ``conv(s0 Box ∪ s_max Box) ⊕ V_B`` with ``s0 = 1/τ``;
+3. the ORCA half-plane with the ego taking *full* responsibility (IDM traffic does not
+   reciprocate): the tangent half-plane of that convex set at the point of its boundary
+   nearest the current relative velocity, permitting the side away from it (lines 7-8);
+4. the ego's reachable velocity set ``V_A`` under the bicycle constraints (speed change
+   ``±5 Δt`` within the speed range, heading change bounded by the steering limit and by a
+   heading bound) as half-planes, and the road edges as half-planes (line 10);
+5. the velocity nearest the preferred one (V_target along the road, toward the target lane's
+   centre) under all those hard constraints: the incremental 2-D LP of :mod:`lp2d` (lines
+   11-12, 20);
+6. if infeasible, the weighted sampling fallback over ``V_A`` (lines 13-18): the score of a
+   sample is ``W_orca * sum_i min(d_i, 1 m/s) - W_current * |v - v_current|``, ``d_i`` the
+   signed distance to ORCA line ``i`` (positive on the permitted side); the best is kept;
+7. a tracking law from the chosen velocity to (acceleration, steering).
+
+``command_set(world_set)`` is a *structural* bound, sound for any outcome of steps 1-6: the
+tracking law clips the chosen speed to ``V_A``'s speed range and its heading to the heading
+bound, so the command lies in the image of those clipped ranges over the world set.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from reach import Interval
+from reach.errors import InvalidInputError
+from rta.controllers import lp2d
+from rta.controllers.base import ActuatorLimits
+from rta.spec.assumptions import Assumptions
+from rta.world import VehicleState, WorldSet, WorldState
+
+__all__ = ["OrcaDrive", "OrcaDriveConfig", "OrcaDecision"]
+
+
+@dataclass(frozen=True)
+class OrcaDriveConfig:
+    """Parameters of ORCA-Drive (Table II where it gives them)."""
+
+    tau_s: float = 2.0
+    period_s: float = 0.5
+    speed_min_mps: float = 0.0
+    speed_max_mps: float = 20.0
+    v_target_mps: float = 20.0
+    target_lane: int | None = 1
+    lanes: int = 3
+    lane_width_m: float = 4.0
+    length_m: float = 5.0
+    width_m: float = 2.0
+    clearance_m: float = 0.6
+    heading_max_rad: float = 0.25
+    lateral_gain_per_s: float = 0.6
+    lateral_speed_max_mps: float = 2.5
+    road_margin_m: float = 0.3
+    lateral_band_lane_keeping_mps: float = 0.3
+    lateral_band_changing_mps: float = 2.0
+    w_orca: float = 0.7
+    w_current: float = 0.3
+    fallback_samples: int = 15
+    range_m: float = 90.0
+    actuators: ActuatorLimits = field(default_factory=ActuatorLimits)
+    assumptions: Assumptions = field(default_factory=Assumptions)
+
+
+@dataclass(frozen=True)
+class OrcaDecision:
+    """What one ORCA-Drive decision computed (for plots and tests)."""
+
+    command: tuple[float, float]
+    velocity: np.ndarray
+    preferred: np.ndarray
+    orca_lines: list[lp2d.Line]
+    other_lines: list[lp2d.Line]
+    feasible: bool
+    used_fallback: bool
+
+
+def _box_obstacle_polygon(p: np.ndarray, hx: float, hy: float, w: np.ndarray, tau: float, s_max: float) -> np.ndarray:
+    """Vertices (CCW) of ``conv(s0 B ∪ s_max B) ⊕ W`` with ``B = box(p, hx, hy)``,
+    ``W = box(0, w)``, ``s0 = 1 / tau``: the velocity obstacle of a box over (0, tau] truncated
+    at the speed scale ``s_max``, Minkowski-summed with the other's velocity set."""
+    pts = []
+    for s in (1.0 / tau, s_max):
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                pts.append([s * p[0] + sx * (s * hx + w[0]), s * p[1] + sy * (s * hy + w[1])])
+    P = np.array(pts)
+    return _convex_hull(P)
+
+
+def _convex_hull(P: np.ndarray) -> np.ndarray:
+    P = np.unique(P, axis=0)
+    if len(P) < 3:
+        return P
+    P = P[np.lexsort((P[:, 1], P[:, 0]))]
+
+    def half(points: np.ndarray) -> list[np.ndarray]:
+        h: list[np.ndarray] = []
+        for q in points:
+            while len(h) >= 2 and lp2d.cross(h[-1] - h[-2], q - h[-2]) <= 0:
+                h.pop()
+            h.append(q)
+        return h
+
+    lower = half(P)
+    upper = half(P[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _nearest_on_faces(poly: np.ndarray, q: np.ndarray, max_normal_x: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Nearest point to ``q`` on the edges of a convex CCW polygon whose outward normal has
+    ``n_x <= max_normal_x`` (the faces facing backward), and that normal; ``None`` if none."""
+    n = len(poly)
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
+    for i in range(n):
+        a, b = poly[i], poly[(i + 1) % n]
+        e = b - a
+        L = float(np.hypot(e[0], e[1]))
+        if L <= 0:
+            continue
+        out = np.array([e[1], -e[0]]) / L
+        if out[0] > max_normal_x:
+            continue
+        t = min(max(float((q - a) @ e) / (L * L), 0.0), 1.0)
+        c = a + t * e
+        d = float(np.hypot(*(q - c)))
+        if best is None or d < best[0]:
+            best = (d, c, out)
+    return None if best is None else (best[1], best[2])
+
+
+def _nearest_boundary(poly: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Nearest point of the boundary of a convex CCW polygon to ``q``, the outward normal
+    there (pointing from the set toward outside), and whether ``q`` is inside."""
+    n = len(poly)
+    best_d = math.inf
+    best_p = poly[0]
+    best_n = np.array([1.0, 0.0])
+    inside = True
+    for i in range(n):
+        a, b = poly[i], poly[(i + 1) % n]
+        e = b - a
+        L = float(np.hypot(e[0], e[1]))
+        if L <= 0:
+            continue
+        out = np.array([e[1], -e[0]]) / L  # outward for CCW
+        if float(out @ (q - a)) > 0:
+            inside = False
+        t = min(max(float((q - a) @ e) / (L * L), 0.0), 1.0)
+        c = a + t * e
+        d = float(np.hypot(*(q - c)))
+        if d < best_d:
+            best_d, best_p, best_n = d, c, out
+    if not inside and best_d > 1e-12:
+        best_n = (q - best_p) / best_d
+    return best_p, best_n, inside
+
+
+class OrcaDrive:
+    """ORCA-Drive (Algorithm 1). See the module docstring.
+
+    Args:
+        config: an :class:`OrcaDriveConfig` (defaults: Table II).
+    """
+
+    name = "orca-drive"
+
+    def __init__(self, config: OrcaDriveConfig | None = None, **overrides: Any) -> None:
+        cfg = config if config is not None else OrcaDriveConfig()
+        if overrides:
+            known = set(OrcaDriveConfig.__dataclass_fields__)
+            unknown = set(overrides) - known
+            if unknown:
+                raise InvalidInputError(f"OrcaDrive: unknown config keys {sorted(unknown)}; expected some of {sorted(known)}")
+            from dataclasses import replace
+
+            cfg = replace(cfg, **overrides)
+        self.config = cfg
+        self._reached_target = False
+
+    # ------------------------------------------------------------------ helpers
+    def _lr(self) -> float:
+        return self.config.length_m / 2
+
+    def _speed_range(self, v: float) -> tuple[float, float]:
+        c = self.config
+        dv = c.actuators.accel_max_mps2 * c.period_s
+        dvn = -c.actuators.accel_min_mps2 * c.period_s
+        lo = max(c.speed_min_mps, v - dvn)
+        hi = min(c.speed_max_mps, v + dv)
+        return lo, max(hi, lo)
+
+    def _heading_range(self, psi: float, v: float) -> tuple[float, float]:
+        c = self.config
+        beta_max = math.atan(0.5 * math.tan(c.actuators.steering_max_rad))
+        dpsi = max(v, 0.0) * math.sin(beta_max) / self._lr() * c.period_s
+        lo = max(-c.heading_max_rad, psi - dpsi)
+        hi = min(c.heading_max_rad, psi + dpsi)
+        if lo > hi:  # heading outside the bound: steer back as hard as possible
+            lo = hi = min(max(0.0, psi - dpsi), psi + dpsi)
+        return lo, hi
+
+    def _lane_speed(self, world: WorldState, lane: int) -> float:
+        """Expected speed in ``lane``: V_target if free ahead, else what its leader allows;
+        -1 if a vehicle is beside the ego there (not available now)."""
+        speed, blocker = self._lane_outlook(world, lane)
+        return -1.0 if blocker is not None else speed
+
+    def _lane_outlook(self, world: WorldState, lane: int) -> tuple[float, VehicleState | None]:
+        """(expected speed ahead in ``lane``, the vehicle beside the ego there or None)."""
+        c = self.config
+        ego = world.ego
+        yc = lane * c.lane_width_m
+        best = c.v_target_mps
+        blocker = None
+        for o in world.others:
+            if abs(o.y_m - yc) > c.lane_width_m / 2:
+                continue
+            dx = o.x_m - ego.x_m
+            if dx < -c.length_m - 3.0:
+                continue
+            if abs(dx) < c.length_m + 3.0 and lane != self._lane_of(ego.y_m):
+                blocker = o
+                continue
+            if dx >= 0:
+                gap = dx - 0.5 * (c.length_m + o.length_m)
+                slack = max(0.0, gap - o.speed_mps * 1.0 - 5.0)
+                best = min(best, o.speed_mps + slack / 4.0)
+        return best, blocker
+
+    def _lane_of(self, y_m: float) -> int:
+        c = self.config
+        return int(min(max(round(y_m / c.lane_width_m), 0), c.lanes - 1))
+
+    def reset(self) -> None:
+        """Start a new episode: the target lane is not reached yet."""
+        self._reached_target = False
+
+    @property
+    def reached_target(self) -> bool:
+        return bool(getattr(self, "_reached_target", False))
+
+    def _update_phase(self, world: WorldState) -> None:
+        c = self.config
+        if c.target_lane is None:
+            return
+        ego = world.ego
+        if abs(ego.y_m - c.target_lane * c.lane_width_m) < 0.5 and abs(ego.heading_rad) < 0.05:
+            self._reached_target = True
+
+    def preferred_lane(self, world: WorldState) -> int:
+        """The tactical choice among the current and adjacent lanes, by expected speed: until
+        the target lane is reached, another lane must promise 3 m/s more than the target lane;
+        afterwards 0.5 m/s more (overtaking, then back), the current lane keeping 0.5 m/s of
+        hysteresis."""
+        c = self.config
+        cur = self._lane_of(world.ego.y_m)
+        target = c.target_lane if c.target_lane is not None else cur
+        cands = {cur, max(cur - 1, 0), min(cur + 1, c.lanes - 1)}
+        penalty = 0.5 if self.reached_target else 3.0
+        score = {ln: self._lane_speed(world, ln) - (0.0 if ln == target else penalty) + (0.5 if ln == cur else 0.0) for ln in cands}
+        best = max(sorted(cands), key=lambda ln: score[ln])
+        if target in cands and score[target] >= score[best] - 1e-9:
+            return target
+        return best
+
+    def preferred_velocity(self, world: WorldState) -> np.ndarray:
+        """Toward the preferred lane's centre (lateral gain, clipped), at V_target."""
+        c = self.config
+        ego = world.ego
+        lane = self.preferred_lane(world)
+        vy = float(np.clip(c.lateral_gain_per_s * (lane * c.lane_width_m - ego.y_m), -c.lateral_speed_max_mps, c.lateral_speed_max_mps))
+        v_goal = c.v_target_mps
+        vx = math.sqrt(max(v_goal**2 - vy**2, 0.0))
+        return np.array([vx, vy])
+
+    def _other_band(self, ego: VehicleState, o: VehicleState) -> np.ndarray:
+        c = self.config
+        A = c.assumptions
+        lateral = c.lateral_band_lane_keeping_mps
+        if abs(o.heading_rad) > A.lane_change_heading_threshold_rad and math.copysign(1.0, o.heading_rad) == math.copysign(1.0, ego.y_m - o.y_m):
+            lateral = c.lateral_band_changing_mps
+        return np.array([max(A.accel_max_mps2, -A.accel_min_mps2) * c.period_s, lateral])
+
+    def orca_lines(self, world: WorldState) -> list[lp2d.Line]:
+        """The ORCA half-planes of every other vehicle within ``range_m`` (Alg. 1 lines 3-9)."""
+        c = self.config
+        ego = world.ego
+        va = ego.velocity
+        lines = []
+        for o in world.others:
+            p = np.array([o.x_m - ego.x_m, o.y_m - ego.y_m])
+            if abs(p[0]) > c.range_m:
+                continue
+            if abs(p[1]) > 1.5 * c.lane_width_m + c.width_m:
+                continue
+            hx = 0.5 * (c.length_m + o.length_m) + c.clearance_m
+            hy = 0.5 * (c.width_m + o.width_m) + c.clearance_m
+            vb = o.velocity
+            poly = _box_obstacle_polygon(p, hx, hy, self._other_band(ego, o), c.tau_s, s_max=20.0)
+            v_rel = va - vb
+            point, normal, inside = _nearest_boundary(poly, v_rel)
+            if p[0] > 0 and abs(p[1]) < hy and inside:
+                # a leader in the ego's lane: escape by slowing down (the backward faces),
+                # not by swerving into the next lane
+                face = _nearest_on_faces(poly, v_rel, -0.5)
+                if face is not None:
+                    point, normal = face
+            # permitted: normal . (v_A - (v_B + point)) >= 0
+            lines.append(lp2d.Line(vb + point, np.array([normal[1], -normal[0]])))
+            if p[0] > 0 and abs(p[1]) < 0.5 * (c.width_m + o.width_m) + 1.0:
+                lines.append(self._stopping_line(ego, o))
+        return lines
+
+    def _stopping_line(self, ego: VehicleState, o: VehicleState) -> lp2d.Line:
+        """RSS: the largest forward speed from which braking at ``-accel_min`` (after one
+        period) stops behind a leader braking at the assumptions' bound: ``v_x <= v_safe``."""
+        c = self.config
+        b = -c.actuators.accel_min_mps2
+        bl = -c.assumptions.accel_min_mps2
+        gap = (o.x_m - o.length_m / 2) - (ego.x_m + ego.length_m / 2) - c.clearance_m
+        room = gap + max(o.speed_mps, 0.0) ** 2 / (2 * bl)
+        rho = c.period_s
+        v_safe = -b * rho + math.sqrt(max((b * rho) ** 2 + 2 * b * max(room, 0.0), 0.0))
+        return lp2d.Line.from_halfplane([1.0, 0.0], v_safe)
+
+    def _own_lines(self, world: WorldState) -> tuple[list[lp2d.Line], float]:
+        """V_A (speed and heading ranges) and the road edges, as half-planes; the disc radius."""
+        c = self.config
+        ego = world.ego
+        v_lo, v_hi = self._speed_range(ego.speed_mps)
+        h_lo, h_hi = self._heading_range(ego.heading_rad, ego.speed_mps)
+        lines = []
+        # heading: v between the rays at h_lo and h_hi
+        lines.append(lp2d.Line(np.zeros(2), np.array([math.cos(h_lo), math.sin(h_lo)])))
+        lines.append(lp2d.Line(np.zeros(2), -np.array([math.cos(h_hi), math.sin(h_hi)])))
+        # minimum speed: along the mid heading, projection >= v_lo * cos(half span)
+        hm = 0.5 * (h_lo + h_hi)
+        u = np.array([math.cos(hm), math.sin(hm)])
+        lines.append(lp2d.Line.from_halfplane(-u, -v_lo * math.cos(0.5 * (h_hi - h_lo))))
+        # road: the centre's lateral position after one period stays inside the lanes
+        y_lo = -c.lane_width_m / 2 + c.width_m / 2 + c.road_margin_m
+        y_hi = (c.lanes - 0.5) * c.lane_width_m - c.width_m / 2 - c.road_margin_m
+        lines.append(lp2d.Line.from_halfplane([0.0, 1.0], (y_hi - ego.y_m) / c.period_s))
+        lines.append(lp2d.Line.from_halfplane([0.0, -1.0], (ego.y_m - y_lo) / c.period_s))
+        return lines, max(v_hi, 1e-3)
+
+    def _fallback(self, world: WorldState, orca: list[lp2d.Line], own: list[lp2d.Line]) -> np.ndarray:
+        """Alg. 1 lines 13-18: sample ``V_A`` (speed x heading grid); score
+        ``W_orca * sum_i min(d_i, 1) - W_current * |v - v_current|`` over the ORCA lines, the
+        road lines kept hard (a sample that leaves the road is taken only if all do, the
+        least-violating first)."""
+        c = self.config
+        ego = world.ego
+        v_lo, v_hi = self._speed_range(ego.speed_mps)
+        h_lo, h_hi = self._heading_range(ego.heading_rad, ego.speed_mps)
+        road = own[-2:]
+        sp = np.linspace(v_lo, v_hi, c.fallback_samples)
+        hs = np.linspace(h_lo, h_hi, c.fallback_samples)
+        V = (sp[:, None, None] * np.stack([np.cos(hs), np.sin(hs)], axis=-1)[None, :, :]).reshape(-1, 2)
+        def dist(lines: list[lp2d.Line]) -> np.ndarray:
+            if not lines:
+                return np.zeros((V.shape[0], 0))
+            P = np.array([ln.point for ln in lines])
+            D = np.array([ln.direction for ln in lines])
+            # signed distance into the permitted side: cross(d, v - p)
+            return D[None, :, 0] * (V[:, None, 1] - P[None, :, 1]) - D[None, :, 1] * (V[:, None, 0] - P[None, :, 0])
+        d_orca = dist(orca)
+        d_road = dist(road)
+        road_violation = np.maximum(-d_road, 0.0).sum(axis=1)
+        vc = ego.velocity
+        score = c.w_orca * np.minimum(d_orca, 1.0).sum(axis=1) - c.w_current * np.hypot(*(V - vc).T)
+        score = score - 1e6 * road_violation
+        return V[int(np.argmax(score))]
+
+    # ------------------------------------------------------------------ the controller
+    def track(self, world: WorldState, velocity: np.ndarray) -> tuple[float, float]:
+        """Tracking law: chosen velocity -> (accel_mps2, steering_rad), with the speed clipped
+        to ``V_A``'s range and the heading to the heading bound (what ``command_set`` relies on)."""
+        c = self.config
+        ego = world.ego
+        v_lo, v_hi = self._speed_range(ego.speed_mps)
+        speed = float(np.clip(np.hypot(*velocity), v_lo, v_hi))
+        heading = float(np.clip(math.atan2(velocity[1], velocity[0]) if np.hypot(*velocity) > 1e-9 else ego.heading_rad,
+                                -c.heading_max_rad, c.heading_max_rad))
+        act = c.actuators
+        accel = float(np.clip((speed - ego.speed_mps) / c.period_s, act.accel_min_mps2, act.accel_max_mps2))
+        steering = self._steering_for(heading, ego.heading_rad, ego.speed_mps)
+        return accel, steering
+
+    def _steering_for(self, heading_des: float, psi: float, v: float) -> float:
+        c = self.config
+        if v < 0.5:
+            return 0.0
+        beta_max = math.atan(0.5 * math.tan(c.actuators.steering_max_rad))
+        yaw = (heading_des - psi) / c.period_s
+        sb = float(np.clip(yaw * self._lr() / v, -math.sin(beta_max), math.sin(beta_max)))
+        beta = math.asin(sb)
+        delta = math.atan(2.0 * math.tan(beta))
+        return float(np.clip(delta, -c.actuators.steering_max_rad, c.actuators.steering_max_rad))
+
+    def decide(self, world: WorldState) -> OrcaDecision:
+        """One full decision with its intermediate sets (Algorithm 1)."""
+        if not isinstance(world, WorldState):
+            raise InvalidInputError(f"OrcaDrive.decide: expected a WorldState, got {type(world).__name__}")
+        self._update_phase(world)
+        orca = self.orca_lines(world)
+        own, radius = self._own_lines(world)
+        pref = self.preferred_velocity(world)
+        res = lp2d.solve(own + orca, radius, pref)
+        if res.feasible:
+            v, fb = res.velocity, False
+        else:
+            v, fb = self._fallback(world, orca, own), True
+        cmd = self.track(world, v)
+        return OrcaDecision(cmd, v, pref, orca, own, res.feasible, fb)
+
+    def command(self, world: WorldState) -> tuple[float, float]:
+        """(accel_mps2, steering_rad) for one world state."""
+        return self.decide(world).command
+
+    def command_set(self, world_set: WorldSet) -> Interval:
+        """A sound box over (accel_mps2, steering_rad) containing ``command(w)`` for every
+        world state ``w`` in ``world_set``.
+
+        Structural, not tight: it holds for any LP or fallback outcome, because the tracking
+        law clips the speed to ``[max(v_min, v - 5Δt), min(v_max, v + 5Δt)]`` and the heading
+        to ``±heading_max``. Acceleration: ``[max(a_min, (v_min - v_hi)/Δt), min(a_max,
+        (v_max - v_lo)/Δt)]``; steering: the image of the heading error range
+        ``[-h_max - psi_hi, h_max - psi_lo] / Δt`` through the (monotone) yaw-to-steering map
+        at the set's lowest speed, with 0 included when that speed is below 0.5 m/s.
+        """
+        if not isinstance(world_set, WorldSet):
+            raise InvalidInputError(f"OrcaDrive.command_set: expected a WorldSet, got {type(world_set).__name__}")
+        c = self.config
+        act = c.actuators
+        b = world_set.ego_set
+        v_lo, v_hi = max(float(b.lower[3]), 0.0), float(b.upper[3])
+        psi_lo, psi_hi = float(b.lower[2]), float(b.upper[2])
+        a_lo = max(act.accel_min_mps2, (max(c.speed_min_mps, v_lo - (-act.accel_min_mps2) * c.period_s) - v_hi) / c.period_s)
+        a_hi = min(act.accel_max_mps2, (min(c.speed_max_mps, v_hi + act.accel_max_mps2 * c.period_s) - v_lo) / c.period_s)
+        a_lo = min(a_lo, a_hi)
+        # steering: monotone in the heading error; the extremes over speed are at the lowest speed
+        cands = []
+        for v in (max(v_lo, 0.5), v_hi):
+            if v_hi < 0.5:
+                continue
+            cands.append(self._steering_for(-c.heading_max_rad, psi_hi, v))
+            cands.append(self._steering_for(c.heading_max_rad, psi_lo, v))
+        if v_lo < 0.5 or not cands:
+            cands.append(0.0)
+        s_lo, s_hi = min(cands), max(cands)
+        return Interval([a_lo, s_lo], [a_hi, s_hi])

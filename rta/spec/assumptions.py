@@ -1,0 +1,94 @@
+"""The declared model of the other vehicles. Every guarantee the toolkit states is
+conditional on it (see docs/assumptions.md).
+
+Defaults come from highway-env's IDM/MOBIL vehicles: ``IDMVehicle.act`` clips the
+acceleration to ``±ACC_MAX = ±6 m/s²``; speeds stay in ``[0, 40]`` m/s (``Vehicle.MAX_SPEED``;
+no reversing); lane keeping by ``steering_control`` keeps the centre near the lane centre,
+and a lane change is visible in the heading.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+from reach import OtherVehicleBounds
+from reach.errors import InvalidInputError, UnknownOptionError
+
+__all__ = ["Assumptions"]
+
+
+@dataclass(frozen=True)
+class Assumptions:
+    """Bounds on the behaviour of every other vehicle, and on measurement errors.
+
+    Attributes:
+        accel_min_mps2, accel_max_mps2: longitudinal acceleration (IDM: ±6).
+        speed_min_mps, speed_max_mps: speed range (no reversing: min 0).
+        heading_max_rad: |heading| of a lane-keeping vehicle over the horizon.
+        lane_change_heading_max_rad: |heading| of a vehicle that is changing lanes.
+        lane_tolerance_m: a lane-keeping vehicle's centre stays within this of its lane centre.
+        lane_change_heading_threshold_rad: a vehicle whose |heading| exceeds this (or whose
+            centre is off its lane centre by more than the tolerance) is taken to be changing
+            lanes, toward the side its heading points to; its band then spans both lanes.
+        position_error_m, heading_error_rad, speed_error_mps: measurement error bounds on
+            every vehicle's state (the world set's half-widths).
+    """
+
+    accel_min_mps2: float = -6.0
+    accel_max_mps2: float = 6.0
+    speed_min_mps: float = 0.0
+    speed_max_mps: float = 40.0
+    heading_max_rad: float = 0.2
+    lane_change_heading_max_rad: float = 0.5
+    lane_tolerance_m: float = 0.6
+    lane_change_heading_threshold_rad: float = 0.03
+    position_error_m: float = 0.0
+    heading_error_rad: float = 0.0
+    speed_error_mps: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise InvalidInputError(f"Assumptions: expected {f.name} a finite number, got {v!r}")
+        if not self.accel_min_mps2 <= 0 <= self.accel_max_mps2:
+            raise InvalidInputError(
+                f"Assumptions: expected accel_min <= 0 <= accel_max, got {self.accel_min_mps2}, {self.accel_max_mps2}"
+            )
+        if not 0 <= self.speed_min_mps <= self.speed_max_mps:
+            raise InvalidInputError(
+                f"Assumptions: expected 0 <= speed_min <= speed_max, got {self.speed_min_mps}, {self.speed_max_mps}"
+            )
+        for name in ("heading_max_rad", "lane_change_heading_max_rad"):
+            if not 0 <= getattr(self, name) < math.pi / 2:
+                raise InvalidInputError(f"Assumptions: expected 0 <= {name} < pi/2, got {getattr(self, name)}")
+        for name in ("lane_tolerance_m", "position_error_m", "heading_error_rad", "speed_error_mps"):
+            if getattr(self, name) < 0:
+                raise InvalidInputError(f"Assumptions: expected {name} >= 0, got {getattr(self, name)}")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Assumptions:
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise UnknownOptionError(
+                f"Assumptions.from_dict: unknown keys {sorted(unknown)}; expected some of {sorted(known)}"
+            )
+        return cls(**d)
+
+    def bounds_for(self, y_band: tuple[float, float] | None, changing_lanes: bool, length_m: float, width_m: float) -> OtherVehicleBounds:
+        """The reach-level bounds for one vehicle with centre band ``y_band``."""
+        h = self.lane_change_heading_max_rad if changing_lanes else self.heading_max_rad
+        return OtherVehicleBounds(
+            accel_min_mps2=self.accel_min_mps2,
+            accel_max_mps2=self.accel_max_mps2,
+            speed_min_mps=self.speed_min_mps,
+            speed_max_mps=self.speed_max_mps,
+            heading_max_rad=h,
+            y_min_m=None if y_band is None else y_band[0],
+            y_max_m=None if y_band is None else y_band[1],
+            length_m=length_m,
+            width_m=width_m,
+        )

@@ -1,0 +1,304 @@
+"""phi_safe: the safety specification, its responsibility rules, and its checks.
+
+The ego is responsible (after responsibility-sensitive safety) for:
+
+* **R1 road**: its footprint stays on the road (between the outer lane edges);
+* **R2 ahead and beside**: it keeps ``clearance_m`` from the predicted occupancy of every
+  vehicle whose front is not behind the ego's rear at the decision time (leaders and vehicles
+  beside it), predicted under :class:`~rta.spec.assumptions.Assumptions`;
+* **R3 cut-in**: when it enters a lane it did not occupy at the decision time, it keeps at
+  least the follower's safe distance from every vehicle behind it in that lane
+  (``v_f rho_f + v_f^2 / (2 b_f) - v_e^2 / (2 b_e)``, RSS with the follower's reaction time
+  and braking, the ego braking at most ``ego_brake_mps2``);
+* **R4 braking while followed**: it does not brake harder than ``ego_brake_mps2`` (the
+  actuator bound, which the controllers respect by construction).
+
+Vehicles behind the ego in a lane the ego already occupies are responsible for their own
+distance. Every guarantee is conditional on the assumptions; docs/assumptions.md has the whole
+list.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from reach import Flowpipe, clearance, ego_occupancy, other_vehicle_occupancy
+from reach.errors import InvalidInputError, UnknownOptionError
+from rta.spec.assumptions import Assumptions
+from rta.world import VehicleState, WorldSet, WorldState
+
+__all__ = ["SafetySpec", "Verdict", "Violation"]
+
+
+@dataclass(frozen=True)
+class Violation:
+    """The first violation of phi_safe found by a check.
+
+    Attributes:
+        step: the sub-step index (0 = the decision time).
+        time_s: its time relative to the decision.
+        vehicle: index into ``world.others`` (-1 for the road).
+        kind: ``"off-road"``, ``"clearance"`` or ``"cut-in"``.
+        gap_m: the gap lower bound found (negative: the road edge overshoot).
+        required_m: the gap the rule requires.
+    """
+
+    step: int
+    time_s: float
+    vehicle: int
+    kind: str
+    gap_m: float
+    required_m: float
+
+    def describe(self) -> str:
+        who = "road edge" if self.vehicle < 0 else f"vehicle {self.vehicle}"
+        return (
+            f"{self.kind} at sub-step {self.step} (t+{self.time_s:.2f} s) against {who}: "
+            f"gap {self.gap_m:.2f} m < required {self.required_m:.2f} m"
+        )
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The result of :meth:`SafetySpec.check`: ``ok`` iff no violation was found."""
+
+    ok: bool
+    violation: Violation | None = None
+    checked_vehicles: int = 0
+
+    def describe(self) -> str:
+        return "inside phi_safe" if self.ok or self.violation is None else self.violation.describe()
+
+
+@dataclass(frozen=True)
+class SafetySpec:
+    """phi_safe for a straight road of ``lanes`` lanes of ``lane_width_m`` (centres at
+    ``y = i * lane_width_m``).
+
+    Attributes:
+        lanes, lane_width_m: the road.
+        clearance_m: rule R2's gap.
+        ego_brake_mps2: the ego's guaranteed braking (rules R3, R4; the safe following gap).
+        reaction_s: the ego's response time used in the safe following gap (one policy period).
+        follower_reaction_s, follower_brake_mps2: rule R3's follower model.
+        leader_brake_mps2: the hardest braking of a leader (the assumptions' bound).
+    """
+
+    lanes: int = 3
+    lane_width_m: float = 4.0
+    clearance_m: float = 0.5
+    ego_brake_mps2: float = 5.0
+    reaction_s: float = 0.5
+    follower_reaction_s: float = 0.5
+    follower_brake_mps2: float = 5.0
+    leader_brake_mps2: float = 6.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.lanes, bool) or not isinstance(self.lanes, int) or self.lanes < 1:
+            raise InvalidInputError(f"SafetySpec: expected lanes an int >= 1, got {self.lanes!r}")
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name != "lanes" and (not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0):
+                raise InvalidInputError(f"SafetySpec: expected {f.name} finite and >= 0, got {v!r}")
+        if self.ego_brake_mps2 <= 0 or self.follower_brake_mps2 <= 0 or self.leader_brake_mps2 <= 0:
+            raise InvalidInputError("SafetySpec: expected positive braking bounds")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SafetySpec:
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise UnknownOptionError(f"SafetySpec.from_dict: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
+        return cls(**d)
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def road_y_min_m(self) -> float:
+        return -self.lane_width_m / 2
+
+    @property
+    def road_y_max_m(self) -> float:
+        return (self.lanes - 0.5) * self.lane_width_m
+
+    def lane_center(self, lane: int) -> float:
+        return lane * self.lane_width_m
+
+    def lane_of(self, y_m: float) -> int:
+        return int(min(max(round(y_m / self.lane_width_m), 0), self.lanes - 1))
+
+    def safe_following_gap_m(self, v_follower_mps: float, v_leader_mps: float, *, reaction_s: float | None = None,
+                             follower_brake_mps2: float | None = None, leader_brake_mps2: float | None = None) -> float:
+        """RSS longitudinal safe distance (rear of the leader to front of the follower):
+        ``max(0, v_f rho + v_f^2 / (2 b_f) - v_l^2 / (2 b_l))``."""
+        rho = self.reaction_s if reaction_s is None else reaction_s
+        bf = self.ego_brake_mps2 if follower_brake_mps2 is None else follower_brake_mps2
+        bl = self.leader_brake_mps2 if leader_brake_mps2 is None else leader_brake_mps2
+        vf, vl = max(v_follower_mps, 0.0), max(v_leader_mps, 0.0)
+        return max(0.0, vf * rho + vf * vf / (2 * bf) - vl * vl / (2 * bl))
+
+    def follower_gap_required_m(self, v_follower_mps: float, v_ego_mps: float) -> float:
+        """Rule R3: the gap a follower needs behind the ego (the ego braking at its bound)."""
+        return self.safe_following_gap_m(
+            v_follower_mps, v_ego_mps, reaction_s=self.follower_reaction_s,
+            follower_brake_mps2=self.follower_brake_mps2, leader_brake_mps2=self.ego_brake_mps2,
+        )
+
+    def y_band(self, other: VehicleState, assumptions: Assumptions) -> tuple[tuple[float, float], bool]:
+        """The band of ``other``'s centre over the horizon, and whether it is changing lanes."""
+        lane = self.lane_of(other.y_m)
+        c = self.lane_center(lane)
+        tol = assumptions.lane_tolerance_m + assumptions.position_error_m
+        off = other.y_m - c
+        changing = abs(other.heading_rad) > assumptions.lane_change_heading_threshold_rad or abs(off) > assumptions.lane_tolerance_m
+        lo, hi = c - tol, c + tol
+        if changing:
+            direction = other.heading_rad if abs(other.heading_rad) > assumptions.lane_change_heading_threshold_rad else off
+            tgt = self.lane_of(c + math.copysign(self.lane_width_m, direction))
+            ct = self.lane_center(tgt)
+            lo, hi = min(lo, ct - tol), max(hi, ct + tol)
+        lo = min(lo, other.y_m - assumptions.position_error_m)
+        hi = max(hi, other.y_m + assumptions.position_error_m)
+        return (lo, hi), changing
+
+    # ------------------------------------------------------------------ point checks
+    def _footprint_gap(self, a: VehicleState, b: VehicleState) -> float:
+        """Exact distance between two footprints (0 if they intersect)."""
+        from shapely.geometry import Polygon
+
+        return float(Polygon(a.corners()).distance(Polygon(b.corners())))
+
+    def explain(self, world: WorldState) -> Verdict:
+        """phi_safe for one world state: R1 (footprint on the road), no overlap with any
+        vehicle, and R2's clearance to every vehicle not behind the ego."""
+        if not isinstance(world, WorldState):
+            raise InvalidInputError(f"SafetySpec.explain: expected a WorldState, got {type(world).__name__}")
+        ego = world.ego
+        ys = ego.corners()[:, 1]
+        if ys.min() < self.road_y_min_m or ys.max() > self.road_y_max_m:
+            over = max(self.road_y_min_m - ys.min(), ys.max() - self.road_y_max_m)
+            return Verdict(False, Violation(0, 0.0, -1, "off-road", -float(over), 0.0))
+        rear = ego.x_m - ego.length_m / 2
+        reach_r = 0.5 * math.hypot(ego.length_m, ego.width_m)
+        n = 0
+        for i, o in enumerate(world.others):
+            if math.hypot(o.x_m - ego.x_m, o.y_m - ego.y_m) > reach_r + 0.5 * math.hypot(o.length_m, o.width_m) + self.clearance_m:
+                continue
+            n += 1
+            gap = self._footprint_gap(ego, o)
+            responsible = o.x_m + o.length_m / 2 > rear
+            need = self.clearance_m if responsible else 0.0
+            if gap <= 0.0 or (responsible and gap < need):
+                return Verdict(False, Violation(0, 0.0, i, "clearance", gap, need), n)
+        return Verdict(True, None, n)
+
+    def is_safe(self, world: WorldState) -> bool:
+        """Whether one world state is in phi_safe (see :meth:`explain`)."""
+        return self.explain(world).ok
+
+    def initial_state_ok(self, world: WorldState) -> Verdict:
+        """Theorem 1's condition (1) for a scenario's initial state, by the spec's own rules:
+        in phi_safe, and every leader in a lane the ego occupies at the RSS safe following
+        gap (so that braking at ``ego_brake_mps2`` avoids it whatever it does within the
+        assumptions)."""
+        v = self.explain(world)
+        if not v.ok:
+            return v
+        ego = world.ego
+        ego_lanes = self._lanes_covered(ego.y_m - ego.width_m / 2, ego.y_m + ego.width_m / 2)
+        for i, o in enumerate(world.others):
+            if o.x_m <= ego.x_m:
+                continue
+            if not (self._lanes_covered(o.y_m - o.width_m / 2, o.y_m + o.width_m / 2) & ego_lanes):
+                continue
+            gap = (o.x_m - o.length_m / 2) - (ego.x_m + ego.length_m / 2)
+            need = self.safe_following_gap_m(ego.speed_mps, o.speed_mps) + self.clearance_m
+            if gap < need:
+                return Verdict(False, Violation(0, 0.0, i, "clearance", gap, need), v.checked_vehicles)
+        return v
+
+    def _lanes_covered(self, y_lo: float, y_hi: float) -> set[int]:
+        w = self.lane_width_m
+        lo = math.floor((y_lo + w / 2) / w)
+        hi = math.floor((y_hi + w / 2) / w - 1e-12)
+        return {i for i in range(lo, hi + 1) if 0 <= i < self.lanes}
+
+    # ------------------------------------------------------------------ set check
+    def check(self, ego_flowpipe: Flowpipe, world_set: WorldSet | WorldState, assumptions: Assumptions | None = None) -> Verdict:
+        """Whether every ego set of ``ego_flowpipe`` stays in phi_safe at every sub-step,
+        against the other vehicles' occupancies predicted from ``world_set`` under
+        ``assumptions``. Sound under the assumptions: a ``True`` verdict means no run of the
+        flowpipe's model violates R1-R3 at a sub-step. Returns the first violation (sub-step,
+        vehicle, kind) otherwise.
+        """
+        if not isinstance(ego_flowpipe, Flowpipe):
+            raise InvalidInputError(f"SafetySpec.check: expected a reach.Flowpipe, got {type(ego_flowpipe).__name__}")
+        if isinstance(world_set, WorldState):
+            world_set = WorldSet.around(world_set)
+        if not isinstance(world_set, WorldSet):
+            raise InvalidInputError(f"SafetySpec.check: expected a WorldSet or WorldState, got {type(world_set).__name__}")
+        A = assumptions if assumptions is not None else Assumptions()
+        world = world_set.nominal
+        ego = world.ego
+        times = ego_flowpipe.times_s
+        occs = [ego_occupancy(S, ego.length_m, ego.width_m) for S in ego_flowpipe.step_sets]
+        hulls = [o.interval_hull() for o in occs]
+        # R1: the road
+        for j, h in enumerate(hulls):
+            if h.lower[1] < self.road_y_min_m or h.upper[1] > self.road_y_max_m:
+                # the hull is exact in y for a zonotope: its y-support
+                over = max(self.road_y_min_m - h.lower[1], h.upper[1] - self.road_y_max_m)
+                return Verdict(False, Violation(j, float(times[j]), -1, "off-road", -float(over), 0.0))
+        all_lo = np.min([h.lower for h in hulls], axis=0)
+        all_hi = np.max([h.upper for h in hulls], axis=0)
+        ego_rear0 = float(world_set.ego_set.lower[0]) - ego.length_m / 2
+        ego_lanes0 = self._lanes_covered(float(hulls[0].lower[1]), float(hulls[0].upper[1]))
+        n = 0
+        pe = max(world_set.position_error_m, A.position_error_m)
+        se = max(world_set.speed_error_mps, A.speed_error_mps)
+        for i, (o, box) in enumerate(zip(world.others, world_set.other_sets, strict=True)):
+            band, changing = self.y_band(o, A)
+            b = A.bounds_for(band, changing, o.length_m, o.width_m)
+            heading = float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
+            o_occ = other_vehicle_occupancy([o.x_m, o.y_m, heading, o.speed_mps], b, times,
+                                            position_error_m=pe, speed_error_mps=se)
+            front0 = float(box.upper[0]) + o.length_m / 2
+            if front0 > ego_rear0:
+                # R2: ahead or beside (skipped when its occupancy never comes within the
+                # clearance of the ego's, in x: then no sub-step can violate)
+                o_lo = min(ob.lower[0] for ob in o_occ)
+                o_hi = max(ob.upper[0] for ob in o_occ)
+                if o_lo - all_hi[0] > self.clearance_m or all_lo[0] - o_hi > self.clearance_m:
+                    continue
+                n += 1
+                for j in range(len(occs)):
+                    ob = o_occ[j]
+                    h = hulls[j]
+                    if (ob.lower[0] - h.upper[0] > self.clearance_m or h.lower[0] - ob.upper[0] > self.clearance_m
+                            or ob.lower[1] - h.upper[1] > self.clearance_m or h.lower[1] - ob.upper[1] > self.clearance_m):
+                        continue
+                    gap = clearance(occs[j], ob).gap_lower_bound_m
+                    if gap < self.clearance_m:
+                        return Verdict(False, Violation(j, float(times[j]), i, "clearance", gap, self.clearance_m), n)
+            else:
+                # R3: the ego entering this follower's lane
+                f_lanes = self._lanes_covered(band[0] - o.width_m / 2, band[1] + o.width_m / 2)
+                if f_lanes & ego_lanes0:
+                    continue
+                n += 1
+                for j, h in enumerate(hulls):
+                    if not (f_lanes & self._lanes_covered(float(h.lower[1]), float(h.upper[1]))):
+                        continue
+                    S = ego_flowpipe.step_sets[j].interval_hull()
+                    v_e_min = max(float(S.lower[3]), 0.0)
+                    v_f = o.speed_mps + se
+                    front_f = o.x_m + pe + o.length_m / 2 + v_f * float(times[j])
+                    gap = float(h.lower[0]) - front_f
+                    need = self.follower_gap_required_m(v_f, v_e_min)
+                    if gap < need:
+                        return Verdict(False, Violation(j, float(times[j]), i, "cut-in", gap, need), n)
+        return Verdict(True, None, n)
+
