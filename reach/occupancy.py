@@ -182,7 +182,9 @@ def other_vehicle_reach(
     lo_s, hi_s = _travel_bounds(max(float(s[3]) + ve, 0.0), bounds, t)
     s_lo = np.minimum(lo_f, lo_s)
     s_hi = np.maximum(hi_f, hi_s)
-    dy = np.minimum(np.maximum(s_hi, 0.0) * math.sin(h), bounds.lateral_speed_max_mps * t)
+    dy = np.maximum(s_hi, 0.0) * math.sin(h)
+    if math.isfinite(bounds.lateral_speed_max_mps):
+        dy = np.minimum(dy, bounds.lateral_speed_max_mps * t)
     out = []
     for i in range(t.shape[0]):
         x_lo = s[0] + min(s_lo[i] * math.cos(h), s_lo[i]) - pe

@@ -1,7 +1,53 @@
-"""rta: controllers, safety spec, mode manager, runtime monitor and highway-env adapter.
+"""rta: the world state, the safety specification, the controllers, the highway-env adapter
+and the evaluation of the Simplex-Drive runtime-assurance architecture.
 
-Only :mod:`rta.cli` exists so far (the console script); the rest is built on ``reach``
-by the issues that follow it.
+Public names (``highway_env`` is imported only when ``make_env`` is first used):
+
+* :func:`make_env` — the Table II scenario (``rta.highway``);
+* :class:`WorldState`, :class:`VehicleState`, :class:`WorldSet` — what the monitor reads;
+* :class:`Assumptions`, :class:`SafetySpec`, :class:`Verdict` — phi_safe and its premises;
+* :class:`OrcaDrive` — the baseline controller (Algorithm 1); :class:`ActuatorLimits`,
+  ``DUMMY_SLOW`` / ``DUMMY_AGGRESSIVE`` — the paper's constant ACs.
 """
 
-__all__: list[str] = []
+from __future__ import annotations
+
+from typing import Any
+
+from rta.controllers import (
+    DUMMY_AGGRESSIVE,
+    DUMMY_SLOW,
+    ActuatorLimits,
+    ConstantController,
+    Controller,
+    OrcaDrive,
+    OrcaDriveConfig,
+)
+from rta.spec import Assumptions, SafetySpec, Verdict, Violation
+from rta.world import VehicleState, WorldSet, WorldState
+
+__all__ = [
+    "make_env",
+    "WorldState",
+    "VehicleState",
+    "WorldSet",
+    "Assumptions",
+    "SafetySpec",
+    "Verdict",
+    "Violation",
+    "OrcaDrive",
+    "OrcaDriveConfig",
+    "Controller",
+    "ActuatorLimits",
+    "ConstantController",
+    "DUMMY_SLOW",
+    "DUMMY_AGGRESSIVE",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "make_env":
+        from rta.highway.scenario import make_env
+
+        return make_env
+    raise AttributeError(f"module 'rta' has no attribute {name!r}")

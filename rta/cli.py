@@ -6,6 +6,9 @@ them. Available now:
 * ``simplex-drive reach-demo [--out DIR] [--periods K] [--samples N]``: a flowpipe of the
   highway-env bicycle with sampled trajectories of highway-env's own vehicle drawn over it
   (PNG + JSON), and the escape count (zero for a sound set).
+* ``simplex-drive evaluate --controller NAME --density D --episodes N --seed S [--json PATH]
+  [--workers W]``: seeded episodes (seeds S, S+1, ...) of the Table II scenario; prints the
+  metrics and writes them with every episode's record.
 """
 
 from __future__ import annotations
@@ -66,6 +69,25 @@ def _reach_demo(args: argparse.Namespace) -> int:
     return 0 if escapes == 0 else 1
 
 
+def _evaluate(args: argparse.Namespace) -> int:
+    from rta.evaluation import CONTROLLERS, evaluate
+
+    if args.controller not in CONTROLLERS:
+        print(f"simplex-drive evaluate: unknown controller {args.controller!r}; expected one of {sorted(CONTROLLERS)}", file=sys.stderr)
+        return 2
+    if args.episodes < 1 or args.density <= 0:
+        print("simplex-drive evaluate: expected --episodes >= 1 and --density > 0", file=sys.stderr)
+        return 2
+    out = evaluate(args.controller, args.density, args.episodes, args.seed, workers=args.workers, max_steps=args.max_steps)
+    m = out["metrics"]
+    print(json.dumps({"controller": args.controller, "density": args.density, "metrics": m}, indent=2))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
+        print(f"wrote {args.json}")
+    return 0 if m.get("failed_episodes", 0) == 0 else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="simplex-drive", description="Runtime safety assurance toolkit for highway-env driving policies.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -75,6 +97,15 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--samples", type=int, default=300, help="sampled trajectories")
     rd.add_argument("--seed", type=int, default=0)
     rd.set_defaults(func=_reach_demo)
+    ev = sub.add_parser("evaluate", help="seeded episodes of the Table II scenario with one controller")
+    ev.add_argument("--controller", default="orca-drive", help="orca-drive, dummy-slow, dummy-aggressive")
+    ev.add_argument("--density", type=float, default=1.5)
+    ev.add_argument("--episodes", type=int, default=5)
+    ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--workers", type=int, default=1)
+    ev.add_argument("--max-steps", type=int, default=200)
+    ev.add_argument("--json", default=None, help="write metrics and per-episode records here")
+    ev.set_defaults(func=_evaluate)
     return ap
 
 

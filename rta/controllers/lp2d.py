@@ -27,6 +27,7 @@ from reach.errors import InvalidInputError
 __all__ = ["Line", "LPResult", "solve", "solve_on_line", "least_violation", "cross"]
 
 EPS = 1e-10
+PARALLEL_EPS = 1e-6
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> float:
@@ -56,7 +57,7 @@ class Line:
         object.__setattr__(self, "direction", d / n)
 
     @classmethod
-    def from_halfplane(cls, normal: Sequence[float], offset: float) -> Line:
+    def from_halfplane(cls, normal: Sequence[float] | np.ndarray, offset: float) -> Line:
         """The half-plane ``normal . v <= offset`` as a directed line."""
         n = np.asarray(normal, dtype=float)
         nn = float(np.hypot(n[0], n[1]))
@@ -114,7 +115,7 @@ def solve_on_line(lines: Sequence[Line], i: int, radius: float, v_opt: np.ndarra
     return p + t * d
 
 
-def solve(lines: Sequence[Line], radius: float, v_opt: Sequence[float], direction_opt: bool = False) -> LPResult:
+def solve(lines: Sequence[Line], radius: float, v_opt: Sequence[float] | np.ndarray, direction_opt: bool = False) -> LPResult:
     """The permitted velocity nearest ``v_opt`` with ``|v| <= radius`` (linearProgram2).
 
     With ``direction_opt``, ``v_opt`` is a unit direction to maximise instead.
@@ -151,7 +152,7 @@ def least_violation(lines: Sequence[Line], radius: float, start: Sequence[float]
             for j in range(i):
                 lj = lines[j]
                 det = cross(li.direction, lj.direction)
-                if abs(det) <= EPS:
+                if abs(det) <= PARALLEL_EPS:  # (near-)parallel: the intersection is ill-conditioned
                     if float(li.direction @ lj.direction) > 0:
                         continue  # same direction: j is implied
                     point = 0.5 * (li.point + lj.point)
@@ -166,5 +167,8 @@ def least_violation(lines: Sequence[Line], radius: float, start: Sequence[float]
             if r.feasible:
                 result = r.velocity
             distance = li.violation(result)
+    r = float(np.hypot(result[0], result[1]))
+    if r > radius:  # rounding on ill-conditioned intersections: back onto the disc
+        result = result * (radius / r)
     worst = max((ln.violation(result) for ln in lines), default=0.0)
     return result, max(worst, 0.0)

@@ -231,8 +231,8 @@ class SafetySpec:
         """Whether every ego set of ``ego_flowpipe`` stays in phi_safe at every sub-step,
         against the other vehicles' occupancies predicted from ``world_set`` under
         ``assumptions``. Sound under the assumptions: a ``True`` verdict means no run of the
-        flowpipe's model violates R1-R3 at a sub-step. Returns the first violation (sub-step,
-        vehicle, kind) otherwise.
+        flowpipe's model violates R1-R3 at a sub-step. Returns the earliest violation
+        (sub-step, vehicle, kind) otherwise.
         """
         if not isinstance(ego_flowpipe, Flowpipe):
             raise InvalidInputError(f"SafetySpec.check: expected a reach.Flowpipe, got {type(ego_flowpipe).__name__}")
@@ -246,12 +246,14 @@ class SafetySpec:
         times = ego_flowpipe.times_s
         occs = [ego_occupancy(S, ego.length_m, ego.width_m) for S in ego_flowpipe.step_sets]
         hulls = [o.interval_hull() for o in occs]
-        # R1: the road
+        # R1: the road (the interval hull is exact in y: the y-support of the occupancy)
+        first: Violation | None = None
         for j, h in enumerate(hulls):
             if h.lower[1] < self.road_y_min_m or h.upper[1] > self.road_y_max_m:
-                # the hull is exact in y for a zonotope: its y-support
                 over = max(self.road_y_min_m - h.lower[1], h.upper[1] - self.road_y_max_m)
-                return Verdict(False, Violation(j, float(times[j]), -1, "off-road", -float(over), 0.0))
+                first = Violation(j, float(times[j]), -1, "off-road", -float(over), 0.0)
+                break
+        horizon = first.step if first is not None else len(occs)
         all_lo = np.min([h.lower for h in hulls], axis=0)
         all_hi = np.max([h.upper for h in hulls], axis=0)
         ego_rear0 = float(world_set.ego_set.lower[0]) - ego.length_m / 2
@@ -274,7 +276,7 @@ class SafetySpec:
                 if o_lo - all_hi[0] > self.clearance_m or all_lo[0] - o_hi > self.clearance_m:
                     continue
                 n += 1
-                for j in range(len(occs)):
+                for j in range(horizon):
                     ob = o_occ[j]
                     h = hulls[j]
                     if (ob.lower[0] - h.upper[0] > self.clearance_m or h.lower[0] - ob.upper[0] > self.clearance_m
@@ -282,14 +284,17 @@ class SafetySpec:
                         continue
                     gap = clearance(occs[j], ob).gap_lower_bound_m
                     if gap < self.clearance_m:
-                        return Verdict(False, Violation(j, float(times[j]), i, "clearance", gap, self.clearance_m), n)
+                        first = Violation(j, float(times[j]), i, "clearance", gap, self.clearance_m)
+                        horizon = j
+                        break
             else:
                 # R3: the ego entering this follower's lane
                 f_lanes = self._lanes_covered(band[0] - o.width_m / 2, band[1] + o.width_m / 2)
                 if f_lanes & ego_lanes0:
                     continue
                 n += 1
-                for j, h in enumerate(hulls):
+                for j in range(horizon):
+                    h = hulls[j]
                     if not (f_lanes & self._lanes_covered(float(h.lower[1]), float(h.upper[1]))):
                         continue
                     S = ego_flowpipe.step_sets[j].interval_hull()
@@ -299,6 +304,10 @@ class SafetySpec:
                     gap = float(h.lower[0]) - front_f
                     need = self.follower_gap_required_m(v_f, v_e_min)
                     if gap < need:
-                        return Verdict(False, Violation(j, float(times[j]), i, "cut-in", gap, need), n)
+                        first = Violation(j, float(times[j]), i, "cut-in", gap, need)
+                        horizon = j
+                        break
+        if first is not None:
+            return Verdict(False, first, n)
         return Verdict(True, None, n)
 

@@ -1,0 +1,282 @@
+"""Episodes and metrics of the Table I evaluation, defined once.
+
+Per episode (:class:`EpisodeRecord`), on the Table II scenario (``rta.make_env``):
+
+* ``reached_target_lane``: at some step the ego's centre is inside the target lane
+  (``|y - y_target| < lane_width / 2``) with its heading aligned (``|heading| < 0.1 rad``);
+* ``collided``: the ego crashed (highway-env's ``crashed``), whoever caused it;
+  ``ego_caused``: the vehicle it hit was not behind it (its front ahead of the ego's rear)
+  at the step before, and was not changing lanes toward the ego — the spec's
+  responsibility rules R2/R3 applied to the collision;
+* ``avg_speed_mps``: the ego's mean speed over the steps;
+* ``min_distance_m`` / ``avg_min_distance_m``: the centre-to-centre distance to the nearest
+  other vehicle (as the paper), its minimum over the episode and its mean over the steps;
+  ``min_gap_m`` / ``avg_min_gap_m``: the same for the footprint gap;
+* ``decision_ms``: the controller's time per decision (median and 99th percentile).
+
+Aggregates (:func:`aggregate`): rates over episodes, and the means over episodes of the
+per-episode figures (the paper averages its 50 runs). No episode is dropped: one that raised
+is recorded with its error and counted as failed in every rate.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from reach.errors import InvalidInputError
+from rta.controllers.base import ActuatorLimits
+from rta.world import WorldState
+
+__all__ = ["EpisodeRecord", "run_episode", "aggregate", "CONTROLLERS", "make_controller"]
+
+
+@dataclass
+class EpisodeRecord:
+    controller: str
+    density: float
+    seed: int
+    steps: int = 0
+    collided: bool = False
+    ego_caused: bool = False
+    collision_step: int | None = None
+    reached_target_lane: bool = False
+    target_lane_step: int | None = None
+    avg_speed_mps: float = float("nan")
+    min_distance_m: float = float("nan")
+    avg_min_distance_m: float = float("nan")
+    min_gap_m: float = float("nan")
+    avg_min_gap_m: float = float("nan")
+    decision_ms_median: float = float("nan")
+    decision_ms_p99: float = float("nan")
+    env_step_ms_median: float = float("nan")
+    fallback_steps: int = 0
+    bc_active_ratio: float | None = None
+    switches: int | None = None
+    error: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        for k, v in list(d.items()):
+            if isinstance(v, float) and not math.isfinite(v):
+                d[k] = None
+        return d
+
+
+def _footprint_gap(a: Any, b: Any) -> float:
+    from shapely.geometry import Polygon
+
+    return float(Polygon(a.corners()).distance(Polygon(b.corners())))
+
+
+def _nearest(world: WorldState) -> tuple[float, float]:
+    ego = world.ego
+    if not world.others:
+        return math.inf, math.inf
+    d = np.array([math.hypot(o.x_m - ego.x_m, o.y_m - ego.y_m) for o in world.others])
+    i = int(np.argmin(d))
+    near = np.argsort(d)[:3]
+    gap = min(_footprint_gap(ego, world.others[j]) for j in near)
+    return float(d[i]), gap
+
+
+def _ego_caused(before: WorldState, after_env: Any, threshold_rad: float = 0.03) -> tuple[bool, int | None]:
+    """Which vehicle the ego hit, and whether the ego is responsible (R2/R3)."""
+    ego = before.ego
+    base = after_env.unwrapped
+    crashed = [i for i, v in enumerate(v for v in base.road.vehicles if v is not base.vehicle) if v.crashed]
+    if not crashed:
+        return True, None
+    i = min(crashed, key=lambda j: math.hypot(before.others[j].x_m - ego.x_m, before.others[j].y_m - ego.y_m))
+    o = before.others[i]
+    behind = o.x_m + o.length_m / 2 <= ego.x_m - ego.length_m / 2
+    cutting_in = abs(o.heading_rad) > threshold_rad and math.copysign(1.0, o.heading_rad) == math.copysign(1.0, ego.y_m - o.y_m)
+    return (not behind and not cutting_in), i
+
+
+def run_episode(
+    controller: Any,
+    density: float,
+    seed: int,
+    *,
+    max_steps: int = 200,
+    env_overrides: dict[str, Any] | None = None,
+    step_hook: Callable[[int, WorldState, Any], None] | None = None,
+) -> EpisodeRecord:
+    """Run one seeded episode of the Table II scenario with ``controller`` driving.
+
+    ``controller`` has ``command(world) -> (accel_mps2, steering_rad)``; optional ``reset()``
+    is called first; optional ``decide(world)`` returning an object with ``command`` and
+    ``used_fallback`` is preferred (to count fallback steps).
+    """
+    from rta.highway import make_env
+
+    name = getattr(controller, "name", type(controller).__name__)
+    rec = EpisodeRecord(controller=name, density=float(density), seed=int(seed))
+    limits = ActuatorLimits()
+    try:
+        env = make_env(density, seed=seed, **(env_overrides or {}))
+        if hasattr(controller, "reset"):
+            controller.reset()
+        cfg = env.unwrapped.config
+        target = cfg.get("target_lane", 1)
+        lane_w = 4.0
+        speeds, dists, gaps, dec_ms, env_ms = [], [], [], [], []
+        world = WorldState.from_env(env)
+        for k in range(max_steps):
+            t0 = time.perf_counter()
+            if hasattr(controller, "decide"):
+                dec = controller.decide(world)
+                cmd = dec.command
+                rec.fallback_steps += int(bool(getattr(dec, "used_fallback", False)))
+            else:
+                cmd = controller.command(world)
+            dec_ms.append(1e3 * (time.perf_counter() - t0))
+            action = limits.to_action(*cmd)
+            t1 = time.perf_counter()
+            _, _, terminated, truncated, _ = env.step(action)
+            env_ms.append(1e3 * (time.perf_counter() - t1))
+            new_world = WorldState.from_env(env)
+            ego = new_world.ego
+            speeds.append(ego.speed_mps)
+            d, g = _nearest(new_world)
+            dists.append(d)
+            gaps.append(g)
+            if not rec.reached_target_lane and abs(ego.y_m - target * lane_w) < lane_w / 2 and abs(ego.heading_rad) < 0.1:
+                rec.reached_target_lane = True
+                rec.target_lane_step = k + 1
+            if step_hook is not None:
+                step_hook(k, world, cmd)
+            if env.unwrapped.vehicle.crashed:
+                rec.collided = True
+                rec.collision_step = k + 1
+                rec.ego_caused, other = _ego_caused(world, env)
+                rec.extra["collided_with"] = other
+            world = new_world
+            rec.steps = k + 1
+            if terminated or truncated:
+                break
+        rec.avg_speed_mps = float(np.mean(speeds)) if speeds else float("nan")
+        fin = [x for x in dists if math.isfinite(x)]
+        fing = [x for x in gaps if math.isfinite(x)]
+        rec.min_distance_m = float(min(fin)) if fin else float("nan")
+        rec.avg_min_distance_m = float(np.mean(fin)) if fin else float("nan")
+        rec.min_gap_m = float(min(fing)) if fing else float("nan")
+        rec.avg_min_gap_m = float(np.mean(fing)) if fing else float("nan")
+        rec.decision_ms_median = float(np.median(dec_ms))
+        rec.decision_ms_p99 = float(np.percentile(dec_ms, 99))
+        rec.env_step_ms_median = float(np.median(env_ms))
+        rec.extra["decision_ms_all"] = [round(x, 4) for x in dec_ms]
+        env.close()
+    except Exception as exc:  # recorded, never dropped
+        rec.error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"
+    return rec
+
+
+def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
+    """Table I's metrics over episodes (failed episodes count as failures in the rates)."""
+    n = len(records)
+    if n == 0:
+        return {"episodes": 0}
+    ok = [r for r in records if r.error is None]
+
+    def mean(attr: str) -> float | None:
+        vals = [getattr(r, attr) for r in ok if getattr(r, attr) is not None and math.isfinite(getattr(r, attr))]
+        return float(np.mean(vals)) if vals else None
+
+    all_ms = [x for r in ok for x in r.extra.get("decision_ms_all", [])]
+    out: dict[str, Any] = {
+        "episodes": n,
+        "failed_episodes": n - len(ok),
+        "target_lane_rate": sum(r.reached_target_lane for r in ok) / n,
+        "collision_rate": sum(r.collided for r in ok) / n,
+        "ego_caused_collision_rate": sum(r.collided and r.ego_caused for r in ok) / n,
+        "avg_speed_mps": mean("avg_speed_mps"),
+        "min_distance_m": mean("min_distance_m"),
+        "avg_min_distance_m": mean("avg_min_distance_m"),
+        "min_gap_m": mean("min_gap_m"),
+        "avg_min_gap_m": mean("avg_min_gap_m"),
+        "decision_ms_median": float(np.median(all_ms)) if all_ms else None,
+        "decision_ms_p99": float(np.percentile(all_ms, 99)) if all_ms else None,
+        "env_step_ms_median": mean("env_step_ms_median"),
+        "fallback_step_share": (sum(r.fallback_steps for r in ok) / max(sum(r.steps for r in ok), 1)),
+    }
+    sw = [r.switches for r in ok if r.switches is not None]
+    bc = [r.bc_active_ratio for r in ok if r.bc_active_ratio is not None]
+    if sw:
+        out["switches_per_episode"] = float(np.mean(sw))
+    if bc:
+        out["bc_active_ratio"] = float(np.mean(bc))
+    return out
+
+
+def _orca() -> Any:
+    from rta.controllers import OrcaDrive
+
+    return OrcaDrive()
+
+
+def _dummy_slow() -> Any:
+    from rta.controllers import DUMMY_SLOW
+
+    return DUMMY_SLOW
+
+
+def _dummy_aggressive() -> Any:
+    from rta.controllers import DUMMY_AGGRESSIVE
+
+    return DUMMY_AGGRESSIVE
+
+
+CONTROLLERS: dict[str, Callable[[], Any]] = {
+    "orca-drive": _orca,
+    "dummy-slow": _dummy_slow,
+    "dummy-aggressive": _dummy_aggressive,
+}
+
+
+def make_controller(name: str) -> Any:
+    if name not in CONTROLLERS:
+        raise InvalidInputError(f"make_controller: expected one of {sorted(CONTROLLERS)}, got {name!r}")
+    return CONTROLLERS[name]()
+
+
+def _run_one(args: tuple[str, float, int, int]) -> dict[str, Any]:
+    name, density, seed, max_steps = args
+    return run_episode(make_controller(name), density, seed, max_steps=max_steps).to_dict()
+
+
+def evaluate(name: str, density: float, episodes: int, seed: int = 0, *, workers: int = 1, max_steps: int = 200,
+             progress: bool = True) -> dict[str, Any]:
+    """``episodes`` seeded episodes (seeds ``seed, seed+1, ...``) of controller ``name``."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
+    jobs = [(name, float(density), seed + i, max_steps) for i in range(episodes)]
+    results: list[dict[str, Any]] = []
+    bar = tqdm(total=len(jobs), desc=f"{name} density {density}", disable=not progress, unit="ep")
+    if workers <= 1:
+        for j in jobs:
+            results.append(_run_one(j))
+            bar.update(1)
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            for r in ex.map(_run_one, jobs):
+                results.append(r)
+                bar.update(1)
+    bar.close()
+    recs = [EpisodeRecord(**{k: (v if v is not None or k in ("collision_step", "target_lane_step", "bc_active_ratio", "switches", "error") else float("nan")) for k, v in r.items()}) for r in results]
+    per_episode = []
+    for r in results:
+        r = dict(r)
+        r["extra"] = {k: v for k, v in r.get("extra", {}).items() if k != "decision_ms_all"}
+        per_episode.append(r)
+    return {"controller": name, "density": float(density), "seed": seed, "metrics": aggregate(recs), "per_episode": per_episode}

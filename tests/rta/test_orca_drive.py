@@ -1,0 +1,75 @@
+"""ORCA-Drive: its commands, its sound command_set, and its behaviour on known situations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rta.controllers import ActuatorLimits, OrcaDrive
+from rta.world import VehicleState, WorldSet, WorldState
+
+CTL = OrcaDrive()
+LIM = ActuatorLimits()
+
+
+@st.composite
+def world_sets(draw: st.DrawFn) -> WorldSet:
+    ego = VehicleState(0.0, draw(st.sampled_from([0.0, 4.0, 8.0])) + draw(st.floats(-0.5, 0.5)), draw(st.floats(-0.15, 0.15)), draw(st.floats(0.0, 20.0)))
+    others = []
+    for _ in range(draw(st.integers(0, 5))):
+        others.append(VehicleState(draw(st.floats(-40, 60)), draw(st.sampled_from([0.0, 4.0, 8.0])), 0.0, draw(st.floats(0.0, 25.0))))
+    w = WorldState(ego, tuple(o for o in others if abs(o.x_m) > 6 or abs(o.y_m - ego.y_m) > 3))
+    return WorldSet.around(w, position_m=draw(st.floats(0.0, 1.0)), heading_rad=draw(st.floats(0.0, 0.05)), speed_mps=draw(st.floats(0.0, 1.0)))
+
+
+@settings(max_examples=8)
+@given(world_sets(), st.integers(0, 10_000))
+def test_command_set_contains_sampled_commands(ws: WorldSet, seed: int) -> None:
+    box = CTL.command_set(ws)
+    rng = np.random.default_rng(seed)
+    escapes = 0
+    for _ in range(1000 if len(ws.nominal.others) <= 2 else 300):
+        w = ws.sample(rng)
+        a, s = CTL.command(w)
+        escapes += int(not box.contains_point([a, s], tol=1e-9))
+    assert escapes == 0
+
+
+@given(world_sets())
+def test_commands_inside_the_actuator_box(ws: WorldSet) -> None:
+    a, s = CTL.command(ws.nominal)
+    assert LIM.contains(a, s)
+
+
+def test_brakes_behind_a_stopped_car() -> None:
+    w = WorldState(VehicleState(0, 0, 0, 20), (VehicleState(45, 0, 0, 0.0), VehicleState(0, 4, 0, 20.0), VehicleState(10, 4, 0, 20.0)))
+    a, _ = CTL.command(w)
+    assert a <= -4.9
+
+
+def test_keeps_speed_on_an_open_road_in_the_target_lane() -> None:
+    w = WorldState(VehicleState(0, 4, 0, 20))
+    a, s = CTL.command(w)
+    assert abs(a) < 1e-9 and abs(s) < 1e-9
+
+
+def test_moves_toward_the_target_lane() -> None:
+    w = WorldState(VehicleState(0, 0, 0, 20))
+    _, s = CTL.command(w)
+    assert s > 0  # lane 0 -> lane 1 is +y
+
+
+def test_reads_rear_vehicles() -> None:
+    """A fast car behind in the target lane forbids the lane change that an empty road allows."""
+    free = WorldState(VehicleState(0, 0, 0, 20))
+    busy = WorldState(VehicleState(0, 0, 0, 20), (VehicleState(-8, 4, 0, 30.0),))
+    assert CTL.decide(free).velocity[1] > 0.5
+    assert CTL.decide(busy).velocity[1] < CTL.decide(free).velocity[1]
+
+
+def test_to_action_round_trip() -> None:
+    for a, s in [(-5, -math.pi / 6), (0, 0), (2.5, 0.1), (5, math.pi / 6)]:
+        assert np.allclose(LIM.from_action(LIM.to_action(a, s)), (a, s))

@@ -1,0 +1,100 @@
+"""phi_safe: the point check against highway-env's own collision detection, and the set check
+on hand-built cases whose answer is known."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from highway_env import utils as hutils
+from hypothesis import given
+from hypothesis import strategies as st
+
+from reach import BicycleParams, Interval, reach_bicycle
+from rta.spec import Assumptions, SafetySpec
+from rta.world import VehicleState, WorldSet, WorldState
+
+SPEC0 = SafetySpec(clearance_m=0.0)
+
+
+def polygon(v: VehicleState) -> np.ndarray:
+    c = v.corners()
+    return np.vstack([c, c[:1]])
+
+
+@st.composite
+def close_pairs(draw: st.DrawFn) -> WorldState:
+    ego = VehicleState(0.0, draw(st.floats(0.0, 8.0)), draw(st.floats(-0.3, 0.3)), 20.0)
+    other = VehicleState(draw(st.floats(-8, 8)), ego.y_m + draw(st.floats(-4, 4)), draw(st.floats(-0.5, 0.5)), 15.0)
+    return WorldState(ego, (other,))
+
+
+@given(close_pairs())
+def test_point_check_agrees_with_highway_env_collisions(w: WorldState) -> None:
+    intersecting, _, _ = hutils.are_polygons_intersecting(polygon(w.ego), polygon(w.others[0]), np.zeros(2), np.zeros(2))
+    verdict = SPEC0.explain(w)
+    if verdict.violation is not None and verdict.violation.kind == "off-road":
+        return
+    assert verdict.ok == (not intersecting)
+
+
+def test_point_check_off_road() -> None:
+    w = WorldState(VehicleState(0.0, 9.5, 0.0, 20.0))
+    v = SafetySpec().explain(w)
+    assert not v.ok and v.violation.kind == "off-road"
+
+
+def test_clearance_applies_ahead_not_behind() -> None:
+    spec = SafetySpec(clearance_m=1.0)
+    ahead = WorldState(VehicleState(0, 0, 0, 20), (VehicleState(5.5, 0, 0, 15),))
+    behind = WorldState(VehicleState(0, 0, 0, 20), (VehicleState(-5.5, 0, 0, 15),))
+    assert not spec.is_safe(ahead)  # 0.5 m gap to a leader < 1 m
+    assert spec.is_safe(behind)  # the follower is responsible for its gap
+
+
+def flowpipe(state, accel, steer, periods=4):
+    init = Interval.from_center_radius(state, [0.05, 0.05, 0.005, 0.05])
+    u = Interval([accel - 0.01, steer - 0.001], [accel + 0.01, steer + 0.001])
+    return reach_bicycle(init, u, periods, params=BicycleParams.table2())
+
+
+def test_check_stopped_car_ahead_is_a_clearance_violation() -> None:
+    w = WorldState(VehicleState(0, 0, 0, 20), (VehicleState(40.0, 0, 0, 0.0),))
+    fp = flowpipe([0, 0, 0, 20], 0.0, 0.0)
+    v = SafetySpec().check(fp, WorldSet.around(w), Assumptions())
+    assert not v.ok and v.violation.kind == "clearance" and v.violation.vehicle == 0
+    # at 20 m/s the ego covers 40 m - 5 m in 1.75 s: the violation is found before the end
+    assert v.violation.step < len(fp.step_sets) - 1
+
+
+def test_check_open_road_is_safe() -> None:
+    w = WorldState(VehicleState(0, 4, 0, 20), (VehicleState(120.0, 4, 0, 15.0), VehicleState(-60.0, 0, 0, 15.0)))
+    fp = flowpipe([0, 4, 0, 20], 0.0, 0.0)
+    assert SafetySpec().check(fp, WorldSet.around(w), Assumptions()).ok
+
+
+def test_check_off_road_when_steering_out() -> None:
+    w = WorldState(VehicleState(0, 8, 0, 20))
+    fp = flowpipe([0, 8, 0, 20], 0.0, 0.2)
+    v = SafetySpec().check(fp, WorldSet.around(w), Assumptions())
+    assert not v.ok and v.violation.kind == "off-road"
+
+
+def test_check_cut_in_in_front_of_a_fast_follower() -> None:
+    """Entering lane 1 just ahead of a follower at 25 m/s breaks rule R3."""
+    w = WorldState(VehicleState(0, 0, 0, 15), (VehicleState(-8.0, 4.0, 0, 25.0),))
+    fp = flowpipe([0, 0, 0, 15], 0.0, math.radians(6))
+    v = SafetySpec().check(fp, WorldSet.around(w), Assumptions())
+    assert not v.ok and v.violation.kind in ("cut-in", "clearance")
+
+
+def test_check_uses_the_assumption_model_of_the_leader() -> None:
+    """A leader 1.4 m ahead at the ego's speed: clear if it keeps its speed, a violation if
+    it may brake as the assumptions allow (6 m/s^2)."""
+    w = WorldState(VehicleState(0, 0, 0, 20), (VehicleState(6.4, 0, 0, 20.0),))
+    spec = SafetySpec(clearance_m=0.5)
+    fp = flowpipe([0, 0, 0, 20], 0.0, 0.0, periods=1)
+    assert spec.is_safe(w)
+    assert spec.check(fp, WorldSet.around(w), Assumptions(accel_min_mps2=0.0, accel_max_mps2=0.0)).ok
+    v = spec.check(fp, WorldSet.around(w), Assumptions())
+    assert not v.ok and v.violation.kind == "clearance" and v.violation.step > 0
