@@ -248,6 +248,15 @@ def make_controller(name: str) -> Any:
     return CONTROLLERS[name]()
 
 
+_OPTIONAL = ("collision_step", "target_lane_step", "bc_active_ratio", "switches", "error")
+
+
+def record_from_dict(d: dict[str, Any]) -> EpisodeRecord:
+    """Inverse of :meth:`EpisodeRecord.to_dict` (``None`` figures back to NaN)."""
+    kw: dict[str, Any] = {k: (v if v is not None or k in _OPTIONAL else float("nan")) for k, v in d.items()}
+    return EpisodeRecord(**kw)
+
+
 def _run_one(args: tuple[str, float, int, int]) -> dict[str, Any]:
     name, density, seed, max_steps = args
     return run_episode(make_controller(name), density, seed, max_steps=max_steps).to_dict()
@@ -273,7 +282,7 @@ def evaluate(name: str, density: float, episodes: int, seed: int = 0, *, workers
                 results.append(r)
                 bar.update(1)
     bar.close()
-    recs = [EpisodeRecord(**{k: (v if v is not None or k in ("collision_step", "target_lane_step", "bc_active_ratio", "switches", "error") else float("nan")) for k, v in r.items()}) for r in results]
+    recs = [record_from_dict(r) for r in results]
     per_episode = []
     for r in results:
         r = dict(r)

@@ -167,8 +167,8 @@ def least_violation(lines: Sequence[Line], radius: float, start: Sequence[float]
             if r.feasible:
                 result = r.velocity
             distance = li.violation(result)
-    r = float(np.hypot(result[0], result[1]))
-    if r > radius:  # rounding on ill-conditioned intersections: back onto the disc
-        result = result * (radius / r)
+    norm = float(np.hypot(result[0], result[1]))
+    if norm > radius:  # rounding on ill-conditioned intersections: back onto the disc
+        result = result * (radius / norm)
     worst = max((ln.violation(result) for ln in lines), default=0.0)
     return result, max(worst, 0.0)
