@@ -317,6 +317,19 @@ def _euler_substep(
     t1 = iabs_max(c_i) * P
     t2 = _neg_half_q(imul(v_i, s_i), Q)
     ry = (dt * (t2[0] - t1), dt * (t2[1] + t1))
+    # A second enclosure of the same remainders: the quadratic term with the Hessian at the
+    # centre, plus the third-order Lagrange remainder over the box
+    # (d3 v cos th: d_v th th = -cos th, d_th^3 = v sin th; d3 v sin th: -sin th, -v cos th).
+    # Both contain the remainder, so their intersection does.
+    R3 = rth * Q
+    cub_x = 0.5 * iabs_max(c_i) * rv * Q + iabs_max(imul(v_i, s_i)) * R3 / 6.0
+    qx = _neg_half_q((v * cth, v * cth), Q)
+    rx2 = (dt * (qx[0] - abs(sth) * P - cub_x), dt * (qx[1] + abs(sth) * P + cub_x))
+    cub_y = 0.5 * iabs_max(s_i) * rv * Q + iabs_max(imul(v_i, c_i)) * R3 / 6.0
+    qy = _neg_half_q((v * sth, v * sth), Q)
+    ry2 = (dt * (qy[0] - abs(cth) * P - cub_y), dt * (qy[1] + abs(cth) * P + cub_y))
+    rx = (max(rx[0], rx2[0]), min(rx[1], rx2[1]))
+    ry = (max(ry[0], ry2[0]), min(ry[1], ry2[1]))
     t1 = iabs_max(icos(b_i)) * rv * rb
     t2 = _neg_half_q(imul(v_i, isin(b_i)), rb * rb)
     k = dt / lr
