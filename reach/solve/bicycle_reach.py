@@ -64,6 +64,7 @@ _ABS_MARGIN = 1e-12
 # Scale of the Lagrange remainder. 1.0 is the sound method; the test-suite's canary (and the
 # mutation check) set it to 0.0 to show that the soundness tests catch its absence.
 _REMAINDER_SCALE = 1.0
+_TEMPLATE_GENERATORS = 3  # dominant generators of the middle piece in the merge template
 
 
 @dataclass(frozen=True)
@@ -587,7 +588,7 @@ def _merge_template(pieces: list[tuple[np.ndarray, np.ndarray]], order: float) -
     mid = pieces[len(pieces) // 2][1]
     if mid.shape[1]:
         nrm = np.linalg.norm(mid / scale[:, None], axis=0)
-        dirs += [mid[:, j] for j in np.argsort(-nrm)[:3]]
+        dirs += [mid[:, j] for j in np.argsort(-nrm)[:_TEMPLATE_GENERATORS]]
     Dn = np.array(dirs).T / scale[:, None]
     Dn = Dn[:, np.linalg.norm(Dn, axis=0) > 1e-12]
     Dn = Dn / np.linalg.norm(Dn, axis=0, keepdims=True)
