@@ -88,6 +88,19 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0 if m.get("failed_episodes", 0) == 0 else 1
 
 
+def _train(args: argparse.Namespace) -> int:
+    if args.algo != "ppo":
+        print(f"simplex-drive train: unknown algorithm {args.algo!r}; expected 'ppo'", file=sys.stderr)
+        return 2
+    from rta.learning.train import train_ppo
+
+    meta = train_ppo(args.timesteps, args.seed, args.out, resume=args.resume, n_envs=args.envs,
+                     checkpoint_every=args.checkpoint_every)
+    last = meta["curve"][-1] if meta["curve"] else {}
+    print(json.dumps({"timesteps": meta["timesteps"], "wall_s": meta["wall_s"], "last": last}, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="simplex-drive", description="Runtime safety assurance toolkit for highway-env driving policies.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -106,6 +119,15 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--max-steps", type=int, default=200)
     ev.add_argument("--json", default=None, help="write metrics and per-episode records here")
     ev.set_defaults(func=_evaluate)
+    tr = sub.add_parser("train", help="train the attention PPO (weights-only checkpoints, resumable)")
+    tr.add_argument("algo", help="ppo")
+    tr.add_argument("--timesteps", type=int, required=True, help="total timesteps (including those already trained)")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--out", required=True, help="checkpoint folder")
+    tr.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    tr.add_argument("--envs", type=int, default=2)
+    tr.add_argument("--checkpoint-every", type=int, default=10_000)
+    tr.set_defaults(func=_train)
     return ap
 
 

@@ -1,0 +1,83 @@
+"""The attention PPO as a controller: ``command(world) -> (accel_mps2, steering_rad)``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reach import Interval
+from reach.errors import InvalidInputError
+from rta.controllers.base import ActuatorLimits
+from rta.learning.obs import OBS_SHAPE, observe
+from rta.world import WorldSet, WorldState
+
+__all__ = ["AttentionPPO", "DEFAULT_WEIGHTS"]
+
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "data" / "attention_ppo.pt"
+
+
+class AttentionPPO:
+    """The paper's attention PPO (deterministic: the tanh of the policy mean).
+
+    Load with :meth:`load` (a weights-only ``state_dict`` file) or :meth:`load_default` (the
+    shipped weights). ``command_set`` is the actuator box for now (sound for any network; the
+    network bound is the next step).
+    """
+
+    name = "ppo"
+
+    def __init__(self, policy: Any, target_lane: int = 1, limits: ActuatorLimits | None = None) -> None:
+        self.policy = policy
+        self.target_lane = target_lane
+        self.limits = limits or ActuatorLimits()
+
+    @classmethod
+    def build_policy(cls) -> Any:
+        import gymnasium as gym
+        import torch
+
+        from rta.learning.network import AttentionPolicy
+
+        obs_space = gym.spaces.Box(-5.0, 5.0, shape=OBS_SHAPE, dtype=np.float32)
+        act_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        policy = AttentionPolicy(obs_space, act_space, lambda _: 3e-4)
+        policy.set_training_mode(False)
+        torch.set_num_threads(1)
+        return policy
+
+    @classmethod
+    def load(cls, path: str | Path, **kw: Any) -> AttentionPPO:
+        """From a weights-only ``state_dict`` (``policy.pt`` of a training checkpoint)."""
+        import torch
+
+        p = Path(path)
+        if p.is_dir():
+            p = p / "policy.pt"
+        if not p.exists():
+            raise InvalidInputError(f"AttentionPPO.load: expected a weights file, got {str(p)!r} (missing)")
+        policy = cls.build_policy()
+        state = torch.load(p, weights_only=True, map_location="cpu")
+        policy.load_state_dict(state)
+        return cls(policy, **kw)
+
+    @classmethod
+    def load_default(cls) -> AttentionPPO:
+        """The weights shipped in the package (``rta/data/attention_ppo.pt``)."""
+        return cls.load(DEFAULT_WEIGHTS)
+
+    def normalized_action(self, world: WorldState) -> np.ndarray:
+        import torch
+
+        obs = torch.as_tensor(observe(world, self.target_lane)[None])
+        with torch.no_grad():
+            action, _, _ = self.policy(obs, deterministic=True)
+        return np.asarray(action[0].numpy(), dtype=np.float64)
+
+    def command(self, world: WorldState) -> tuple[float, float]:
+        return self.limits.from_action(self.normalized_action(world))
+
+    def command_set(self, world_set: WorldSet) -> Interval:
+        """The actuator box (sound for any network output)."""
+        return self.limits.box()

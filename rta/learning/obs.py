@@ -1,0 +1,53 @@
+"""The attention-PPO's observation, computed from the full world state.
+
+The same function serves training (a wrapper replaces highway-env's observation with it) and
+deployment (``AttentionPPO.command(world)``), so the policy sees exactly what the monitor
+reads, and its set-valued bound can propagate the map.
+
+Rows: the ego first, then the ``N`` nearest other vehicles (centre distance, behind included),
+absent rows all zero. Features (``F = 7``):
+
+* ego:   ``[1, y / 8, (y - y_target) / 4, vx / 20, vy / 20, cos psi, sin psi]``
+* other: ``[1, dx / 100, dy / 8, dvx / 20, dvy / 20, cos psi_o, sin psi_o]`` (relative to the ego)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rta.world import WorldState
+
+__all__ = ["observe", "N_OTHERS", "N_FEATURES", "OBS_SHAPE"]
+
+N_OTHERS = 7
+N_FEATURES = 7
+OBS_SHAPE = (1 + N_OTHERS, N_FEATURES)
+LANE_W = 4.0
+RANGE_M = 100.0
+
+
+def observe(world: WorldState, target_lane: int = 1) -> np.ndarray:
+    """The observation array, shape ``OBS_SHAPE``, float32."""
+    ego = world.ego
+    out = np.zeros(OBS_SHAPE, dtype=np.float32)
+    c, s = math.cos(ego.heading_rad), math.sin(ego.heading_rad)
+    evx, evy = ego.speed_mps * c, ego.speed_mps * s
+    out[0] = [1.0, ego.y_m / 8.0, (ego.y_m - target_lane * LANE_W) / LANE_W, evx / 20.0, evy / 20.0, c, s]
+    if world.others:
+        d = np.array([math.hypot(o.x_m - ego.x_m, o.y_m - ego.y_m) for o in world.others])
+        order = [i for i in np.argsort(d, kind="stable") if d[i] <= RANGE_M][:N_OTHERS]
+        for row, i in enumerate(order, start=1):
+            o = world.others[i]
+            oc, os_ = math.cos(o.heading_rad), math.sin(o.heading_rad)
+            out[row] = [
+                1.0,
+                (o.x_m - ego.x_m) / RANGE_M,
+                (o.y_m - ego.y_m) / 8.0,
+                (o.speed_mps * oc - evx) / 20.0,
+                (o.speed_mps * os_ - evy) / 20.0,
+                oc,
+                os_,
+            ]
+    return np.clip(out, -5.0, 5.0)

@@ -1,0 +1,202 @@
+"""Training the attention PPO with stable-baselines3 on the Table II scenario.
+
+Reward (Table II; where the paper is ambiguous, the choice is written here):
+
+* ``r1 = +2`` once, when the ego first reaches the target lane (centre inside it, heading
+  within 0.1 rad);
+* ``r2 = -5`` on a collision (the episode then ends, as highway-env does);
+* ``lambda1 * |r3| / V_target`` with ``lambda1 = -0.2`` and ``r3 = v - V_target``
+  (``V_target = 20`` m/s): the speed error, normalised so that it is at most 0.2 per step;
+* ``lambda2 * r4`` with ``lambda2 = 0.2`` and ``r4 = cos(heading)``;
+* ``r5 = -2`` for every step in which the footprint crosses an outer road border.
+
+Training environment: the Table II scenario with the simulation cost cut where that does not
+change what the policy learns — 12 other vehicles instead of 24, no collision checks between
+other vehicles (the ego's are kept), 100 policy steps per episode, the density drawn from
+{1, 1.5, 2} at each reset. Evaluation uses the real scenario.
+
+Checkpoints are weights only: ``policy.pt`` (the policy's ``state_dict``), ``optimizer.pt``
+and ``meta.json`` (timesteps, seed, hyper-parameters, learning curve). Loading uses
+``torch.load(..., weights_only=True)``: no pickled code is ever executed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from rta.learning.obs import OBS_SHAPE, observe
+from rta.world import WorldState
+
+__all__ = ["TableIIRewardWrapper", "make_training_env", "train_ppo", "PPO_KWARGS", "REWARD"]
+
+REWARD = {"r1_target_lane": 2.0, "r2_collision": -5.0, "lambda1_speed_error": -0.2, "lambda2_heading": 0.2,
+          "r5_border": -2.0, "v_target_mps": 20.0}
+
+PPO_KWARGS: dict[str, Any] = {
+    "n_steps": 256,
+    "batch_size": 128,
+    "n_epochs": 5,
+    "learning_rate": 3e-4,
+    "gamma": 0.95,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+}
+
+
+class TableIIRewardWrapper(gym.Wrapper):
+    """The attention-PPO observation (:func:`observe`) and the Table II reward."""
+
+    def __init__(self, env: gym.Env, densities: tuple[float, ...] | None = None, fast: bool = False) -> None:
+        super().__init__(env)
+        self.observation_space = gym.spaces.Box(-5.0, 5.0, shape=OBS_SHAPE, dtype=np.float32)
+        self.densities = densities
+        self.fast = fast
+        self._arrived = False
+        self._rng = np.random.default_rng()
+
+    def _base(self) -> Any:
+        return self.env.unwrapped
+
+    def _world(self) -> WorldState:
+        return WorldState.from_env(self.env)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        if self.densities:
+            self._base().config["vehicles_density"] = float(self._rng.choice(self.densities))
+        _, info = self.env.reset(seed=seed, options=options)
+        if self.fast:
+            base = self._base()
+            for v in base.road.vehicles:
+                if v is not base.vehicle:
+                    v.check_collisions = False
+        self._arrived = False
+        return observe(self._world(), self._base().config.get("target_lane", 1)), info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        _, _, terminated, truncated, info = self.env.step(action)
+        w = self._world()
+        ego = w.ego
+        target = self._base().config.get("target_lane", 1)
+        r = 0.0
+        if not self._arrived and abs(ego.y_m - 4.0 * target) < 2.0 and abs(ego.heading_rad) < 0.1:
+            self._arrived = True
+            r += REWARD["r1_target_lane"]
+        if ego.crashed:
+            r += REWARD["r2_collision"]
+        r += REWARD["lambda1_speed_error"] * abs(ego.speed_mps - REWARD["v_target_mps"]) / REWARD["v_target_mps"]
+        r += REWARD["lambda2_heading"] * math.cos(ego.heading_rad)
+        ys = ego.corners()[:, 1]
+        lanes = self._base().config["lanes_count"]
+        if ys.min() < -2.0 or ys.max() > 4.0 * lanes - 2.0:
+            r += REWARD["r5_border"]
+        info = dict(info)
+        info["reached_target_lane"] = self._arrived
+        return observe(w, target), float(r), bool(terminated), bool(truncated), info
+
+
+def make_training_env(seed: int = 0) -> gym.Env:
+    from rta.highway import make_env
+
+    env = make_env(1.5, seed=seed, vehicles_count=12, duration=50)
+    return TableIIRewardWrapper(env, densities=(1.0, 1.5, 2.0), fast=True)
+
+
+def _env_fn(seed: int) -> Any:
+    def f() -> gym.Env:
+        from stable_baselines3.common.monitor import Monitor
+
+        env = Monitor(make_training_env(seed))
+        env.reset(seed=seed)
+        return env
+
+    return f
+
+
+def save_checkpoint(model: Any, out: Path, meta: dict[str, Any]) -> None:
+    import torch
+
+    out.mkdir(parents=True, exist_ok=True)
+    torch.save(model.policy.state_dict(), out / "policy.pt.tmp")
+    torch.save(model.policy.optimizer.state_dict(), out / "optimizer.pt.tmp")
+    (out / "policy.pt.tmp").replace(out / "policy.pt")
+    (out / "optimizer.pt.tmp").replace(out / "optimizer.pt")
+    (out / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
+
+
+def build_model(env: Any, seed: int) -> Any:
+    import torch
+    from stable_baselines3 import PPO
+
+    from rta.learning.network import AttentionPolicy
+
+    torch.set_num_threads(1)
+    return PPO(AttentionPolicy, env, seed=seed, device="cpu", verbose=0, **PPO_KWARGS)
+
+
+def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = False, n_envs: int = 2,
+              checkpoint_every: int = 10_000, progress: bool = True) -> dict[str, Any]:
+    """Train (or resume) the attention PPO; checkpoints every ``checkpoint_every`` steps."""
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from tqdm import tqdm
+
+    out_dir = Path(out)
+    venv = SubprocVecEnv([_env_fn(seed + i) for i in range(n_envs)]) if n_envs > 1 else DummyVecEnv([_env_fn(seed)])
+    model = build_model(venv, seed)
+    meta: dict[str, Any] = {"seed": seed, "timesteps": 0, "ppo": PPO_KWARGS, "reward": REWARD, "obs_shape": list(OBS_SHAPE),
+                            "curve": [], "wall_s": 0.0, "n_envs": n_envs}
+    if resume and (out_dir / "meta.json").exists():
+        meta = json.loads((out_dir / "meta.json").read_text())
+        model.policy.load_state_dict(torch.load(out_dir / "policy.pt", weights_only=True))
+        model.policy.optimizer.load_state_dict(torch.load(out_dir / "optimizer.pt", weights_only=True))
+        model.num_timesteps = int(meta["timesteps"])
+    start_steps = int(meta["timesteps"])
+    remaining = max(int(timesteps) - start_steps, 0)
+    t_start = time.perf_counter()
+    wall0 = float(meta.get("wall_s", 0.0))
+
+    class Progress(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.bar = tqdm(total=remaining, desc="ppo", unit="step", disable=not progress)
+            self.last_ckpt = start_steps
+            self.rewards: list[float] = []
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.training_env.num_envs)
+            for info in self.locals.get("infos", []):
+                ep = info.get("episode")
+                if ep is not None:
+                    self.rewards.append(float(ep["r"]))
+            if self.num_timesteps - self.last_ckpt >= checkpoint_every:
+                self._save()
+            return True
+
+        def _save(self) -> None:
+            self.last_ckpt = self.num_timesteps
+            if self.rewards:
+                meta["curve"].append({"timesteps": int(self.num_timesteps), "mean_episode_reward": float(np.mean(self.rewards[-50:])),
+                                      "episodes": len(self.rewards)})
+            meta["timesteps"] = int(self.num_timesteps)
+            meta["wall_s"] = wall0 + time.perf_counter() - t_start
+            save_checkpoint(model, out_dir, meta)
+
+        def _on_training_end(self) -> None:
+            self._save()
+            self.bar.close()
+
+    if remaining > 0:
+        model.learn(total_timesteps=remaining, callback=Progress(), reset_num_timesteps=False)
+    venv.close()
+    return meta

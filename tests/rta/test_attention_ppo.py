@@ -1,0 +1,65 @@
+"""The attention network: shapes, masking of absent vehicles, weights-only loading."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+import torch
+
+from rta.learning.controller import AttentionPPO
+from rta.learning.obs import OBS_SHAPE, observe
+from rta.world import VehicleState, WorldState
+
+
+@pytest.fixture(scope="module")
+def ppo() -> AttentionPPO:
+    torch.manual_seed(0)
+    return AttentionPPO(AttentionPPO.build_policy())
+
+
+def test_observation_shape_and_rows() -> None:
+    w = WorldState(VehicleState(0, 0, 0, 20), (VehicleState(-10, 4, 0, 15), VehicleState(30, 0, 0, 15)))
+    obs = observe(w)
+    assert obs.shape == OBS_SHAPE and obs.dtype == np.float32
+    assert obs[0, 0] == 1 and obs[1, 0] == 1 and obs[2, 0] == 1 and not obs[3:].any()
+    assert obs[1, 1] == pytest.approx(-0.1)  # the nearest first: the one behind
+
+
+def test_absent_vehicle_changes_nothing(ppo: AttentionPPO) -> None:
+    w = WorldState(VehicleState(0, 0, 0, 20), (VehicleState(20, 0, 0, 15),))
+    obs = torch.as_tensor(observe(w)[None])
+    garbage = obs.clone()
+    garbage[0, 3, 1:] = torch.tensor([0.3, -0.2, 0.5, 0.1, 0.9, 0.1])  # presence stays 0
+    f = ppo.policy.extract_features(obs, ppo.policy.features_extractor)
+    g = ppo.policy.extract_features(garbage, ppo.policy.features_extractor)
+    assert torch.allclose(f, g, atol=1e-6)
+    present = obs.clone()
+    present[0, 3] = torch.tensor([1.0, 0.3, -0.2, 0.5, 0.1, 0.9, 0.1])
+    h = ppo.policy.extract_features(present, ppo.policy.features_extractor)
+    assert not torch.allclose(f, h, atol=1e-6)
+
+
+def test_features_and_actions_shapes(ppo: AttentionPPO) -> None:
+    obs = torch.zeros((5, *OBS_SHAPE))
+    obs[:, 0, 0] = 1.0
+    f = ppo.policy.extract_features(obs, ppo.policy.features_extractor)
+    assert f.shape == (5, 256)
+    a, _, _ = ppo.policy(obs, deterministic=True)
+    assert a.shape == (5, 2) and torch.all(a.abs() <= 1.0)
+
+
+def test_weights_only_round_trip(tmp_path, ppo: AttentionPPO) -> None:
+    torch.save(ppo.policy.state_dict(), tmp_path / "policy.pt")
+    loaded = AttentionPPO.load(tmp_path / "policy.pt")
+    w = WorldState(VehicleState(0, 0, 0.05, 18), (VehicleState(25, 4, 0, 15),))
+    assert np.allclose(loaded.command(w), ppo.command(w))
+    # a file with pickled code is refused by the weights-only loader
+    class Evil:
+        def __reduce__(self):
+            return (print, ("executed",))
+
+    torch.save({"x": Evil()}, tmp_path / "evil.pt")
+    with pytest.raises(pickle.UnpicklingError):
+        AttentionPPO.load(tmp_path / "evil.pt")
