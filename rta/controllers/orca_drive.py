@@ -119,23 +119,32 @@ def _convex_hull(P: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
+def _edges(poly: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float, np.ndarray]]:
+    """Each edge of a convex CCW polygon: (start, edge vector, length, outward unit normal)."""
+    out = []
+    for i in range(len(poly)):
+        a = poly[i]
+        e = poly[(i + 1) % len(poly)] - a
+        L = float(np.hypot(e[0], e[1]))
+        if L > 0:
+            out.append((a, e, L, np.array([e[1], -e[0]]) / L))
+    return out
+
+
+def _closest_on_edge(q: np.ndarray, a: np.ndarray, e: np.ndarray, L: float) -> tuple[np.ndarray, float]:
+    t = min(max(float((q - a) @ e) / (L * L), 0.0), 1.0)
+    c = a + t * e
+    return c, float(np.hypot(*(q - c)))
+
+
 def _nearest_on_faces(poly: np.ndarray, q: np.ndarray, max_normal_x: float) -> tuple[np.ndarray, np.ndarray] | None:
     """Nearest point to ``q`` on the edges of a convex CCW polygon whose outward normal has
     ``n_x <= max_normal_x`` (the faces facing backward), and that normal; ``None`` if none."""
-    n = len(poly)
     best: tuple[float, np.ndarray, np.ndarray] | None = None
-    for i in range(n):
-        a, b = poly[i], poly[(i + 1) % n]
-        e = b - a
-        L = float(np.hypot(e[0], e[1]))
-        if L <= 0:
-            continue
-        out = np.array([e[1], -e[0]]) / L
+    for a, e, L, out in _edges(poly):
         if out[0] > max_normal_x:
             continue
-        t = min(max(float((q - a) @ e) / (L * L), 0.0), 1.0)
-        c = a + t * e
-        d = float(np.hypot(*(q - c)))
+        c, d = _closest_on_edge(q, a, e, L)
         if best is None or d < best[0]:
             best = (d, c, out)
     return None if best is None else (best[1], best[2])
@@ -144,23 +153,14 @@ def _nearest_on_faces(poly: np.ndarray, q: np.ndarray, max_normal_x: float) -> t
 def _nearest_boundary(poly: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
     """Nearest point of the boundary of a convex CCW polygon to ``q``, the outward normal
     there (pointing from the set toward outside), and whether ``q`` is inside."""
-    n = len(poly)
     best_d = math.inf
     best_p = poly[0]
     best_n = np.array([1.0, 0.0])
     inside = True
-    for i in range(n):
-        a, b = poly[i], poly[(i + 1) % n]
-        e = b - a
-        L = float(np.hypot(e[0], e[1]))
-        if L <= 0:
-            continue
-        out = np.array([e[1], -e[0]]) / L  # outward for CCW
+    for a, e, L, out in _edges(poly):
         if float(out @ (q - a)) > 0:
             inside = False
-        t = min(max(float((q - a) @ e) / (L * L), 0.0), 1.0)
-        c = a + t * e
-        d = float(np.hypot(*(q - c)))
+        c, d = _closest_on_edge(q, a, e, L)
         if d < best_d:
             best_d, best_p, best_n = d, c, out
     if not inside and best_d > 1e-12:
