@@ -70,15 +70,21 @@ def _reach_demo(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from rta.evaluation import CONTROLLERS, evaluate
+    from rta.evaluation import ADVANCED, CONTROLLERS, evaluate
 
-    if args.controller not in CONTROLLERS:
-        print(f"simplex-drive evaluate: unknown controller {args.controller!r}; expected one of {sorted(CONTROLLERS)}", file=sys.stderr)
+    name = args.controller
+    if name == "simplex":
+        if args.advanced not in ADVANCED:
+            print(f"simplex-drive evaluate: expected --advanced one of {list(ADVANCED)}, got {args.advanced!r}", file=sys.stderr)
+            return 2
+        name = f"simplex/{args.advanced}"
+    elif name not in CONTROLLERS:
+        print(f"simplex-drive evaluate: unknown controller {name!r}; expected one of {sorted(CONTROLLERS)} or simplex", file=sys.stderr)
         return 2
     if args.episodes < 1 or args.density <= 0:
         print("simplex-drive evaluate: expected --episodes >= 1 and --density > 0", file=sys.stderr)
         return 2
-    out = evaluate(args.controller, args.density, args.episodes, args.seed, workers=args.workers, max_steps=args.max_steps)
+    out = evaluate(name, args.density, args.episodes, args.seed, workers=args.workers, max_steps=args.max_steps)
     m = out["metrics"]
     print(json.dumps({"controller": args.controller, "density": args.density, "metrics": m}, indent=2))
     if args.json:
@@ -111,7 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--seed", type=int, default=0)
     rd.set_defaults(func=_reach_demo)
     ev = sub.add_parser("evaluate", help="seeded episodes of the Table II scenario with one controller")
-    ev.add_argument("--controller", default="orca-drive", help="orca-drive, dummy-slow, dummy-aggressive")
+    ev.add_argument("--controller", default="orca-drive", help="orca-drive, dummy-slow, dummy-aggressive, ppo, simplex")
+    ev.add_argument("--advanced", default="dummy-slow", help="with --controller simplex: the AC (dummy-slow, dummy-aggressive, ppo)")
     ev.add_argument("--density", type=float, default=1.5)
     ev.add_argument("--episodes", type=int, default=5)
     ev.add_argument("--seed", type=int, default=0)

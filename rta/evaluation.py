@@ -174,6 +174,10 @@ def run_episode(
         rec.decision_ms_p99 = float(np.percentile(dec_ms, 99))
         rec.env_step_ms_median = float(np.median(env_ms))
         rec.extra["decision_ms_all"] = [round(x, 4) for x in dec_ms]
+        if hasattr(controller, "summary"):
+            summ = controller.summary()
+            rec.bc_active_ratio = summ["bc_active_ratio"]
+            rec.switches = summ["switches"]
         env.close()
     except Exception as exc:  # recorded, never dropped
         rec.error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"
@@ -217,6 +221,33 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
     return out
 
 
+class SimplexController:
+    """The monitor as a controller (for ``run_episode``): counts modes and switches."""
+
+    def __init__(self, advanced: Any, horizon_periods: int = 4) -> None:
+        from rta.controllers import OrcaDrive
+        from rta.monitor import RuntimeMonitor
+
+        self.name = f"simplex/{getattr(advanced, 'name', 'ac')}"
+        self.monitor = RuntimeMonitor(advanced, OrcaDrive(), horizon_periods=horizon_periods)
+        self.modes: list[str] = []
+
+    def reset(self) -> None:
+        self.monitor.reset()
+        self.modes = []
+
+    def decide(self, world: WorldState) -> Any:
+        d = self.monitor.decide(world)
+        self.modes.append(d.mode.value)
+        d.used_fallback = False  # type: ignore[attr-defined]
+        return d
+
+    def summary(self) -> dict[str, Any]:
+        n = len(self.modes)
+        sw = sum(1 for a, b in zip(self.modes[:-1], self.modes[1:], strict=True) if a != b)
+        return {"bc_active_ratio": (self.modes.count("BC") / n) if n else None, "switches": sw}
+
+
 def _orca() -> Any:
     from rta.controllers import OrcaDrive
 
@@ -235,16 +266,30 @@ def _dummy_aggressive() -> Any:
     return DUMMY_AGGRESSIVE
 
 
+def _ppo() -> Any:
+    from rta.learning.controller import AttentionPPO
+
+    return AttentionPPO.load_default()
+
+
 CONTROLLERS: dict[str, Callable[[], Any]] = {
     "orca-drive": _orca,
     "dummy-slow": _dummy_slow,
     "dummy-aggressive": _dummy_aggressive,
+    "ppo": _ppo,
 }
+ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo")
 
 
 def make_controller(name: str) -> Any:
+    """A controller by name; ``simplex/<advanced>`` is the monitor with that AC."""
+    if name.startswith("simplex/"):
+        adv = name.split("/", 1)[1]
+        if adv not in ADVANCED:
+            raise InvalidInputError(f"make_controller: expected simplex/<one of {list(ADVANCED)}>, got {name!r}")
+        return SimplexController(CONTROLLERS[adv]())
     if name not in CONTROLLERS:
-        raise InvalidInputError(f"make_controller: expected one of {sorted(CONTROLLERS)}, got {name!r}")
+        raise InvalidInputError(f"make_controller: expected one of {sorted(CONTROLLERS)} or simplex/<ac>, got {name!r}")
     return CONTROLLERS[name]()
 
 

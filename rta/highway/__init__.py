@@ -2,5 +2,6 @@
 
 from rta.highway.adapter import check_continuous_action, world_from_env
 from rta.highway.scenario import TABLE2_CONFIG, TableIIHighwayEnv, make_env
+from rta.highway.shield import SimplexShield
 
-__all__ = ["make_env", "TableIIHighwayEnv", "TABLE2_CONFIG", "world_from_env", "check_continuous_action"]
+__all__ = ["make_env", "TableIIHighwayEnv", "TABLE2_CONFIG", "world_from_env", "check_continuous_action", "SimplexShield"]

@@ -1,0 +1,77 @@
+"""The Simplex shield: a gymnasium wrapper that puts the runtime monitor between an agent and
+a highway-env environment with ContinuousAction."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from reach.errors import InvalidInputError
+from rta.controllers.base import ActuatorLimits
+from rta.highway.adapter import check_continuous_action, world_from_env
+from rta.monitor import Decision, RuntimeMonitor
+from rta.spec import Assumptions, SafetySpec
+
+__all__ = ["SimplexShield", "ExternalProposal"]
+
+
+class ExternalProposal:
+    """An AC whose command is the agent's proposed action (set before each decision)."""
+
+    name = "external"
+
+    def __init__(self, limits: ActuatorLimits, inner: Any | None = None) -> None:
+        self.limits = limits
+        self.inner = inner
+        self.action: np.ndarray | None = None
+
+    def command(self, world: Any) -> tuple[float, float]:
+        if self.action is None:
+            if self.inner is None:
+                raise InvalidInputError("SimplexShield.step: expected a proposed action (no advanced controller given)")
+            return self.inner.command(world)
+        a = np.asarray(self.action, dtype=float).reshape(-1)
+        if a.shape != (2,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1.0 + 1e-9):
+            return (float("nan"), float("nan")) if not np.all(np.isfinite(a)) or a.shape != (2,) else (9e9, 9e9)
+        return self.limits.from_action(a)
+
+    def command_set(self, world_set: Any) -> Any:
+        if self.action is None and self.inner is not None:
+            return self.inner.command_set(world_set)
+        return self.limits.box()  # an external agent is a black box
+
+
+class SimplexShield(gym.Wrapper):
+    """``shield.step(proposed_action)``: the monitor decides whether the proposal (or, with
+    ``advanced`` and ``proposed_action=None``, the advanced controller's command) is applied,
+    or the baseline drives. ``info["rta"]`` holds the mode, the applied action, the reason and
+    the decision time."""
+
+    def __init__(self, env: gym.Env, baseline: Any, advanced: Any | None = None, spec: SafetySpec | None = None,
+                 assumptions: Assumptions | None = None, horizon_periods: int = 4) -> None:
+        super().__init__(env)
+        check_continuous_action(env)
+        at = env.unwrapped.action_type  # type: ignore[attr-defined]
+        self.limits = ActuatorLimits(float(at.acceleration_range[0]), float(at.acceleration_range[1]), float(at.steering_range[1]))
+        self.proposal = ExternalProposal(self.limits, advanced)
+        self.monitor = RuntimeMonitor(self.proposal, baseline, spec, assumptions, horizon_periods)
+        self.last_decision: Decision | None = None
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict]:
+        obs, info = self.env.reset(**kwargs)
+        self.monitor.reset()
+        return obs, info
+
+    def step(self, proposed_action: Any = None) -> tuple[Any, Any, bool, bool, dict]:
+        self.proposal.action = None if proposed_action is None else np.asarray(proposed_action, dtype=float)
+        world = world_from_env(self.env)
+        dec = self.monitor.decide(world)
+        self.last_decision = dec
+        action = self.limits.to_action(*dec.command)
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info = dict(info)
+        info["rta"] = {"mode": dec.mode.value, "applied_action": action.tolist(), "command": list(dec.command),
+                       "source": dec.source, "reason": dec.reason, "decision_ms": dec.decision_ms}
+        return obs, reward, terminated, truncated, info

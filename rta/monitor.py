@@ -1,0 +1,304 @@
+"""The runtime monitor: every Δt it decides who drives, with sets that justify the decision.
+
+The infinite-horizon conditions of Definition 1 are made finite with a *certified backup*
+maneuver ``BK`` (:class:`BrakeInLane`): full braking while keeping the lane, ending with one
+period whose deceleration brings the speed exactly to zero, then standing still. Under the
+assumptions (other vehicles never reverse and keep their lane bands; vehicles behind are
+responsible for their distance), a stopped ego in phi_safe stays in phi_safe, so
+``R(s, BK, ∞) ⊆ phi_safe`` holds when the reachable sets of ``BK`` from ``s`` stay in phi_safe
+until the speed set is ``{0}`` — a bounded horizon.
+
+For a state ``s`` and a first command ``u`` the monitor computes
+``R(R(s, u, Δt), BK, ∞)`` (one period of ``u`` from the measured-state set, then ``BK``, a
+closed-loop reachable set whose steering shares generators with the state set) and checks it
+against phi_safe: call this *u is recoverable at s*.
+
+* In AC mode: the AC is kept iff its proposal is not a fault, ``R(s_t, AC, kΔt) ⊆ phi_safe``
+  (first period the proposed command, later periods its ``command_set``: Eq. (1)), and the
+  proposal is recoverable (Definition 1 (1), (3)). Otherwise AC -> BC (Eq. (1)).
+* In BC mode: ``s_t ∈ phi_rec`` iff the AC's proposal passes the AC checks and
+  ``R(s_t, BK, ∞) ⊆ phi_safe`` (Definition 1 (2)); then BC -> AC. Otherwise the BC drives:
+  ORCA-Drive's command if it is recoverable, else the backup's own command.
+
+Every applied command is recoverable or is the backup's (which was certified by the previous
+decision), so ``R(s_t, BK, ∞) ⊆ phi_safe`` is an invariant of the closed loop: Theorem 1's
+condition (3) for the composite BC (ORCA-Drive guarded by BK).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from reach import BicycleParams, CorrelatedInputSet, Flowpipe, Interval, Zonotope, reach_bicycle
+from reach.errors import InvalidInputError
+from rta.controllers.base import ActuatorLimits
+from rta.mode_manager import Mode, Verdicts, next_mode
+from rta.spec import Assumptions, SafetySpec, Verdict
+from rta.world import WorldSet, WorldState
+
+__all__ = ["BrakeInLane", "RuntimeMonitor", "Decision"]
+
+
+@dataclass(frozen=True)
+class BrakeInLane:
+    """The certified backup ``BK``: ``a = -min(brake, v / Δt)`` (full braking, and in the last
+    period exactly the deceleration that stops at its end), steering ``δ = -k_psi psi``
+    (heading hold toward the road's direction).
+
+    Its set version (:meth:`input_set`) contains the concrete command of every state of the
+    set: the steering is linear in the heading (it shares the state set's generators); the
+    acceleration is ``-v / Δt`` (shared) when the whole speed set is under ``brake * Δt``,
+    exactly ``-brake`` when it is all above, and the interval between otherwise.
+    """
+
+    brake_mps2: float = 5.0
+    k_psi: float = 0.8
+    period_s: float = 0.5
+    limits: ActuatorLimits = field(default_factory=ActuatorLimits)
+
+    name = "brake-in-lane"
+
+    def command(self, world: WorldState) -> tuple[float, float]:
+        ego = world.ego
+        a = -min(self.brake_mps2, ego.speed_mps / self.period_s)
+        d = -self.k_psi * ego.heading_rad
+        return float(a), float(np.clip(d, -self.limits.steering_max_rad, self.limits.steering_max_rad))
+
+    def input_set(self, S: Zonotope) -> CorrelatedInputSet:
+        """The backup's commands over the state set ``S`` (sound, see the class docstring)."""
+        c, G = S.center, S.generators
+        p = G.shape[1]
+        rv = float(np.abs(G[3]).sum())
+        v_lo, v_hi = float(c[3]) - rv, float(c[3]) + rv
+        knee = self.brake_mps2 * self.period_s
+        cu = np.zeros(2)
+        Gu = np.zeros((2, p + 1))
+        if v_hi <= knee:
+            cu[0] = -c[3] / self.period_s
+            Gu[0, :p] = -G[3] / self.period_s
+        elif v_lo >= knee:
+            cu[0] = -self.brake_mps2
+        else:
+            hi = -v_lo / self.period_s
+            cu[0] = 0.5 * (-self.brake_mps2 + hi)
+            Gu[0, p] = 0.5 * (hi + self.brake_mps2)
+        cu[1] = -self.k_psi * c[2]
+        Gu[1, :p] = -self.k_psi * G[2]
+        return CorrelatedInputSet(Zonotope(cu, Gu), shared=p)
+
+
+@dataclass
+class Decision:
+    """One decision of the monitor.
+
+    Attributes:
+        mode: the mode for the coming period.
+        command: (accel_mps2, steering_rad) applied.
+        source: "ac", "orca-drive" or "backup".
+        reason: which check passed or failed, on which vehicle and sub-step.
+        verdicts: the mode manager's inputs.
+        ac_proposal: what the AC proposed (None if it faulted before answering).
+        ac_fault: the fault description, if any.
+        flowpipes: the reachable sets behind the decision ("ac_horizon", "ac_recovery",
+            "bc_recovery", "backup_from_state").
+        checks: the spec verdicts by name.
+        decision_ms: wall time of the decision.
+        world: the world state decided on (for replay).
+    """
+
+    mode: Mode
+    command: tuple[float, float]
+    source: str
+    reason: str
+    verdicts: Verdicts
+    ac_proposal: tuple[float, float] | None
+    ac_fault: str | None
+    flowpipes: dict[str, Flowpipe] = field(default_factory=dict, repr=False)
+    checks: dict[str, Verdict] = field(default_factory=dict, repr=False)
+    decision_ms: float = 0.0
+    world: WorldState | None = field(default=None, repr=False)
+
+
+class RuntimeMonitor:
+    """The Simplex-Drive monitor (see the module docstring).
+
+    Args:
+        advanced: the AC (``command(world)``, ``command_set(world_set)``).
+        baseline: the BC's proposer (ORCA-Drive).
+        spec, assumptions: phi_safe and the model of the other vehicles.
+        horizon_periods: k of Eq. (1).
+        ac_time_budget_s: an AC answer later than this is a fault.
+        params: the ego's bicycle (Table II actuators, speed range [0, 20] m/s).
+    """
+
+    def __init__(
+        self,
+        advanced: Any,
+        baseline: Any,
+        spec: SafetySpec | None = None,
+        assumptions: Assumptions | None = None,
+        horizon_periods: int = 4,
+        *,
+        ac_time_budget_s: float = 0.1,
+        params: BicycleParams | None = None,
+        backup: BrakeInLane | None = None,
+    ) -> None:
+        if isinstance(horizon_periods, bool) or not isinstance(horizon_periods, int) or horizon_periods < 1:
+            raise InvalidInputError(f"RuntimeMonitor: expected horizon_periods an int >= 1, got {horizon_periods!r}")
+        self.advanced = advanced
+        self.baseline = baseline
+        self.spec = spec or SafetySpec()
+        self.assumptions = assumptions or Assumptions()
+        self.k = horizon_periods
+        self.ac_time_budget_s = ac_time_budget_s
+        self.params = params or BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
+        self.backup = backup or BrakeInLane()
+        self.limits = ActuatorLimits(steering_max_rad=self.params.steering_max_rad)
+        self.mode = Mode.BC
+        self.history: list[Decision] = []
+
+    def reset(self) -> None:
+        self.mode = Mode.BC
+        self.history = []
+        if hasattr(self.baseline, "reset"):
+            self.baseline.reset()
+        if hasattr(self.advanced, "reset"):
+            self.advanced.reset()
+
+    # ------------------------------------------------------------------ sets
+    def world_set(self, world: WorldState) -> WorldSet:
+        A = self.assumptions
+        return WorldSet.around(world, position_m=A.position_error_m, heading_rad=A.heading_error_rad, speed_mps=A.speed_error_mps)
+
+    def _stop_periods(self, v_max: float) -> int:
+        return int(math.ceil(max(v_max, 0.0) / (self.backup.brake_mps2 * self.backup.period_s) + 1e-9)) + 1
+
+    def recovery_flowpipe(self, ws: WorldSet, first: tuple[float, float] | None) -> Flowpipe:
+        """``R(R(s, first, Δt), BK, ∞)`` as a finite flowpipe (``first=None``: BK from s),
+        ending when the backup has stopped the ego."""
+        S0 = ws.ego_set
+        v_max = float(S0.upper[3]) + (max(first[0], 0.0) * self.backup.period_s if first else 0.0)
+        n = self._stop_periods(v_max) + (1 if first else 0)
+        counter = {"k": 0}
+
+        def inputs(S: Zonotope) -> Any:
+            k = counter["k"]
+            counter["k"] += 1
+            if first is not None and k == 0:
+                return Interval([first[0], first[1]], [first[0], first[1]])
+            return self.backup.input_set(S)
+
+        return reach_bicycle(S0, inputs, n, params=self.params, order=6.0)
+
+    def _stopped(self, fp: Flowpipe) -> bool:
+        h = fp.final_set.interval_hull()
+        return float(h.upper[3]) <= 1e-3 and float(h.lower[3]) >= -1e-3
+
+    def recoverable(self, ws: WorldSet, first: tuple[float, float] | None) -> tuple[bool, Verdict, Flowpipe]:
+        fp = self.recovery_flowpipe(ws, first)
+        v = self.spec.check(fp, ws, self.assumptions)
+        if v.ok and not self._stopped(fp):
+            return False, Verdict(False, None, v.checked_vehicles), fp
+        return v.ok, v, fp
+
+    def ac_horizon_flowpipe(self, ws: WorldSet, proposal: tuple[float, float]) -> Flowpipe:
+        """``R(s, AC, kΔt)``: the proposal for the first period, then the AC's command_set."""
+        S0 = ws.ego_set
+        counter = {"k": 0}
+
+        def inputs(S: Zonotope) -> Any:
+            k = counter["k"]
+            counter["k"] += 1
+            if k == 0:
+                return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])
+            h = S.interval_hull()
+            ego_box = Interval(h.lower, h.upper)
+            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, ws.other_sets))
+
+        return reach_bicycle(S0, inputs, self.k, params=self.params)
+
+    # ------------------------------------------------------------------ the AC
+    def propose(self, world: WorldState) -> tuple[tuple[float, float] | None, str | None]:
+        """The AC's proposal, or a fault description (never raises)."""
+        t0 = time.perf_counter()
+        try:
+            out = self.advanced.command(world)
+        except Exception as exc:  # a faulty AC is a verdict, not a crash
+            return None, f"AC raised {type(exc).__name__}: {exc}"
+        dt = time.perf_counter() - t0
+        try:
+            a, s = float(out[0]), float(out[1])
+        except Exception:
+            return None, f"AC returned {out!r}, expected (accel_mps2, steering_rad)"
+        if not (math.isfinite(a) and math.isfinite(s)):
+            return (a, s), f"AC returned a non-finite command ({a}, {s})"
+        if not self.limits.contains(a, s):
+            return (a, s), f"AC command ({a:.3f}, {s:.3f}) outside the actuator box"
+        if dt > self.ac_time_budget_s:
+            return (a, s), f"AC answered late ({1e3 * dt:.1f} ms > {1e3 * self.ac_time_budget_s:.1f} ms)"
+        return (a, s), None
+
+    # ------------------------------------------------------------------ the decision
+    def decide(self, world: WorldState) -> Decision:
+        """One decision (Eq. (1) with Definition 1's phi_rec)."""
+        t0 = time.perf_counter()
+        if not isinstance(world, WorldState):
+            raise InvalidInputError(f"RuntimeMonitor.decide: expected a WorldState, got {type(world).__name__}")
+        ws = self.world_set(world)
+        flowpipes: dict[str, Flowpipe] = {}
+        checks: dict[str, Verdict] = {}
+        proposal, fault = self.propose(world)
+        ac_ok = False
+        reason_ac = fault or ""
+        if fault is None and proposal is not None:
+            fp_h = self.ac_horizon_flowpipe(ws, proposal)
+            flowpipes["ac_horizon"] = fp_h
+            vh = self.spec.check(fp_h, ws, self.assumptions)
+            checks["ac_horizon"] = vh
+            if vh.ok:
+                ok_r, vr, fp_r = self.recoverable(ws, proposal)
+                flowpipes["ac_recovery"] = fp_r
+                checks["ac_recovery"] = vr
+                ac_ok = ok_r
+                reason_ac = "AC reach safe and recoverable" if ok_r else f"AC proposal not recoverable: {vr.describe() if vr.violation else 'backup does not stop within its horizon'}"
+            else:
+                reason_ac = f"R(s, AC, {self.k}Δt) leaves phi_safe: {vh.describe()}"
+        in_rec = False
+        if self.mode is Mode.BC and ac_ok:
+            ok_b, vb, fp_b = self.recoverable(ws, None)
+            flowpipes["backup_from_state"] = fp_b
+            checks["backup_from_state"] = vb
+            in_rec = ok_b
+        elif self.mode is Mode.AC:
+            in_rec = ac_ok
+        verdicts = Verdicts(ac_reach_safe=ac_ok, in_phi_rec=in_rec, ac_fault=fault is not None)
+        mode = next_mode(self.mode, verdicts)
+        if mode is Mode.AC and proposal is not None:
+            cmd, source, reason = proposal, "ac", reason_ac
+        else:
+            try:
+                bc_cmd = tuple(float(x) for x in self.baseline.command(world))
+                if not (len(bc_cmd) == 2 and all(math.isfinite(x) for x in bc_cmd) and self.limits.contains(*bc_cmd)):
+                    raise ValueError(f"BC returned {bc_cmd!r}")
+                ok_o, vo, fp_o = self.recoverable(ws, (bc_cmd[0], bc_cmd[1]))
+                flowpipes["bc_recovery"] = fp_o
+                checks["bc_recovery"] = vo
+            except Exception as exc:  # a BC fault is reported loudly and the backup drives
+                ok_o, bc_cmd = False, (0.0, 0.0)
+                reason_ac = f"BC FAULT {type(exc).__name__}: {exc}; " + reason_ac
+            if ok_o:
+                cmd, source = (bc_cmd[0], bc_cmd[1]), "orca-drive"
+            else:
+                cmd, source = self.backup.command(world), "backup"
+            reason = f"BC ({source}): " + (reason_ac or "in BC, s not in phi_rec")
+        self.mode = mode
+        dec = Decision(mode=mode, command=(float(cmd[0]), float(cmd[1])), source=source, reason=reason,
+                       verdicts=verdicts, ac_proposal=proposal, ac_fault=fault, flowpipes=flowpipes, checks=checks,
+                       decision_ms=1e3 * (time.perf_counter() - t0), world=world)
+        self.history.append(dec)
+        return dec

@@ -1,0 +1,127 @@
+"""The runtime monitor on hand-built world states whose answer is known, AC faults, replay."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from reach.errors import InvalidInputError
+from rta.controllers import DUMMY_AGGRESSIVE, DUMMY_SLOW, ConstantController, OrcaDrive
+from rta.mode_manager import Mode
+from rta.monitor import BrakeInLane, RuntimeMonitor
+from rta.world import VehicleState, WorldSet, WorldState
+
+OPEN = WorldState(VehicleState(0, 4, 0, 20), (VehicleState(150, 4, 0, 15), VehicleState(-80, 0, 0, 15)))
+
+
+def test_open_road_gives_the_ac_control() -> None:
+    m = RuntimeMonitor(DUMMY_SLOW, OrcaDrive())
+    d = m.decide(OPEN)
+    assert d.mode is Mode.AC and d.source == "ac" and d.command == (0.5, 0.0)
+    assert d.checks["ac_horizon"].ok and d.checks["ac_recovery"].ok
+
+
+def test_stopped_car_ahead_switches_to_bc_before_the_reach_set_touches_it() -> None:
+    """Approach a stopped car: the monitor hands over while braking can still stop short."""
+    m = RuntimeMonitor(DUMMY_AGGRESSIVE, OrcaDrive())
+    m.mode = Mode.AC
+    bk = BrakeInLane()
+    x_stop = 70.0
+    ego_x, v = 0.0, 20.0
+    switched_at = None
+    for _ in range(40):
+        w = WorldState(VehicleState(ego_x, 4, 0, v), (VehicleState(x_stop, 4, 0, 0.0),))
+        d = m.decide(w)
+        if d.mode is Mode.BC:
+            switched_at = ego_x
+            break
+        # the AC drives: constant acceleration, speed capped at 20 m/s by the scenario
+        ego_x += v * 0.5 + 0.5 * 5.0 * 0.25
+        v = min(v + 2.5, 20.0)
+    assert switched_at is not None
+    # at the switch, braking from here stops before the car
+    stop = switched_at + 2.5 + v * v / (2 * bk.brake_mps2)
+    assert stop < x_stop - 2.5
+    assert not d.checks["ac_horizon"].ok or not d.checks.get("ac_recovery", d.checks["ac_horizon"]).ok
+
+
+@pytest.mark.parametrize(
+    "fault,expect",
+    [
+        ("raise", "AC raised RuntimeError"),
+        ("nan", "non-finite"),
+        ("range", "outside the actuator box"),
+        ("late", "answered late"),
+        ("shape", "expected (accel_mps2, steering_rad)"),
+    ],
+)
+def test_every_ac_fault_gives_the_bc_control_with_its_reason(fault: str, expect: str) -> None:
+    class Faulty:
+        name = "faulty"
+
+        def command(self, world):
+            if fault == "raise":
+                raise RuntimeError("boom")
+            if fault == "nan":
+                return (math.nan, 0.0)
+            if fault == "range":
+                return (9.0, 0.0)
+            if fault == "late":
+                time.sleep(0.05)
+                return (0.0, 0.0)
+            return (1.0,)
+
+        def command_set(self, ws):
+            return DUMMY_SLOW.command_set(ws)
+
+    m = RuntimeMonitor(Faulty(), OrcaDrive(), ac_time_budget_s=0.01)
+    m.mode = Mode.AC
+    d = m.decide(OPEN)
+    assert d.mode is Mode.BC and d.source in ("orca-drive", "backup")
+    assert expect in d.reason and d.ac_fault is not None
+
+
+def test_bc_fault_is_reported_and_the_backup_drives() -> None:
+    class BadBC:
+        def command(self, world):
+            raise ValueError("bc broke")
+
+    m = RuntimeMonitor(ConstantController("hard", 5.0, 0.5), BadBC())
+    d = m.decide(WorldState(VehicleState(0, 8, 0.2, 20)))
+    assert d.source == "backup" and "BC FAULT" in d.reason
+
+
+def test_decisions_replay_to_the_same_modes() -> None:
+    worlds = [WorldState(VehicleState(20.0 * k * 0.5, 4, 0, 20), (VehicleState(90, 4, 0, 5.0),)) for k in range(8)]
+    m1 = RuntimeMonitor(DUMMY_AGGRESSIVE, OrcaDrive())
+    first = [m1.decide(w) for w in worlds]
+    m2 = RuntimeMonitor(DUMMY_AGGRESSIVE, OrcaDrive())
+    again = [m2.decide(d.world) for d in first]
+    assert [d.mode for d in first] == [d.mode for d in again]
+    assert [d.command for d in first] == [d.command for d in again]
+
+
+def test_backup_input_set_contains_the_concrete_backup_command() -> None:
+    bk = BrakeInLane()
+    ws = WorldSet.around(WorldState(VehicleState(0, 4, 0.05, 2.0)), position_m=0.2, heading_rad=0.03, speed_mps=1.5)
+    cis = bk.input_set(ws.ego_set)
+    U = cis.set
+    rng = np.random.default_rng(0)
+    G = ws.ego_set.generators
+    for _ in range(500):
+        alpha = rng.uniform(-1, 1, size=G.shape[1])
+        s = ws.ego_set.center + G @ alpha
+        a, d = bk.command(WorldState(VehicleState(*s)))
+        # the concrete command is the input set's point for the same factors (plus own factors)
+        base = U.center + U.generators[:, : G.shape[1]] @ alpha
+        own = U.generators[:, G.shape[1]:]
+        r = np.abs(own).sum(axis=1)
+        assert abs(a - base[0]) <= r[0] + 1e-9 and abs(d - base[1]) <= r[1] + 1e-9
+
+
+def test_bad_horizon() -> None:
+    with pytest.raises(InvalidInputError, match="expected horizon_periods an int >= 1"):
+        RuntimeMonitor(DUMMY_SLOW, OrcaDrive(), horizon_periods=0)
