@@ -27,7 +27,9 @@ __all__ = [
     "ego_occupancy",
     "OtherVehicleBounds",
     "other_vehicle_reach",
+    "other_vehicle_reach_bounds",
     "other_vehicle_occupancy",
+    "other_vehicle_occupancy_bounds",
     "Clearance",
     "clearance",
 ]
@@ -151,23 +153,11 @@ def _travel_bounds(v0: float, b: OtherVehicleBounds, t: np.ndarray) -> tuple[np.
     return lo, hi
 
 
-def other_vehicle_reach(
+def other_vehicle_reach_bounds(
     state: Any, bounds: OtherVehicleBounds, times_s: Any, *, position_error_m: float = 0.0, speed_error_mps: float = 0.0
-) -> list[Interval]:
-    """Boxes over (x_m, y_m) containing the *centre* of another vehicle at each time.
-
-    Args:
-        state: (x_m, y_m, heading_rad, speed_mps) now (speed >= 0).
-        bounds: the assumption model.
-        times_s: increasing times >= 0.
-        position_error_m, speed_error_mps: measurement error bounds on the state.
-
-    Sound under the assumption model: the displacement along the path lies in
-    ``[s_lo(t), s_hi(t)]`` (exact extremes of the speed/acceleration bounds), the heading
-    stays in ``[-h, h]``, so ``dx in [s_lo cos h, s_hi]`` and
-    ``|dy| <= min(s_hi sin h, lateral_speed_max t)``. A heading measured beyond ``h``
-    widens ``h`` to it.
-    """
+) -> tuple[np.ndarray, np.ndarray]:
+    """Arrays ``(lower, upper)``, shape ``(T, 2)``: boxes over (x_m, y_m) containing the
+    *centre* of another vehicle at each time (see :func:`other_vehicle_reach`)."""
     where = "other_vehicle_reach"
     s = as_vector(state, where=where, name="state", dim=4)
     t = as_vector(times_s, where=where, name="times_s")
@@ -185,17 +175,58 @@ def other_vehicle_reach(
     dy = np.maximum(s_hi, 0.0) * math.sin(h)
     if math.isfinite(bounds.lateral_speed_max_mps):
         dy = np.minimum(dy, bounds.lateral_speed_max_mps * t)
-    out = []
-    for i in range(t.shape[0]):
-        x_lo = s[0] + min(s_lo[i] * math.cos(h), s_lo[i]) - pe
-        x_hi = s[0] + s_hi[i] + pe
-        y_lo = s[1] - dy[i] - pe
-        y_hi = s[1] + dy[i] + pe
-        if bounds.y_min_m is not None and bounds.y_max_m is not None:
-            y_lo = max(y_lo, min(bounds.y_min_m, s[1] - pe))
-            y_hi = min(y_hi, max(bounds.y_max_m, s[1] + pe))
-        out.append(Interval._trusted_bounds(np.array([x_lo, y_lo]), np.array([x_hi, y_hi])))
-    return out
+    lower = np.empty((t.shape[0], 2))
+    upper = np.empty((t.shape[0], 2))
+    lower[:, 0] = s[0] + np.minimum(s_lo * math.cos(h), s_lo) - pe
+    upper[:, 0] = s[0] + s_hi + pe
+    lower[:, 1] = s[1] - dy - pe
+    upper[:, 1] = s[1] + dy + pe
+    if bounds.y_min_m is not None and bounds.y_max_m is not None:
+        lower[:, 1] = np.maximum(lower[:, 1], min(bounds.y_min_m, s[1] - pe))
+        upper[:, 1] = np.minimum(upper[:, 1], max(bounds.y_max_m, s[1] + pe))
+    return lower, upper
+
+
+def other_vehicle_reach(
+    state: Any, bounds: OtherVehicleBounds, times_s: Any, *, position_error_m: float = 0.0, speed_error_mps: float = 0.0
+) -> list[Interval]:
+    """Boxes over (x_m, y_m) containing the *centre* of another vehicle at each time.
+
+    Args:
+        state: (x_m, y_m, heading_rad, speed_mps) now (speed >= 0).
+        bounds: the assumption model.
+        times_s: increasing times >= 0.
+        position_error_m, speed_error_mps: measurement error bounds on the state.
+
+    Sound under the assumption model: the displacement along the path lies in
+    ``[s_lo(t), s_hi(t)]`` (exact extremes of the speed/acceleration bounds), the heading
+    stays in ``[-h, h]``, so ``dx in [s_lo cos h, s_hi]`` and
+    ``|dy| <= min(s_hi sin h, lateral_speed_max t)``. A heading measured beyond ``h``
+    widens ``h`` to it.
+    """
+    lo, hi = other_vehicle_reach_bounds(state, bounds, times_s, position_error_m=position_error_m, speed_error_mps=speed_error_mps)
+    return [Interval._trusted_bounds(lo[i], hi[i]) for i in range(lo.shape[0])]
+
+
+def other_vehicle_occupancy_bounds(
+    state: Any,
+    bounds: OtherVehicleBounds,
+    times_s: Any,
+    *,
+    over_intervals: bool = False,
+    position_error_m: float = 0.0,
+    speed_error_mps: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Arrays ``(lower, upper)`` of :func:`other_vehicle_occupancy` (no objects built)."""
+    lo, hi = other_vehicle_reach_bounds(state, bounds, times_s, position_error_m=position_error_m, speed_error_mps=speed_error_mps)
+    h = min(max(bounds.heading_max_rad, abs(float(np.asarray(state, dtype=float)[2]))), math.pi / 2 - 1e-12)
+    hx, hy = _rect_half_extents(bounds.length_m, bounds.width_m, h)
+    pad = np.array([hx, hy])
+    lo = lo - pad
+    hi = hi + pad
+    if over_intervals:
+        return np.minimum(lo[:-1], lo[1:]), np.maximum(hi[:-1], hi[1:])
+    return lo, hi
 
 
 def other_vehicle_occupancy(
@@ -213,19 +244,9 @@ def other_vehicle_occupancy(
     Over-approximation: the centre boxes of :func:`other_vehicle_reach` plus the footprint
     rotated by any heading in ``[-h, h]``.
     """
-    centres = other_vehicle_reach(
-        state, bounds, times_s, position_error_m=position_error_m, speed_error_mps=speed_error_mps
-    )
-    h = min(max(bounds.heading_max_rad, abs(float(np.asarray(state, dtype=float)[2]))), math.pi / 2 - 1e-12)
-    hx, hy = _rect_half_extents(bounds.length_m, bounds.width_m, h)
-    pad = np.array([hx, hy])
-    boxes = [Interval._trusted_bounds(b.lower - pad, b.upper + pad) for b in centres]
-    if not over_intervals:
-        return boxes
-    return [
-        Interval._trusted_bounds(np.minimum(a.lower, b.lower), np.maximum(a.upper, b.upper))
-        for a, b in zip(boxes[:-1], boxes[1:], strict=True)
-    ]
+    lo, hi = other_vehicle_occupancy_bounds(state, bounds, times_s, over_intervals=over_intervals,
+                                            position_error_m=position_error_m, speed_error_mps=speed_error_mps)
+    return [Interval._trusted_bounds(lo[i], hi[i]) for i in range(lo.shape[0])]
 
 
 @dataclass(frozen=True)

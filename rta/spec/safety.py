@@ -26,7 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from reach import Flowpipe, clearance, ego_occupancy, other_vehicle_occupancy
+from reach import Flowpipe, Interval, clearance, ego_occupancy
+from reach.occupancy import other_vehicle_occupancy_bounds
 from reach.errors import InvalidInputError, UnknownOptionError
 from rta.spec.assumptions import Assumptions
 from rta.world import VehicleState, WorldSet, WorldState
@@ -254,8 +255,10 @@ class SafetySpec:
                 first = Violation(j, float(times[j]), -1, "off-road", -float(over), 0.0)
                 break
         horizon = first.step if first is not None else len(occs)
-        all_lo = np.min([h.lower for h in hulls], axis=0)
-        all_hi = np.max([h.upper for h in hulls], axis=0)
+        H_lo = np.array([h.lower for h in hulls])
+        H_hi = np.array([h.upper for h in hulls])
+        all_lo = H_lo.min(axis=0)
+        all_hi = H_hi.max(axis=0)
         ego_rear0 = float(world_set.ego_set.lower[0]) - ego.length_m / 2
         ego_lanes0 = self._lanes_covered(float(hulls[0].lower[1]), float(hulls[0].upper[1]))
         n = 0
@@ -265,24 +268,23 @@ class SafetySpec:
             band, changing = self.y_band(o, A)
             b = A.bounds_for(band, changing, o.length_m, o.width_m)
             heading = float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
-            o_occ = other_vehicle_occupancy([o.x_m, o.y_m, heading, o.speed_mps], b, times,
-                                            position_error_m=pe, speed_error_mps=se)
+            o_lo, o_hi = other_vehicle_occupancy_bounds([o.x_m, o.y_m, heading, o.speed_mps], b, times,
+                                                        position_error_m=pe, speed_error_mps=se)
             front0 = float(box.upper[0]) + o.length_m / 2
             if front0 > ego_rear0:
                 # R2: ahead or beside (skipped when its occupancy never comes within the
                 # clearance of the ego's, in x: then no sub-step can violate)
-                o_lo = min(ob.lower[0] for ob in o_occ)
-                o_hi = max(ob.upper[0] for ob in o_occ)
-                if o_lo - all_hi[0] > self.clearance_m or all_lo[0] - o_hi > self.clearance_m:
+                if o_lo[:, 0].min() - all_hi[0] > self.clearance_m or all_lo[0] - o_hi[:, 0].max() > self.clearance_m:
                     continue
                 n += 1
-                for j in range(horizon):
-                    ob = o_occ[j]
-                    h = hulls[j]
-                    if (ob.lower[0] - h.upper[0] > self.clearance_m or h.lower[0] - ob.upper[0] > self.clearance_m
-                            or ob.lower[1] - h.upper[1] > self.clearance_m or h.lower[1] - ob.upper[1] > self.clearance_m):
-                        continue
-                    gap = clearance(occs[j], ob).gap_lower_bound_m
+                c = self.clearance_m
+                near = np.nonzero(
+                    (o_lo[:horizon, 0] - H_hi[:horizon, 0] <= c) & (H_lo[:horizon, 0] - o_hi[:horizon, 0] <= c)
+                    & (o_lo[:horizon, 1] - H_hi[:horizon, 1] <= c) & (H_lo[:horizon, 1] - o_hi[:horizon, 1] <= c)
+                )[0]
+                for j in near:
+                    j = int(j)
+                    gap = clearance(occs[j], Interval._trusted_bounds(o_lo[j], o_hi[j])).gap_lower_bound_m
                     if gap < self.clearance_m:
                         first = Violation(j, float(times[j]), i, "clearance", gap, self.clearance_m)
                         horizon = j
