@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from reach import Flowpipe, Interval, clearance, ego_occupancy
-from reach.occupancy import other_vehicle_occupancy_bounds
 from reach.errors import InvalidInputError, UnknownOptionError
+from reach.occupancy import other_vehicle_occupancy_bounds
 from rta.spec.assumptions import Assumptions
 from rta.world import VehicleState, WorldSet, WorldState
 
@@ -282,8 +282,7 @@ class SafetySpec:
                     (o_lo[:horizon, 0] - H_hi[:horizon, 0] <= c) & (H_lo[:horizon, 0] - o_hi[:horizon, 0] <= c)
                     & (o_lo[:horizon, 1] - H_hi[:horizon, 1] <= c) & (H_lo[:horizon, 1] - o_hi[:horizon, 1] <= c)
                 )[0]
-                for j in near:
-                    j = int(j)
+                for j in near.tolist():
                     gap = clearance(occs[j], Interval._trusted_bounds(o_lo[j], o_hi[j])).gap_lower_bound_m
                     if gap < self.clearance_m:
                         first = Violation(j, float(times[j]), i, "clearance", gap, self.clearance_m)
