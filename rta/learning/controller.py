@@ -22,8 +22,8 @@ class AttentionPPO:
     """The paper's attention PPO (deterministic: the tanh of the policy mean).
 
     Load with :meth:`load` (a weights-only ``state_dict`` file) or :meth:`load_default` (the
-    shipped weights). ``command_set`` is the actuator box for now (sound for any network; the
-    network bound is the next step).
+    shipped weights). ``command_set`` propagates the world set through the observation map
+    and the network by interval bound propagation (:mod:`rta.learning.bounds`).
     """
 
     name = "ppo"
@@ -79,5 +79,8 @@ class AttentionPPO:
         return self.limits.from_action(self.normalized_action(world))
 
     def command_set(self, world_set: WorldSet) -> Interval:
-        """The actuator box (sound for any network output)."""
-        return self.limits.box()
+        """A sound box over (accel_mps2, steering_rad) containing ``command(w)`` for every
+        world state ``w`` of ``world_set`` (interval bound propagation; see ``bounds``)."""
+        from rta.learning.bounds import command_bounds
+
+        return command_bounds(self, world_set)

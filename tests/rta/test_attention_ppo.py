@@ -63,3 +63,26 @@ def test_weights_only_round_trip(tmp_path, ppo: AttentionPPO) -> None:
     torch.save({"x": Evil()}, tmp_path / "evil.pt")
     with pytest.raises(pickle.UnpicklingError):
         AttentionPPO.load(tmp_path / "evil.pt")
+
+
+@pytest.mark.parametrize("position_m,heading_rad,speed_mps", [(1e-6, 1e-7, 1e-6), (1e-3, 1e-4, 1e-3), (0.05, 0.005, 0.05)])
+def test_command_set_contains_sampled_commands(ppo: AttentionPPO, position_m: float, heading_rad: float, speed_mps: float) -> None:
+    from rta.highway import make_env
+    from rta.world import WorldSet
+
+    w = WorldState.from_env(make_env(1.5, seed=3))
+    ws = WorldSet.around(w, position_m=position_m, heading_rad=heading_rad, speed_mps=speed_mps)
+    box = ppo.command_set(ws)
+    rng = np.random.default_rng(0)
+    cmds = [ppo.command(ws.sample(rng)) for _ in range(1000)]
+    cmds += [ppo.command(w)]
+    assert all(box.contains_point(c, tol=1e-9) for c in cmds)
+
+
+def test_command_set_is_not_vacuous_for_tiny_sets(ppo: AttentionPPO) -> None:
+    from rta.highway import make_env
+    from rta.world import WorldSet
+
+    w = WorldState.from_env(make_env(1.5, seed=3))
+    box = ppo.command_set(WorldSet.around(w, position_m=1e-4))
+    assert np.all(box.upper - box.lower < 0.5 * (ppo.limits.box().upper - ppo.limits.box().lower))
