@@ -107,6 +107,21 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _prove(args: argparse.Namespace) -> int:
+    if args.theorem != "theorem1":
+        print(f"simplex-drive prove: unknown theorem {args.theorem!r}; expected 'theorem1'", file=sys.stderr)
+        return 2
+    try:
+        from proofs.theorem1 import check_theorem1
+        results = check_theorem1()
+    except ImportError as exc:
+        print(f"simplex-drive prove: needs the optional extra 'proofs' (z3-solver): {exc}", file=sys.stderr)
+        return 2
+    for r in results:
+        print(r.line())
+    return 0 if results[0].proved and results[1].proved else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="simplex-drive", description="Runtime safety assurance toolkit for highway-env driving policies.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -135,6 +150,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--envs", type=int, default=2)
     tr.add_argument("--checkpoint-every", type=int, default=10_000)
     tr.set_defaults(func=_train)
+    pv = sub.add_parser("prove", help="machine-check a theorem (z3)")
+    pv.add_argument("theorem", help="theorem1")
+    pv.set_defaults(func=_prove)
     return ap
 
 

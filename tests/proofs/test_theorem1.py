@@ -1,0 +1,38 @@
+"""Theorem 1's induction step is proved by z3, and each condition is necessary."""
+
+from __future__ import annotations
+
+import pytest
+
+z3 = pytest.importorskip("z3")
+
+from proofs.theorem1 import check_theorem1  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def results():
+    return check_theorem1()
+
+
+def test_induction_step_and_base_case_are_proved(results) -> None:
+    assert results[0].proved and "induction step" in results[0].name
+    assert results[1].proved and "base case" in results[1].name
+
+
+@pytest.mark.parametrize("cond", ["1", "2", "3", "4"])
+def test_each_condition_is_necessary(results, cond: str) -> None:
+    r = next(r for r in results if f"condition ({cond})" in r.name)
+    assert r.proved and "necessary" in r.name and r.detail  # a countermodel was found
+
+
+def test_the_literal_invariant_is_not_inductive(results) -> None:
+    r = results[-1]
+    assert r.proved and "not inductive" in r.name and r.detail
+
+
+def test_cli_exit_status(capsys) -> None:
+    from rta.cli import main
+
+    assert main(["prove", "theorem1"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("proved:") >= 2 and "countermodel" in out
