@@ -266,14 +266,20 @@ class SafetySpec:
         se = max(world_set.speed_error_mps, A.speed_error_mps)
         for i, (o, box) in enumerate(zip(world.others, world_set.other_sets, strict=True)):
             band, changing = self.y_band(o, A)
-            b = A.bounds_for(band, changing, o.length_m, o.width_m)
-            heading = float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
-            o_lo, o_hi = other_vehicle_occupancy_bounds([o.x_m, o.y_m, heading, o.speed_mps], b, times,
-                                                        position_error_m=pe, speed_error_mps=se)
             front0 = float(box.upper[0]) + o.length_m / 2
             if front0 > ego_rear0:
-                # R2: ahead or beside (skipped when its occupancy never comes within the
-                # clearance of the ego's, in x: then no sub-step can violate)
+                # R2: ahead or beside. Skipped when its footprint cannot come within the
+                # clearance of the ego's occupancy in x over the horizon (speeds >= 0, at most
+                # speed_max: a sound scalar bound), or, after the exact boxes, never does.
+                half = 0.5 * (o.length_m + o.width_m)
+                x_min = o.x_m - pe - half
+                x_max = o.x_m + pe + max(A.speed_max_mps, o.speed_mps + se) * float(times[-1]) + half
+                if x_min - all_hi[0] > self.clearance_m or all_lo[0] - x_max > self.clearance_m:
+                    continue
+                b = A.bounds_for(band, changing, o.length_m, o.width_m)
+                heading = float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
+                o_lo, o_hi = other_vehicle_occupancy_bounds([o.x_m, o.y_m, heading, o.speed_mps], b, times,
+                                                            position_error_m=pe, speed_error_mps=se)
                 if o_lo[:, 0].min() - all_hi[0] > self.clearance_m or all_lo[0] - o_hi[:, 0].max() > self.clearance_m:
                     continue
                 n += 1
