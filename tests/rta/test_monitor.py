@@ -125,3 +125,15 @@ def test_backup_input_set_contains_the_concrete_backup_command() -> None:
 def test_bad_horizon() -> None:
     with pytest.raises(InvalidInputError, match="expected horizon_periods an int >= 1"):
         RuntimeMonitor(DUMMY_SLOW, OrcaDrive(), horizon_periods=0)
+
+
+def test_first_period_uses_the_acs_actual_command() -> None:
+    """Full throttle toward a leader 26 m ahead: R(s, AC, 4Δt) with the actual +5 m/s² first
+    period reaches the leader's predicted occupancy; a zero first command would not (4.4 m less
+    travel), and braking after one period of +5 is still safe: only the horizon check decides."""
+    m = RuntimeMonitor(ConstantController("throttle", 5.0, 0.0), OrcaDrive())
+    m.mode = Mode.AC
+    w = WorldState(VehicleState(0, 4, 0, 10), (VehicleState(26.0, 4, 0, 10.0),))
+    d = m.decide(w)
+    assert d.mode is Mode.BC and not d.checks["ac_horizon"].ok
+    assert d.checks["ac_horizon"].violation.step == 20

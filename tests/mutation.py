@@ -1,0 +1,98 @@
+"""Mutation check: plant each known bug in a copy of the project and run the suite on it.
+
+    python -m tests.mutation [--json PATH] [--only NAME]
+
+Each mutant must be *killed* (some test fails). The report lists every mutant, whether it was
+killed, the first failing test and the time it took. The working tree is never modified: each
+mutant runs in a temporary copy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# (name, file, original text, mutated text, the tests to run)
+MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
+    (
+        "next_mode never leaves AC",
+        "rta/mode_manager.py",
+        "    return TRANSITIONS[(mode, ok, bool(verdicts.in_phi_rec))]",
+        "    return mode if mode is Mode.AC else TRANSITIONS[(mode, ok, bool(verdicts.in_phi_rec))]",
+        ["tests/rta/test_simplex_properties.py", "tests/rta/test_monitor.py"],
+    ),
+    (
+        "reach remainder term dropped",
+        "reach/solve/bicycle_reach.py",
+        "_REMAINDER_SCALE = 1.0\n",
+        "_REMAINDER_SCALE = 0.0\n",
+        ["tests/reach/test_soundness.py::test_euler_sets_contain_highway_env_trajectories"],
+    ),
+    (
+        "spec clearance ignored",
+        "rta/spec/safety.py",
+        "                    if gap < self.clearance_m:\n                        first = Violation(j, float(times[j]), i, \"clearance\"",
+        "                    if gap < 0.0:\n                        first = Violation(j, float(times[j]), i, \"clearance\"",
+        ["tests/rta/test_spec.py", "tests/rta/test_simplex_properties.py"],
+    ),
+    (
+        "vehicles behind the ego ignored",
+        "rta/controllers/orca_drive.py",
+        "            if abs(p[0]) > c.range_m:\n                continue",
+        "            if abs(p[0]) > c.range_m or p[0] < 0:\n                continue",
+        ["tests/rta/test_orca_drive.py"],
+    ),
+    (
+        "first period evaluated with a zero command",
+        "rta/monitor.py",
+        "            if k == 0:\n                return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])",
+        "            if k == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
+        ["tests/rta/test_monitor.py"],
+    ),
+]
+
+
+def run_mutant(name: str, rel: str, old: str, new: str, tests: list[str]) -> dict:
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="sd-mutant-") as tmp:
+        dst = Path(tmp) / "repo"
+        shutil.copytree(ROOT, dst, ignore=shutil.ignore_patterns(".git", ".venv", "checkpoints", "out", "__pycache__", ".hypothesis"))
+        f = dst / rel
+        src = f.read_text()
+        if old not in src:
+            return {"mutant": name, "killed": False, "error": f"pattern not found in {rel}", "seconds": 0.0}
+        f.write_text(src.replace(old, new, 1))
+        r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+                           cwd=dst, capture_output=True, text=True)
+        failed = [ln.split(" ")[1] for ln in r.stdout.splitlines() if ln.startswith("FAILED")]
+        return {"mutant": name, "file": rel, "killed": r.returncode != 0, "killed_by": failed[0] if failed else None,
+                "summary": (r.stdout.strip().splitlines() or [""])[-1], "seconds": round(time.perf_counter() - t0, 1)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--only", default=None, help="run the mutants whose name contains this")
+    args = ap.parse_args(argv)
+    report = []
+    for m in MUTANTS:
+        if args.only and args.only not in m[0]:
+            continue
+        res = run_mutant(*m)
+        report.append(res)
+        print(f"{'KILLED  ' if res['killed'] else 'SURVIVED'} {res['mutant']:<45} by {res.get('killed_by')}  ({res['seconds']} s)", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
+    return 0 if all(r["killed"] for r in report) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
