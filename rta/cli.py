@@ -86,7 +86,18 @@ def _evaluate(args: argparse.Namespace) -> int:
         return 2
     out = evaluate(name, args.density, args.episodes, args.seed, workers=args.workers, max_steps=args.max_steps)
     m = out["metrics"]
-    print(json.dumps({"controller": args.controller, "density": args.density, "metrics": m}, indent=2))
+    print(json.dumps({"controller": name, "density": args.density, "metrics": m}, indent=2))
+    rows = [("target lane rate", m.get("target_lane_rate"), "{:.0%}"), ("collision rate", m.get("collision_rate"), "{:.0%}"),
+            ("  caused by the ego", m.get("ego_caused_collision_rate"), "{:.0%}"), ("avg speed (m/s)", m.get("avg_speed_mps"), "{:.2f}"),
+            ("min distance (m)", m.get("min_distance_m"), "{:.2f}"), ("avg min distance (m)", m.get("avg_min_distance_m"), "{:.2f}"),
+            ("BC active ratio", m.get("bc_active_ratio"), "{:.0%}"), ("switches / episode", m.get("switches_per_episode"), "{:.1f}"),
+            ("decision ms median / p99", (m.get("decision_ms_median"), m.get("decision_ms_p99")), None)]
+    print(f"\n{name}, density {args.density}, {m.get('episodes')} episodes (seeds {args.seed}..{args.seed + args.episodes - 1})")
+    for label, val, fmt in rows:
+        if val is None:
+            continue
+        text = f"{val[0]:.2f} / {val[1]:.2f}" if isinstance(val, tuple) else fmt.format(val)
+        print(f"  {label:<26} {text}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
