@@ -96,7 +96,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     for label, val, fmt in rows:
         if val is None:
             continue
-        text = f"{val[0]:.2f} / {val[1]:.2f}" if isinstance(val, tuple) else fmt.format(val)
+        if isinstance(val, tuple):
+            if None in val:
+                continue
+            text = f"{val[0]:.2f} / {val[1]:.2f}"
+        else:
+            text = (fmt or "{}").format(val)
         print(f"  {label:<26} {text}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
