@@ -222,10 +222,22 @@ def policy_action_bounds(policy: Any, obs_lo: np.ndarray, obs_hi: np.ndarray, ma
     return np.clip(act_lo, -1.0, 1.0), np.clip(act_hi, -1.0, 1.0)
 
 
-def command_bounds(ppo: Any, ws: WorldSet) -> Interval:
-    """A sound box over (accel_mps2, steering_rad) for every world state of ``ws``."""
+def command_bounds(ppo: Any, ws: WorldSet, method: str = "ibp") -> Interval:
+    """A sound box over (accel_mps2, steering_rad) for every world state of ``ws``.
+
+    ``method``: ``"ibp"`` (interval bound propagation, a few ms), ``"deepz"`` (zonotopes
+    through the MLPs, tens of ms, much tighter for small sets), or ``"both"`` (their
+    intersection; both are sound)."""
+    if method not in ("ibp", "deepz", "both"):
+        raise ValueError(f"command_bounds: expected method 'ibp', 'deepz' or 'both', got {method!r}")
     lo, hi, maybe = observation_bounds(ws, ppo.target_lane)
-    a_lo, a_hi = policy_action_bounds(ppo.policy, lo, hi, maybe)
+    a_lo, a_hi = np.full(2, -1.0), np.full(2, 1.0)
+    if method in ("ibp", "both"):
+        i_lo, i_hi = policy_action_bounds(ppo.policy, lo, hi, maybe)
+        a_lo, a_hi = np.maximum(a_lo, i_lo), np.minimum(a_hi, i_hi)
+    if method in ("deepz", "both"):
+        z_lo, z_hi = policy_action_bounds_deepz(ppo.policy, lo, hi, maybe)
+        a_lo, a_hi = np.maximum(a_lo, z_lo), np.minimum(a_hi, z_hi)
     lim = ppo.limits
     acc = lim.accel_min_mps2 + (np.array([a_lo[0], a_hi[0]]) + 1) / 2 * (lim.accel_max_mps2 - lim.accel_min_mps2)
     st = np.array([a_lo[1], a_hi[1]]) * lim.steering_max_rad
@@ -233,3 +245,101 @@ def command_bounds(ppo: Any, ws: WorldSet) -> Interval:
 
 
 __all__ += ["N_FEATURES"]
+
+
+# ---------------------------------------------------------------------------------------
+# zonotope (DeepZ) propagation through the MLPs, interval attention in between
+
+
+class _Z:
+    """A zonotope ``c + G e`` over shared noise symbols (rows = neurons)."""
+
+    __slots__ = ("c", "G")
+
+    def __init__(self, c: np.ndarray, G: np.ndarray) -> None:
+        self.c = c
+        self.G = G
+
+    def bounds(self) -> Box:
+        r = np.abs(self.G).sum(axis=1)
+        return self.c - r, self.c + r
+
+
+def _z_linear(layer: Any, z: _Z) -> _Z:
+    W = layer.weight.detach().double().numpy()
+    b = layer.bias.detach().double().numpy()
+    c = W @ z.c + b
+    G = W @ z.G
+    pad = 1e-9 * (1.0 + np.abs(c) + np.abs(G).sum(axis=1))
+    return _Z(c, np.hstack([G, np.diag(pad)]))
+
+
+def _z_relu(z: _Z) -> _Z:
+    lo, hi = z.bounds()
+    c = z.c.copy()
+    G = z.G.copy()
+    dead = hi <= 0
+    c[dead] = 0.0
+    G[dead] = 0.0
+    cross = (lo < 0) & (hi > 0)
+    lam = np.zeros_like(lo)
+    lam[cross] = hi[cross] / (hi[cross] - lo[cross])
+    mu = -lam * lo / 2.0
+    c[cross] = lam[cross] * c[cross] + mu[cross]
+    G[cross] = lam[cross, None] * G[cross]
+    new = np.zeros((len(c), int(cross.sum())))
+    new[np.nonzero(cross)[0], np.arange(int(cross.sum()))] = mu[cross]
+    return _Z(c, np.hstack([G, new]))
+
+
+def _z_mlp(seq: Any, z: _Z) -> _Z:
+    from torch import nn
+
+    for layer in seq:
+        if isinstance(layer, nn.Linear):
+            z = _z_linear(layer, z)
+        elif isinstance(layer, nn.ReLU):
+            z = _z_relu(z)
+        else:
+            raise TypeError(f"bounds: unsupported layer {type(layer).__name__}")
+    return z
+
+
+def policy_action_bounds_deepz(policy: Any, obs_lo: np.ndarray, obs_hi: np.ndarray, maybe: np.ndarray) -> Box:
+    """Like :func:`policy_action_bounds`, with zonotopes through the MLPs (DeepZ ReLUs) so that
+    the ego embedding and the actor's layers keep their dependence on the observation."""
+    rows, F = obs_lo.shape
+    c0 = 0.5 * (obs_lo + obs_hi)
+    r0 = 0.5 * (obs_hi - obs_lo)
+    idx = np.nonzero(r0.ravel() > 0)[0]
+    P = len(idx)
+
+    def row_z(k: int) -> _Z:
+        G = np.zeros((F, P))
+        for col, flat in enumerate(idx):
+            rr, ff = divmod(int(flat), F)
+            if rr == k:
+                G[ff, col] = r0[rr, ff]
+        return _Z(c0[k].copy(), G)
+
+    fx = policy.features_extractor
+    ez = _z_mlp(fx.ego_mlp, row_z(0))
+    e_lo, e_hi = ez.bounds()
+    if rows > 1:
+        o_b = [_z_mlp(fx.others_mlp, row_z(k)).bounds() for k in range(1, rows)]
+        kv_lo = np.vstack([e_lo] + [b[0] for b in o_b])
+        kv_hi = np.vstack([e_hi] + [b[1] for b in o_b])
+    else:
+        kv_lo, kv_hi = e_lo[None], e_hi[None]
+    a_lo, a_hi = attention_bounds(fx.attention, e_lo, e_hi, kv_lo, kv_hi, maybe)
+    # features: the ego embedding keeps its generators; the attention output is a box
+    n_att = len(a_lo)
+    G = np.zeros((len(ez.c) + n_att, ez.G.shape[1] + n_att))
+    G[: len(ez.c), : ez.G.shape[1]] = ez.G
+    G[len(ez.c) :, ez.G.shape[1] :] = np.diag(0.5 * (a_hi - a_lo))
+    fz = _Z(np.concatenate([ez.c, 0.5 * (a_lo + a_hi)]), G)
+    pz = _z_mlp(policy.mlp_extractor.policy_net, fz)
+    lin = policy.action_net[0]
+    az = _z_linear(lin, pz)
+    lo, hi = az.bounds()
+    return np.clip(np.tanh(lo), -1.0, 1.0), np.clip(np.tanh(hi), -1.0, 1.0)

@@ -23,15 +23,19 @@ class AttentionPPO:
 
     Load with :meth:`load` (a weights-only ``state_dict`` file) or :meth:`load_default` (the
     shipped weights). ``command_set`` propagates the world set through the observation map
-    and the network by interval bound propagation (:mod:`rta.learning.bounds`).
+    and the network (:mod:`rta.learning.bounds`): ``bound="ibp"`` (default, fast, loose),
+    ``"deepz"`` or ``"both"`` (tighter, slower).
     """
 
     name = "ppo"
 
-    def __init__(self, policy: Any, target_lane: int = 1, limits: ActuatorLimits | None = None) -> None:
+    def __init__(self, policy: Any, target_lane: int = 1, limits: ActuatorLimits | None = None, bound: str = "ibp") -> None:
+        if bound not in ("ibp", "deepz", "both"):
+            raise InvalidInputError(f"AttentionPPO: expected bound 'ibp', 'deepz' or 'both', got {bound!r}")
         self.policy = policy
         self.target_lane = target_lane
         self.limits = limits or ActuatorLimits()
+        self.bound = bound
 
     @classmethod
     def build_policy(cls) -> Any:
@@ -83,4 +87,4 @@ class AttentionPPO:
         world state ``w`` of ``world_set`` (interval bound propagation; see ``bounds``)."""
         from rta.learning.bounds import command_bounds
 
-        return command_bounds(self, world_set)
+        return command_bounds(self, world_set, self.bound)

@@ -66,13 +66,15 @@ def test_weights_only_round_trip(tmp_path, ppo: AttentionPPO) -> None:
 
 
 @pytest.mark.parametrize("position_m,heading_rad,speed_mps", [(1e-6, 1e-7, 1e-6), (1e-3, 1e-4, 1e-3), (0.05, 0.005, 0.05)])
-def test_command_set_contains_sampled_commands(ppo: AttentionPPO, position_m: float, heading_rad: float, speed_mps: float) -> None:
+@pytest.mark.parametrize("method", ["ibp", "deepz"])
+def test_command_set_contains_sampled_commands(ppo: AttentionPPO, position_m: float, heading_rad: float, speed_mps: float, method: str) -> None:
     from rta.highway import make_env
+    from rta.learning.bounds import command_bounds
     from rta.world import WorldSet
 
     w = WorldState.from_env(make_env(1.5, seed=3))
     ws = WorldSet.around(w, position_m=position_m, heading_rad=heading_rad, speed_mps=speed_mps)
-    box = ppo.command_set(ws)
+    box = command_bounds(ppo, ws, method)
     rng = np.random.default_rng(0)
     cmds = [ppo.command(ws.sample(rng)) for _ in range(1000)]
     cmds += [ppo.command(w)]
@@ -81,8 +83,12 @@ def test_command_set_contains_sampled_commands(ppo: AttentionPPO, position_m: fl
 
 def test_command_set_is_not_vacuous_for_tiny_sets(ppo: AttentionPPO) -> None:
     from rta.highway import make_env
+    from rta.learning.bounds import command_bounds
     from rta.world import WorldSet
 
     w = WorldState.from_env(make_env(1.5, seed=3))
     box = ppo.command_set(WorldSet.around(w, position_m=1e-4))
     assert np.all(box.upper - box.lower < 0.5 * (ppo.limits.box().upper - ppo.limits.box().lower))
+    ws = WorldSet.around(w, position_m=0.01)
+    ibp, dz = command_bounds(ppo, ws, "ibp"), command_bounds(ppo, ws, "deepz")
+    assert np.all(dz.upper - dz.lower < 0.1 * (ibp.upper - ibp.lower))  # DeepZ is far tighter
