@@ -84,7 +84,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.density <= 0:
         print("simplex-drive evaluate: expected --episodes >= 1 and --density > 0", file=sys.stderr)
         return 2
-    out = evaluate(name, args.density, args.episodes, args.seed, workers=args.workers, max_steps=args.max_steps)
+    if args.horizon < 1:
+        print("simplex-drive evaluate: expected --horizon >= 1", file=sys.stderr)
+        return 2
+    out = evaluate(name, args.density, args.episodes, args.seed, workers=args.workers, max_steps=args.max_steps,
+                   horizon_periods=args.horizon)
     m = out["metrics"]
     print(json.dumps({"controller": name, "density": args.density, "metrics": m}, indent=2))
     rows = [("target lane rate", m.get("target_lane_rate"), "{:.0%}"), ("collision rate", m.get("collision_rate"), "{:.0%}"),
@@ -155,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--workers", type=int, default=1)
     ev.add_argument("--max-steps", type=int, default=200)
+    ev.add_argument("--horizon", type=int, default=4, help="with --controller simplex: k of Eq. (1), periods")
     ev.add_argument("--json", default=None, help="write metrics and per-episode records here")
     ev.set_defaults(func=_evaluate)
     tr = sub.add_parser("train", help="train the attention PPO (weights-only checkpoints, resumable)")

@@ -281,13 +281,13 @@ CONTROLLERS: dict[str, Callable[[], Any]] = {
 ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo")
 
 
-def make_controller(name: str) -> Any:
-    """A controller by name; ``simplex/<advanced>`` is the monitor with that AC."""
+def make_controller(name: str, horizon_periods: int = 4) -> Any:
+    """A controller by name; ``simplex/<advanced>`` is the monitor with that AC (horizon k)."""
     if name.startswith("simplex/"):
         adv = name.split("/", 1)[1]
         if adv not in ADVANCED:
             raise InvalidInputError(f"make_controller: expected simplex/<one of {list(ADVANCED)}>, got {name!r}")
-        return SimplexController(CONTROLLERS[adv]())
+        return SimplexController(CONTROLLERS[adv](), horizon_periods=horizon_periods)
     if name not in CONTROLLERS:
         raise InvalidInputError(f"make_controller: expected one of {sorted(CONTROLLERS)} or simplex/<ac>, got {name!r}")
     return CONTROLLERS[name]()
@@ -302,19 +302,19 @@ def record_from_dict(d: dict[str, Any]) -> EpisodeRecord:
     return EpisodeRecord(**kw)
 
 
-def _run_one(args: tuple[str, float, int, int]) -> dict[str, Any]:
-    name, density, seed, max_steps = args
-    return run_episode(make_controller(name), density, seed, max_steps=max_steps).to_dict()
+def _run_one(args: tuple[str, float, int, int, int]) -> dict[str, Any]:
+    name, density, seed, max_steps, horizon = args
+    return run_episode(make_controller(name, horizon), density, seed, max_steps=max_steps).to_dict()
 
 
 def evaluate(name: str, density: float, episodes: int, seed: int = 0, *, workers: int = 1, max_steps: int = 200,
-             progress: bool = True) -> dict[str, Any]:
+             progress: bool = True, horizon_periods: int = 4) -> dict[str, Any]:
     """``episodes`` seeded episodes (seeds ``seed, seed+1, ...``) of controller ``name``."""
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm import tqdm
 
-    jobs = [(name, float(density), seed + i, max_steps) for i in range(episodes)]
+    jobs = [(name, float(density), seed + i, max_steps, horizon_periods) for i in range(episodes)]
     results: list[dict[str, Any]] = []
     bar = tqdm(total=len(jobs), desc=f"{name} density {density}", disable=not progress, unit="ep")
     if workers <= 1:
@@ -333,4 +333,5 @@ def evaluate(name: str, density: float, episodes: int, seed: int = 0, *, workers
         r = dict(r)
         r["extra"] = {k: v for k, v in r.get("extra", {}).items() if k != "decision_ms_all"}
         per_episode.append(r)
-    return {"controller": name, "density": float(density), "seed": seed, "metrics": aggregate(recs), "per_episode": per_episode}
+    return {"controller": name, "density": float(density), "seed": seed, "horizon_periods": horizon_periods,
+            "metrics": aggregate(recs), "per_episode": per_episode}
