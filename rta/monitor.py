@@ -161,10 +161,12 @@ class RuntimeMonitor:
         self.limits = ActuatorLimits(steering_max_rad=self.params.steering_max_rad)
         self.mode = Mode.BC
         self.history: list[Decision] = []
+        self._certified = False  # R(s_t, BK, ∞) ⊆ phi_safe established by the last decision
 
     def reset(self) -> None:
         self.mode = Mode.BC
         self.history = []
+        self._certified = False
         if hasattr(self.baseline, "reset"):
             self.baseline.reset()
         if hasattr(self.advanced, "reset"):
@@ -243,6 +245,14 @@ class RuntimeMonitor:
             return (a, s), f"AC answered late ({1e3 * dt:.1f} ms > {1e3 * self.ac_time_budget_s:.1f} ms)"
         return (a, s), None
 
+    def _backup_certified_now(self, ws: WorldSet, flowpipes: dict[str, Flowpipe], checks: dict[str, Verdict]) -> bool:
+        if "backup_from_state" in checks:
+            return checks["backup_from_state"].ok
+        ok_b, vb, fp_b = self.recoverable(ws, None)
+        flowpipes["backup_from_state"] = fp_b
+        checks["backup_from_state"] = vb
+        return ok_b
+
     # ------------------------------------------------------------------ the decision
     def decide(self, world: WorldState) -> Decision:
         """One decision (Eq. (1) with Definition 1's phi_rec)."""
@@ -270,10 +280,15 @@ class RuntimeMonitor:
                 reason_ac = f"R(s, AC, {self.k}Δt) leaves phi_safe: {vh.describe()}"
         in_rec = False
         if self.mode is Mode.BC and ac_ok:
-            ok_b, vb, fp_b = self.recoverable(ws, None)
-            flowpipes["backup_from_state"] = fp_b
-            checks["backup_from_state"] = vb
-            in_rec = ok_b
+            if self._certified:
+                # Definition 1 (2) holds by the invariant: the previous applied command was
+                # certified recoverable, and its flowpipe contains BK from this state
+                in_rec = True
+            else:
+                ok_b, vb, fp_b = self.recoverable(ws, None)
+                flowpipes["backup_from_state"] = fp_b
+                checks["backup_from_state"] = vb
+                in_rec = ok_b
         elif self.mode is Mode.AC:
             in_rec = ac_ok
         verdicts = Verdicts(ac_reach_safe=ac_ok, in_phi_rec=in_rec, ac_fault=fault is not None)
@@ -296,6 +311,14 @@ class RuntimeMonitor:
             else:
                 cmd, source = self.backup.command(world), "backup"
             reason = f"BC ({source}): " + (reason_ac or "in BC, s not in phi_rec")
+        # the invariant for the next decision: the applied command is certified recoverable,
+        # or it is BK's own command from a state that was certified
+        if source == "ac":
+            self._certified = True
+        elif source == "orca-drive":
+            self._certified = True
+        else:
+            self._certified = self._certified or self._backup_certified_now(ws, flowpipes, checks)
         self.mode = mode
         dec = Decision(mode=mode, command=(float(cmd[0]), float(cmd[1])), source=source, reason=reason,
                        verdicts=verdicts, ac_proposal=proposal, ac_fault=fault, flowpipes=flowpipes, checks=checks,
