@@ -98,15 +98,7 @@ def observation_bounds(ws: WorldSet, target_lane: int = 1) -> tuple[np.ndarray, 
 
 
 def _linear(layer: Any, lo: np.ndarray, hi: np.ndarray) -> Box:
-    W = layer.weight.detach().double().numpy()
-    b = layer.bias.detach().double().numpy()
-    c = 0.5 * (lo + hi)
-    r = 0.5 * (hi - lo)
-    cc = c @ W.T + b
-    rr = r @ np.abs(W.T)
-    # outward rounding margin
-    pad = 1e-9 * (1.0 + np.abs(cc) + rr)
-    return cc - rr - pad, cc + rr + pad
+    return _affine(layer.weight.detach().double().numpy(), layer.bias.detach().double().numpy(), lo, hi)
 
 
 def _mlp(seq: Any, lo: np.ndarray, hi: np.ndarray) -> Box:
@@ -125,6 +117,8 @@ def _mlp(seq: Any, lo: np.ndarray, hi: np.ndarray) -> Box:
 
 
 def _affine(W: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Box:
+    """``W x + b`` over the box ``[lo, hi]``, in centre-radius form, with an outward rounding
+    margin. Sound."""
     c = 0.5 * (lo + hi)
     r = 0.5 * (hi - lo)
     cc = c @ W.T + b
