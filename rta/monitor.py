@@ -220,9 +220,31 @@ class RuntimeMonitor:
                 return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])
             h = S.interval_hull()
             ego_box = Interval(h.lower, h.upper)
-            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, ws.other_sets))
+            t = k * self.backup.period_s
+            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, self.predicted_other_sets(ws, t)))
 
         return reach_bicycle(S0, inputs, self.k, params=self.params)
+
+    def predicted_other_sets(self, ws: WorldSet, t_s: float) -> tuple[Interval, ...]:
+        """Boxes over (x, y, heading, speed) containing every other vehicle's state at time
+        ``t_s`` under the assumptions (centre from ``reach.other_vehicle_reach_bounds``, heading
+        within the assumption's bound, speed within the acceleration and speed bounds)."""
+        from reach.occupancy import other_vehicle_reach_bounds
+
+        A = self.assumptions
+        pe = max(ws.position_error_m, A.position_error_m)
+        se = max(ws.speed_error_mps, A.speed_error_mps)
+        out = []
+        for o, box in zip(ws.nominal.others, ws.other_sets, strict=True):
+            band, changing = self.spec.y_band(o, A)
+            b = A.bounds_for(band, changing, o.length_m, o.width_m)
+            heading = float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
+            lo, hi = other_vehicle_reach_bounds([o.x_m, o.y_m, heading, o.speed_mps], b, [t_s], position_error_m=pe, speed_error_mps=se)
+            h = max(b.heading_max_rad, abs(o.heading_rad)) + A.heading_error_rad
+            v_lo = max(min(A.speed_min_mps, float(box.lower[3])), float(box.lower[3]) + A.accel_min_mps2 * t_s, 0.0)
+            v_hi = max(min(max(A.speed_max_mps, float(box.upper[3])), float(box.upper[3]) + A.accel_max_mps2 * t_s), v_lo)
+            out.append(Interval([lo[0, 0], lo[0, 1], -h, v_lo], [hi[0, 0], hi[0, 1], h, v_hi]))
+        return tuple(out)
 
     # ------------------------------------------------------------------ the AC
     def propose(self, world: WorldState) -> tuple[tuple[float, float] | None, str | None]:

@@ -137,3 +137,16 @@ def test_first_period_uses_the_acs_actual_command() -> None:
     d = m.decide(w)
     assert d.mode is Mode.BC and not d.checks["ac_horizon"].ok
     assert d.checks["ac_horizon"].violation.step == 20
+
+
+def test_later_periods_bound_the_ac_over_predicted_others() -> None:
+    """The AC's command_set for a later period sees the others where they may be then."""
+    m = RuntimeMonitor(DUMMY_SLOW, OrcaDrive())
+    w = WorldState(VehicleState(0, 4, 0, 20), (VehicleState(30, 4, 0, 15.0),))
+    ws = m.world_set(w)
+    for t in (0.5, 1.0, 1.5):
+        (box,) = m.predicted_other_sets(ws, t)
+        for a in (-6.0, 0.0, 6.0):  # the assumption's acceleration extremes, and cruising
+            v = max(15.0 + a * t, 0.0)
+            x = 30 + 15.0 * t + 0.5 * a * t * t if 15.0 + a * t >= 0 else 30 + 15.0**2 / (2 * -a)
+            assert box.contains_point([x, 4.0, 0.0, min(v, 40.0)], tol=1e-9)
