@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from reach import BicycleParams
 from reach.errors import InvalidInputError
 from rta.controllers.base import ActuatorLimits
 from rta.highway.adapter import check_continuous_action, world_from_env
@@ -55,8 +56,13 @@ class SimplexShield(gym.Wrapper):
         check_continuous_action(env)
         at = env.unwrapped.action_type  # type: ignore[attr-defined]
         self.limits = ActuatorLimits(float(at.acceleration_range[0]), float(at.acceleration_range[1]), float(at.steering_range[1]))
+        # the ego's model as this environment configures it (speed clamp, actuator box)
+        speed = at.speed_range if at.speed_range else (at.controlled_vehicle.MIN_SPEED, at.controlled_vehicle.MAX_SPEED)
+        params = BicycleParams.highway_env(speed_range=(float(speed[0]), float(speed[1])),
+                                           accel_min_mps2=self.limits.accel_min_mps2, accel_max_mps2=self.limits.accel_max_mps2,
+                                           steering_max_rad=self.limits.steering_max_rad)
         self.proposal = ExternalProposal(self.limits, advanced)
-        self.monitor = RuntimeMonitor(self.proposal, baseline, spec, assumptions, horizon_periods)
+        self.monitor = RuntimeMonitor(self.proposal, baseline, spec, assumptions, horizon_periods, params=params)
         self.last_decision: Decision | None = None
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict]:
