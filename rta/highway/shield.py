@@ -62,6 +62,8 @@ class SimplexShield(gym.Wrapper):
                                            accel_min_mps2=self.limits.accel_min_mps2, accel_max_mps2=self.limits.accel_max_mps2,
                                            steering_max_rad=self.limits.steering_max_rad)
         self.proposal = ExternalProposal(self.limits, advanced)
+        if spec is None:
+            spec = SafetySpec(lanes=int(env.unwrapped.config.get("lanes_count", 3)))  # type: ignore[attr-defined]
         self.monitor = RuntimeMonitor(self.proposal, baseline, spec, assumptions, horizon_periods, params=params)
         self.last_decision: Decision | None = None
 
