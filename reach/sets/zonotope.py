@@ -33,14 +33,6 @@ __all__ = ["Zonotope", "Interval"]
 _REDUCE_METHODS = ("girard", "pca")
 
 
-def _readonly(arr: np.ndarray) -> FloatArray:
-    out = np.ascontiguousarray(arr, dtype=np.float64)
-    if out.flags.writeable:
-        out = out.copy() if out.base is not None else out
-        out.setflags(write=False)
-    return out
-
-
 class Zonotope:
     """A zonotope ``{c + G a : ||a||_inf <= 1}``.
 
