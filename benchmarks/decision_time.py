@@ -1,0 +1,61 @@
+"""The runtime monitor's decision time with every vehicle on the road considered (k = 4),
+against the environment's own step time measured in the same episodes.
+
+    python benchmarks/decision_time.py [--advanced dummy-slow] [--episodes 2] [--steps 100] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from rta.controllers import ActuatorLimits, OrcaDrive
+from rta.evaluation import CONTROLLERS
+from rta.highway import make_env
+from rta.monitor import RuntimeMonitor
+from rta.world import WorldState
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--advanced", default="dummy-slow")
+    ap.add_argument("--episodes", type=int, default=2)
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--density", type=float, default=1.5)
+    ap.add_argument("--horizon", type=int, default=4)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    lim = ActuatorLimits()
+    dec, env_ms, others = [], [], []
+    for ep in range(args.episodes):
+        env = make_env(args.density, seed=ep)
+        mon = RuntimeMonitor(CONTROLLERS[args.advanced](), OrcaDrive(), horizon_periods=args.horizon)
+        for _ in range(args.steps):
+            w = WorldState.from_env(env)
+            others.append(len(w.others))
+            t0 = time.perf_counter()
+            d = mon.decide(w)
+            dec.append(1e3 * (time.perf_counter() - t0))
+            t1 = time.perf_counter()
+            _, _, term, trunc, _ = env.step(lim.to_action(*d.command))
+            env_ms.append(1e3 * (time.perf_counter() - t1))
+            if term or trunc:
+                break
+    out = {
+        "benchmark": "decision_time", "advanced": args.advanced, "horizon_periods": args.horizon, "decisions": len(dec),
+        "vehicles_considered": int(np.max(others)), "decision_ms_median": float(np.median(dec)),
+        "decision_ms_p99": float(np.percentile(dec, 99)), "env_step_ms_median": float(np.median(env_ms)),
+        "ratio_decision_to_env_step": float(np.median(dec) / np.median(env_ms)),
+    }
+    print(json.dumps(out, indent=2))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
