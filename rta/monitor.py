@@ -286,9 +286,13 @@ class RuntimeMonitor:
         checks: dict[str, Verdict] = {}
         proposal, fault = self.propose(world)
         ac_ok = False
+        if fault is None and proposal is not None:
+            try:
+                fp_h = self.ac_horizon_flowpipe(ws, proposal)
+            except Exception as exc:  # the AC's command_set failed: a fault of the AC
+                fault = f"AC command_set failed: {type(exc).__name__}: {exc}"
         reason_ac = fault or ""
         if fault is None and proposal is not None:
-            fp_h = self.ac_horizon_flowpipe(ws, proposal)
             flowpipes["ac_horizon"] = fp_h
             vh = self.spec.check(fp_h, ws, self.assumptions)
             checks["ac_horizon"] = vh

@@ -189,6 +189,8 @@ def attention_bounds(att: Any, q_lo: np.ndarray, q_hi: np.ndarray, kv_lo: np.nda
             w_lo[i] = 0.0 if maybe[i] else el[i] / (el[i] + others_hi)
             w_hi[i] = eh[i] / (eh[i] + others_lo_sure)
         w_hi = np.minimum(w_hi, 1.0)
+        if not (np.all(np.isfinite(w_lo)) and np.all(np.isfinite(w_hi))):
+            w_lo, w_hi = np.zeros_like(el), np.ones_like(eh)  # overflow: any convex combination
         lo, hi = _convex_combination_bounds(w_lo, w_hi, v_lo[:, sl], v_hi[:, sl])
         head_lo.append(lo)
         head_hi.append(hi)
@@ -213,7 +215,14 @@ def policy_action_bounds(policy: Any, obs_lo: np.ndarray, obs_hi: np.ndarray, ma
     feat_hi = np.concatenate([e_hi[0], a_hi])
     pi_lo, pi_hi = _mlp(policy.mlp_extractor.policy_net, feat_lo, feat_hi)
     act_lo, act_hi = _mlp(policy.action_net, pi_lo, pi_hi)
-    return np.clip(act_lo, -1.0, 1.0), np.clip(act_hi, -1.0, 1.0)
+    return _finite_action_box(act_lo, act_hi)
+
+
+def _finite_action_box(lo: np.ndarray, hi: np.ndarray) -> Box:
+    """Clip to the action range; a non-finite bound (overflow) becomes the whole range."""
+    lo = np.where(np.isfinite(lo), np.clip(lo, -1.0, 1.0), -1.0)
+    hi = np.where(np.isfinite(hi), np.clip(hi, -1.0, 1.0), 1.0)
+    return lo, hi
 
 
 def command_bounds(ppo: Any, ws: WorldSet, method: str = "ibp") -> Interval:
@@ -336,4 +345,4 @@ def policy_action_bounds_deepz(policy: Any, obs_lo: np.ndarray, obs_hi: np.ndarr
     lin = policy.action_net[0]
     az = _z_linear(lin, pz)
     lo, hi = az.bounds()
-    return np.clip(np.tanh(lo), -1.0, 1.0), np.clip(np.tanh(hi), -1.0, 1.0)
+    return _finite_action_box(np.tanh(lo), np.tanh(hi))

@@ -56,6 +56,7 @@ def test_stopped_car_ahead_switches_to_bc_before_the_reach_set_touches_it() -> N
         ("range", "outside the actuator box"),
         ("late", "answered late"),
         ("shape", "expected (accel_mps2, steering_rad)"),
+        ("set", "AC command_set failed"),
     ],
 )
 def test_every_ac_fault_gives_the_bc_control_with_its_reason(fault: str, expect: str) -> None:
@@ -72,9 +73,13 @@ def test_every_ac_fault_gives_the_bc_control_with_its_reason(fault: str, expect:
             if fault == "late":
                 time.sleep(0.05)
                 return (0.0, 0.0)
+            if fault == "set":
+                return (0.5, 0.0)
             return (1.0,)
 
         def command_set(self, ws):
+            if fault == "set":
+                raise FloatingPointError("bound overflow")
             return DUMMY_SLOW.command_set(ws)
 
     m = RuntimeMonitor(Faulty(), OrcaDrive(), ac_time_budget_s=0.01)
