@@ -278,9 +278,9 @@ def _saturation(
 
 def _euler_substep(
     c: np.ndarray, G: np.ndarray, dt: float, params: BicycleParams
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """One ``Vehicle.step(dt)`` on the zonotope (c, G); returns ``(c', G', ci, Gi)`` with
-    (ci, Gi) enclosing the segments between every state and its successor."""
+) -> tuple[np.ndarray, np.ndarray, tuple[Any, ...]]:
+    """One ``Vehicle.step(dt)`` on the zonotope (c, G); returns ``(c', G', chord)``, where
+    ``_chord_set(chord)`` encloses the segments between every state and its successor."""
     lr = params.lr_m
     x, y, psi, v, a, b = c
     th = psi + b
@@ -351,10 +351,21 @@ def _euler_substep(
     rn = np.abs(Gn).sum(axis=1)
     for row in (X, Y, PSI, V):
         Gn[row, p0 + row] += _ABS_MARGIN + _REL_MARGIN * 1e-3 * (abs(cn[row]) + rn[row])
-    ci = 0.5 * (c + cn)
-    Gi = np.hstack([0.5 * (G + Gn[:, :p0]), 0.5 * (Gn[:, :p0] - G), 0.5 * (cn - c)[:, None], Gn[:, p0:]])
+    chord = (c, G, cn, Gn, None)  # the interval set, built only if asked for (_chord_set)
     Gn = Gn[:, np.any(Gn != 0.0, axis=0)]
-    return cn, Gn, ci, Gi
+    return cn, Gn, chord
+
+
+def _chord_set(chord: tuple[Any, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The interval set of one sub-step: every point between a state and its successor (same
+    factors: ``z + tau (F(z) - z)``, ``tau`` in [0, 1], enclosed as CORA's ``enclose`` does),
+    plus, for the ODE, the curve's deviation from its chord. Sound."""
+    c, G, cn, Gn, dev = chord
+    p0 = G.shape[1]
+    parts = [0.5 * (G + Gn[:, :p0]), 0.5 * (Gn[:, :p0] - G), 0.5 * (cn - c)[:, None], Gn[:, p0:]]
+    if dev is not None:
+        parts.append(dev)
+    return 0.5 * (c + cn), np.hstack(parts)
 
 
 # ---------------------------------------------------------------------------------------
@@ -395,7 +406,7 @@ def _quadratic_form_bound(
 
 def _continuous_substep(
     c: np.ndarray, G: np.ndarray, h: float, params: BicycleParams
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, tuple[Any, ...]]:
     lr = params.lr_m
     x, y, psi, v, a, b = c
     sb, cb = math.sin(b), math.cos(b)
@@ -498,18 +509,9 @@ def _continuous_substep(
     dev[Y] = h * h / 8 * iabs_max(ydd)
     dev[PSI] = h * h / 8 * iabs_max(pdd)
     dev *= 1.0 + _REL_MARGIN
-    ci = 0.5 * (c + cn)
-    Gi = np.hstack(
-        [
-            0.5 * (G + Gn[:, :p0]),
-            0.5 * (Gn[:, :p0] - G),
-            0.5 * (cn - c)[:, None],
-            Gn[:, p0:],
-            np.diag(dev)[:, [X, Y, PSI]],
-        ]
-    )
+    chord = (c, G, cn, Gn, np.diag(dev)[:, [X, Y, PSI]])
     Gn = Gn[:, np.any(Gn != 0.0, axis=0)]
-    return cn, Gn, ci, Gi
+    return cn, Gn, chord
 
 
 # ---------------------------------------------------------------------------------------
@@ -775,12 +777,12 @@ def reach_bicycle(
         runs = list(itertools.product(*per_period)) if n_runs > 1 else [tuple(schedule)]
 
     all_steps: list[list[tuple[np.ndarray, np.ndarray]]] = []
-    all_ints: list[list[tuple[np.ndarray, np.ndarray]]] = []
+    all_ints: list[list[tuple[Any, ...]]] = []
     for run in runs:
         c4 = np.array(initial.center)
         G4 = np.array(initial.generators)
         steps = [(c4, G4)]
-        ints = []
+        ints: list[tuple[Any, ...]] = []
         for k in range(n_periods):
             if run is None:
                 state_set = Zonotope._trusted(c4, G4)
@@ -801,9 +803,9 @@ def reach_bicycle(
                 u, shared = run[k], 0
             c, G = _augment(c4, G4, u, shared, prm)
             for _ in range(n_sub):
-                cn, Gn, ci, Gi = step(c, G, dt, prm)
+                cn, Gn, chord = step(c, G, dt, prm)
                 Gn = _reduce_raw(cn, Gn, order)
-                ints.append((ci[:4], Gi[:4]))
+                ints.append(chord)
                 c, G = cn, Gn
                 steps.append((c[:4].copy(), G[:4].copy()))
             c4, G4 = c[:4].copy(), G[:4].copy()
@@ -816,7 +818,11 @@ def reach_bicycle(
         raw = all_ints[0]
 
         def build() -> list[Zonotope]:
-            return [Zonotope._trusted(c_, _reduce_raw(c_, G_, order)) for c_, G_ in raw]
+            out = []
+            for chord in raw:
+                ci, Gi = _chord_set(chord)
+                out.append(Zonotope._trusted(ci[:4], _reduce_raw(ci[:4], Gi[:4], order)))
+            return out
 
     else:
         step_sets = []
@@ -827,7 +833,7 @@ def reach_bicycle(
         def build() -> list[Zonotope]:
             out = []
             for j in range(len(times) - 1):
-                cj, Gj = _merge_template([s[j] for s in all_ints], order)
+                cj, Gj = _merge_template([(lambda z: (z[0][:4], z[1][:4]))(_chord_set(s[j])) for s in all_ints], order)
                 out.append(Zonotope._trusted(cj, Gj))
             return out
 
