@@ -518,12 +518,15 @@ def _continuous_substep(
 # helpers on raw (c, G)
 
 
-def _reduce_raw(c: np.ndarray, G: np.ndarray, order: float) -> np.ndarray:
+def _reduce_raw(c: np.ndarray, G: np.ndarray, order: float, slack: int = 0) -> np.ndarray:
+    """Girard reduction to at most ``order * n`` generators (over-approximation). With
+    ``slack``, a zonotope over the limit is reduced ``slack`` generators further, so that the
+    next few sub-steps need no reduction."""
     n, p = G.shape
     target = int(order * n)
     if p <= target:
         return G
-    keep = max(target - n, 0)
+    keep = max(target - n - slack, 0)
     absG = np.abs(G)
     score = absG.sum(axis=0) - absG.max(axis=0)
     idx = np.argpartition(-score, keep)[:keep] if keep < p else np.arange(p)
@@ -804,7 +807,7 @@ def reach_bicycle(
             c, G = _augment(c4, G4, u, shared, prm)
             for _ in range(n_sub):
                 cn, Gn, chord = step(c, G, dt, prm)
-                Gn = _reduce_raw(cn, Gn, order)
+                Gn = _reduce_raw(cn, Gn, order, slack=8)
                 ints.append(chord)
                 c, G = cn, Gn
                 steps.append((c[:4].copy(), G[:4].copy()))
