@@ -220,15 +220,20 @@ class RuntimeMonitor:
                 return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])
             h = S.interval_hull()
             ego_box = Interval(h.lower, h.upper)
-            t = k * self.backup.period_s
-            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, self.predicted_other_sets(ws, t)))
+            if getattr(self.advanced, "command_set_ignores_world", False):
+                others = ws.other_sets  # its bound does not read the world (declared)
+            else:
+                others = self.predicted_other_sets(ws, k * self.backup.period_s)
+            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))
 
         return reach_bicycle(S0, inputs, self.k, params=self.params)
 
     def predicted_other_sets(self, ws: WorldSet, t_s: float) -> tuple[Interval, ...]:
         """Boxes over (x, y, heading, speed) containing every other vehicle's state at time
         ``t_s`` under the assumptions (centre from ``reach.other_vehicle_reach_bounds``, heading
-        within the assumption's bound, speed within the acceleration and speed bounds)."""
+        within the assumption's bound, speed within the acceleration and speed bounds).
+        An AC whose ``command_set`` does not read the world declares
+        ``command_set_ignores_world = True`` and is spared this computation."""
         from reach.occupancy import other_vehicle_reach_bounds
 
         A = self.assumptions

@@ -64,6 +64,7 @@ class BangBang:
     second: tuple[float, float]
     every: int = 2
     name: str = "bang-bang"
+    command_set_ignores_world = True
 
     def command(self, world: WorldState) -> tuple[float, float]:
         k = int(round(world.time_s / 0.5))
@@ -82,6 +83,7 @@ class TowardNearest:
 
     limits: ActuatorLimits = ActuatorLimits()
     name: str = "toward-nearest"
+    command_set_ignores_world = True
 
     def command(self, world: WorldState) -> tuple[float, float]:
         ego = world.ego

@@ -72,6 +72,7 @@ class ConstantController:
     name: str
     accel_mps2: float
     steering_rad: float = 0.0
+    command_set_ignores_world = True  # its bound is the constant itself
 
     def command(self, world: WorldState) -> tuple[float, float]:
         return (self.accel_mps2, self.steering_rad)

@@ -28,6 +28,10 @@ class ExternalProposal:
         self.inner = inner
         self.action: np.ndarray | None = None
 
+    @property
+    def command_set_ignores_world(self) -> bool:
+        return self.inner is None or bool(getattr(self.inner, "command_set_ignores_world", False))
+
     def command(self, world: Any) -> tuple[float, float]:
         if self.action is None:
             if self.inner is None:
