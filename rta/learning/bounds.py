@@ -33,6 +33,10 @@ __all__ = ["observation_bounds", "policy_action_bounds", "command_bounds"]
 
 Box = tuple[np.ndarray, np.ndarray]  # (lower, upper)
 
+# The network runs in float32: every bound is padded, layer by layer, by a relative margin
+# that covers float32 rounding of a dot product of a few hundred terms (eps32 = 1.2e-7).
+_F32 = 1e-5
+
 
 def _imul(a: Box, b: Box) -> Box:
     p = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
@@ -123,7 +127,7 @@ def _affine(W: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Box
     r = 0.5 * (hi - lo)
     cc = c @ W.T + b
     rr = r @ np.abs(W.T)
-    pad = 1e-9 * (1.0 + np.abs(cc) + rr)
+    pad = _F32 * (1.0 + np.abs(cc) + rr)
     return cc - rr - pad, cc + rr + pad
 
 
@@ -147,7 +151,7 @@ def _convex_combination_bounds(w_lo: np.ndarray, w_hi: np.ndarray, v_lo: np.ndar
                 if left <= 0:
                     break
             out[k] = float(w @ vals[:, k])
-    pad = 1e-9 * (1.0 + np.abs(out_lo) + np.abs(out_hi))
+    pad = _F32 * (1.0 + np.abs(out_lo) + np.abs(out_hi))
     return out_lo - pad, out_hi + pad
 
 
@@ -219,9 +223,10 @@ def policy_action_bounds(policy: Any, obs_lo: np.ndarray, obs_hi: np.ndarray, ma
 
 
 def _finite_action_box(lo: np.ndarray, hi: np.ndarray) -> Box:
-    """Clip to the action range; a non-finite bound (overflow) becomes the whole range."""
-    lo = np.where(np.isfinite(lo), np.clip(lo, -1.0, 1.0), -1.0)
-    hi = np.where(np.isfinite(hi), np.clip(hi, -1.0, 1.0), 1.0)
+    """Pad for float32 rounding of the output, clip to the action range; a non-finite bound
+    (overflow) becomes the whole range."""
+    lo = np.where(np.isfinite(lo), np.clip(lo - _F32, -1.0, 1.0), -1.0)
+    hi = np.where(np.isfinite(hi), np.clip(hi + _F32, -1.0, 1.0), 1.0)
     return lo, hi
 
 
@@ -273,7 +278,7 @@ def _z_linear(layer: Any, z: _Z) -> _Z:
     b = layer.bias.detach().double().numpy()
     c = W @ z.c + b
     G = W @ z.G
-    pad = 1e-9 * (1.0 + np.abs(c) + np.abs(G).sum(axis=1))
+    pad = _F32 * (1.0 + np.abs(c) + np.abs(G).sum(axis=1))
     return _Z(c, np.hstack([G, np.diag(pad)]))
 
 
@@ -328,13 +333,15 @@ def policy_action_bounds_deepz(policy: Any, obs_lo: np.ndarray, obs_hi: np.ndarr
     fx = policy.features_extractor
     ez = _z_mlp(fx.ego_mlp, row_z(0))
     e_lo, e_hi = ez.bounds()
+    ozs = [_z_mlp(fx.others_mlp, row_z(k)) for k in range(1, rows)]
     if rows > 1:
-        o_b = [_z_mlp(fx.others_mlp, row_z(k)).bounds() for k in range(1, rows)]
-        kv_lo = np.vstack([e_lo] + [b[0] for b in o_b])
-        kv_hi = np.vstack([e_hi] + [b[1] for b in o_b])
+        kv_lo = np.vstack([e_lo] + [z.bounds()[0] for z in ozs])
+        kv_hi = np.vstack([e_hi] + [z.bounds()[1] for z in ozs])
     else:
         kv_lo, kv_hi = e_lo[None], e_hi[None]
-    a_lo, a_hi = attention_bounds(fx.attention, e_lo, e_hi, kv_lo, kv_hi, maybe)
+    i_lo, i_hi = attention_bounds(fx.attention, e_lo, e_hi, kv_lo, kv_hi, maybe)
+    z_lo, z_hi = attention_bounds_zonotope(fx.attention, [ez, *ozs], P, maybe)
+    a_lo, a_hi = np.maximum(i_lo, z_lo), np.minimum(i_hi, z_hi)  # both sound
     # features: the ego embedding keeps its generators; the attention output is a box
     n_att = len(a_lo)
     G = np.zeros((len(ez.c) + n_att, ez.G.shape[1] + n_att))
@@ -346,3 +353,77 @@ def policy_action_bounds_deepz(policy: Any, obs_lo: np.ndarray, obs_hi: np.ndarr
     az = _z_linear(lin, pz)
     lo, hi = az.bounds()
     return _finite_action_box(np.tanh(lo), np.tanh(hi))
+
+
+def _common(zs: list[_Z], P: int) -> list[_Z]:
+    """Put zonotopes that share the first ``P`` noise symbols (the observation's) and own the
+    rest (their ReLU relaxations) into one generator space."""
+    widths = [z.G.shape[1] - P for z in zs]
+    W = P + sum(widths)
+    out, off = [], P
+    for z, w in zip(zs, widths, strict=True):
+        G = np.zeros((z.G.shape[0], W))
+        G[:, :P] = z.G[:, :P]
+        G[:, off : off + w] = z.G[:, P:]
+        off += w
+        out.append(_Z(z.c, G))
+    return out
+
+
+def attention_bounds_zonotope(att: Any, zs: list[_Z], P: int, maybe: np.ndarray) -> Box:
+    """Attention bounds with the scores computed on zonotopes: ``q.k`` is its first-order part
+    over the shared noise symbols plus the interval of ``dq.dk`` (``sum_j r_q_j r_k_j``), so the
+    dependence of the query and the keys on the same observation is kept. Weights and output as
+    in :func:`attention_bounds`. Sound."""
+    E = att.embed_dim
+    H = att.num_heads
+    dh = E // H
+    W_in = att.in_proj_weight.detach().double().numpy()
+    b_in = att.in_proj_bias.detach().double().numpy()
+    cz = _common(zs, P)
+    q_c = W_in[:E] @ cz[0].c + b_in[:E]
+    q_G = W_in[:E] @ cz[0].G
+    k_c = np.array([W_in[E : 2 * E] @ z.c + b_in[E : 2 * E] for z in cz])
+    k_G = np.array([W_in[E : 2 * E] @ z.G for z in cz])  # (m, E, W)
+    v_lo, v_hi = [], []
+    for z in cz:
+        c = W_in[2 * E :] @ z.c + b_in[2 * E :]
+        r = np.abs(W_in[2 * E :] @ z.G).sum(axis=1)
+        pad = _F32 * (1.0 + np.abs(c) + r)
+        v_lo.append(c - r - pad)
+        v_hi.append(c + r + pad)
+    V_lo, V_hi = np.array(v_lo), np.array(v_hi)
+    scale = 1.0 / math.sqrt(dh)
+    head_lo, head_hi = [], []
+    for h in range(H):
+        sl = slice(h * dh, (h + 1) * dh)
+        qc, qG = q_c[sl], q_G[sl]
+        rq = np.abs(qG).sum(axis=1)
+        s_lo, s_hi = np.empty(len(cz)), np.empty(len(cz))
+        for i in range(len(cz)):
+            kc, kG = k_c[i, sl], k_G[i, sl]
+            rk = np.abs(kG).sum(axis=1)
+            centre = float(qc @ kc)
+            lin = qc @ kG + kc @ qG  # (W,)
+            rad = float(np.abs(lin).sum() + rq @ rk)
+            rad += _F32 * (1.0 + abs(centre) + rad)
+            s_lo[i], s_hi[i] = (centre - rad) * scale, (centre + rad) * scale
+        shift = float(s_hi.max())
+        el, eh = np.exp(s_lo - shift), np.exp(s_hi - shift)
+        sure = ~maybe
+        w_lo = np.empty_like(el)
+        w_hi = np.empty_like(eh)
+        for i in range(len(el)):
+            others_hi = eh.sum() - eh[i]
+            others_lo_sure = (el * sure).sum() - (el[i] if sure[i] else 0.0)
+            w_lo[i] = 0.0 if maybe[i] else el[i] / (el[i] + others_hi)
+            w_hi[i] = eh[i] / (eh[i] + others_lo_sure)
+        w_hi = np.minimum(w_hi, 1.0)
+        if not (np.all(np.isfinite(w_lo)) and np.all(np.isfinite(w_hi))):
+            w_lo, w_hi = np.zeros_like(el), np.ones_like(eh)
+        lo, hi = _convex_combination_bounds(w_lo, w_hi, V_lo[:, sl], V_hi[:, sl])
+        head_lo.append(lo)
+        head_hi.append(hi)
+    Wo = att.out_proj.weight.detach().double().numpy()
+    bo = att.out_proj.bias.detach().double().numpy()
+    return _affine(Wo, bo, np.concatenate(head_lo), np.concatenate(head_hi))

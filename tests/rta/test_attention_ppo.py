@@ -92,3 +92,16 @@ def test_command_set_is_not_vacuous_for_tiny_sets(ppo: AttentionPPO) -> None:
     ws = WorldSet.around(w, position_m=0.01)
     ibp, dz = command_bounds(ppo, ws, "ibp"), command_bounds(ppo, ws, "deepz")
     assert np.all(dz.upper - dz.lower < 0.1 * (ibp.upper - ibp.lower))  # DeepZ is far tighter
+
+
+@pytest.mark.parametrize("method", ["ibp", "deepz"])
+def test_command_set_covers_float32_rounding(ppo: AttentionPPO, method: str) -> None:
+    """A zero-width world set: the network's own (float32) command lies in the bound, exactly."""
+    from rta.highway import make_env
+    from rta.learning.bounds import command_bounds
+    from rta.world import WorldSet
+
+    for seed in (3, 4):
+        w = WorldState.from_env(make_env(1.5, seed=seed))
+        box = command_bounds(ppo, WorldSet.around(w), method)
+        assert box.contains_point(ppo.command(w), tol=0.0)
