@@ -129,7 +129,7 @@ CASES: dict[str, dict[str, Any]] = {
           "targets": {"directional_ratio_max": 1.5, "area_ratio": 1.25}},
     "B8": {"u": ([0.0, 0.0], [2.0, 0.05]), "periods": 8, "splits": 1,
            "targets": {"directional_ratio_max": 2.0, "area_ratio": 1.5}},
-    "C": {"u": ([0.0, 0.0], [5.0, math.pi / 6]), "periods": 1, "splits": (2, 16),
+    "C": {"u": ([0.0, 0.0], [5.0, math.pi / 6]), "periods": 1, "splits": (2, 20),
           "targets": {"directional_ratio_max": 2.0, "area_ratio": 1.3}},
 }
 
