@@ -155,6 +155,27 @@ def _convex_combination_bounds(w_lo: np.ndarray, w_hi: np.ndarray, v_lo: np.ndar
     return out_lo - pad, out_hi + pad
 
 
+def _softmax_weight_bounds(s_lo: np.ndarray, s_hi: np.ndarray, maybe: np.ndarray) -> Box:
+    """Bounds of the softmax weights for score intervals ``[s_lo, s_hi]``: ``exp(l_i) /
+    (exp(l_i) + sum_j exp(u_j))`` to ``exp(u_i) / (exp(u_i) + sum_{j sure} exp(l_j))``; a
+    possibly present key may drop out (lower weight 0, left out of the lower sums). On
+    overflow, any convex combination. Sound."""
+    shift = float(s_hi.max())
+    el, eh = np.exp(s_lo - shift), np.exp(s_hi - shift)
+    sure = ~maybe
+    w_lo = np.empty_like(el)
+    w_hi = np.empty_like(eh)
+    for i in range(len(el)):
+        others_hi = eh.sum() - eh[i]
+        others_lo_sure = (el * sure).sum() - (el[i] if sure[i] else 0.0)
+        w_lo[i] = 0.0 if maybe[i] else el[i] / (el[i] + others_hi)
+        w_hi[i] = eh[i] / (eh[i] + others_lo_sure)
+    w_hi = np.minimum(w_hi, 1.0)
+    if not (np.all(np.isfinite(w_lo)) and np.all(np.isfinite(w_hi))):
+        return np.zeros_like(el), np.ones_like(eh)
+    return w_lo, w_hi
+
+
 def attention_bounds(att: Any, q_lo: np.ndarray, q_hi: np.ndarray, kv_lo: np.ndarray, kv_hi: np.ndarray, maybe: np.ndarray) -> Box:
     """Bounds of ``MultiheadAttention(query=ego, keys=values=kv)`` (one query).
 
@@ -182,19 +203,7 @@ def attention_bounds(att: Any, q_lo: np.ndarray, q_hi: np.ndarray, kv_lo: np.nda
         p = np.stack([ql * kl, ql * kh, qh * kl, qh * kh])
         s_lo = p.min(axis=0).sum(axis=1) * scale
         s_hi = p.max(axis=0).sum(axis=1) * scale
-        shift = float(s_hi.max())
-        el, eh = np.exp(s_lo - shift), np.exp(s_hi - shift)
-        sure = ~maybe
-        w_lo = np.empty_like(el)
-        w_hi = np.empty_like(eh)
-        for i in range(len(el)):
-            others_hi = eh.sum() - eh[i]
-            others_lo_sure = (el * sure).sum() - (el[i] if sure[i] else 0.0)
-            w_lo[i] = 0.0 if maybe[i] else el[i] / (el[i] + others_hi)
-            w_hi[i] = eh[i] / (eh[i] + others_lo_sure)
-        w_hi = np.minimum(w_hi, 1.0)
-        if not (np.all(np.isfinite(w_lo)) and np.all(np.isfinite(w_hi))):
-            w_lo, w_hi = np.zeros_like(el), np.ones_like(eh)  # overflow: any convex combination
+        w_lo, w_hi = _softmax_weight_bounds(s_lo, s_hi, maybe)
         lo, hi = _convex_combination_bounds(w_lo, w_hi, v_lo[:, sl], v_hi[:, sl])
         head_lo.append(lo)
         head_hi.append(hi)
@@ -408,19 +417,7 @@ def attention_bounds_zonotope(att: Any, zs: list[_Z], P: int, maybe: np.ndarray)
             rad = float(np.abs(lin).sum() + rq @ rk)
             rad += _F32 * (1.0 + abs(centre) + rad)
             s_lo[i], s_hi[i] = (centre - rad) * scale, (centre + rad) * scale
-        shift = float(s_hi.max())
-        el, eh = np.exp(s_lo - shift), np.exp(s_hi - shift)
-        sure = ~maybe
-        w_lo = np.empty_like(el)
-        w_hi = np.empty_like(eh)
-        for i in range(len(el)):
-            others_hi = eh.sum() - eh[i]
-            others_lo_sure = (el * sure).sum() - (el[i] if sure[i] else 0.0)
-            w_lo[i] = 0.0 if maybe[i] else el[i] / (el[i] + others_hi)
-            w_hi[i] = eh[i] / (eh[i] + others_lo_sure)
-        w_hi = np.minimum(w_hi, 1.0)
-        if not (np.all(np.isfinite(w_lo)) and np.all(np.isfinite(w_hi))):
-            w_lo, w_hi = np.zeros_like(el), np.ones_like(eh)
+        w_lo, w_hi = _softmax_weight_bounds(s_lo, s_hi, maybe)
         lo, hi = _convex_combination_bounds(w_lo, w_hi, V_lo[:, sl], V_hi[:, sl])
         head_lo.append(lo)
         head_hi.append(hi)
