@@ -15,9 +15,9 @@ Ival = tuple[float, float]
 _TWO_PI = 2.0 * math.pi
 
 
-def iadd(a: Ival, b: Ival) -> Ival:
-    """``a + b``. Exact."""
-    return (a[0] + b[0], a[1] + b[1])
+def iadd(*ivals: Ival) -> Ival:
+    """``a + b + ...``. Exact."""
+    return (sum(v[0] for v in ivals), sum(v[1] for v in ivals))
 
 
 def iscale(k: float, a: Ival) -> Ival:

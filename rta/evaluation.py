@@ -70,12 +70,6 @@ class EpisodeRecord:
         return d
 
 
-def _footprint_gap(a: Any, b: Any) -> float:
-    from shapely.geometry import Polygon
-
-    return float(Polygon(a.corners()).distance(Polygon(b.corners())))
-
-
 def _nearest(world: WorldState) -> tuple[float, float]:
     ego = world.ego
     if not world.others:
@@ -83,7 +77,7 @@ def _nearest(world: WorldState) -> tuple[float, float]:
     d = np.array([math.hypot(o.x_m - ego.x_m, o.y_m - ego.y_m) for o in world.others])
     i = int(np.argmin(d))
     near = np.argsort(d)[:3]
-    gap = min(_footprint_gap(ego, world.others[j]) for j in near)
+    gap = min(ego.gap_m(world.others[j]) for j in near)
     return float(d[i]), gap
 
 

@@ -88,6 +88,12 @@ class VehicleState:
         c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
         return q @ np.array([[c, s], [-s, c]]) + [self.x_m, self.y_m]
 
+    def gap_m(self, other: VehicleState) -> float:
+        """Exact distance between the two footprints (0 if they intersect)."""
+        from shapely.geometry import Polygon
+
+        return float(Polygon(self.corners()).distance(Polygon(other.corners())))
+
     @classmethod
     def from_state(cls, state: Sequence[float], **kw: Any) -> VehicleState:
         """From (x_m, y_m, heading_rad, speed_mps)."""

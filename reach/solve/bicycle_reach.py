@@ -51,7 +51,7 @@ import numpy as np
 from reach._validate import check_option, check_positive_float, check_positive_int
 from reach.bicycle.params import BicycleParams
 from reach.errors import InvalidInputError, ShapeError
-from reach.interval_arith import iabs_max, icos, imul, isin
+from reach.interval_arith import iabs_max, iadd, icos, imul, iscale, isin
 from reach.sets.zonotope import Interval, Zonotope
 
 __all__ = ["reach_bicycle", "Flowpipe", "CorrelatedInputSet", "INTEGRATIONS"]
@@ -376,15 +376,6 @@ def _ihull(c: np.ndarray, r: np.ndarray, i: int) -> tuple[float, float]:
     return (float(c[i] - r[i]), float(c[i] + r[i]))
 
 
-def _iadd(*ivals: tuple[float, float]) -> tuple[float, float]:
-    return (sum(v[0] for v in ivals), sum(v[1] for v in ivals))
-
-
-def _isc(k: float, a: tuple[float, float]) -> tuple[float, float]:
-    lo, hi = k * a[0], k * a[1]
-    return (lo, hi) if lo <= hi else (hi, lo)
-
-
 def _quadratic_form_bound(
     H: list[list[tuple[float, float]]], rad: Sequence[float]
 ) -> tuple[float, float]:
@@ -437,20 +428,20 @@ def _continuous_substep(
     r = np.abs(G).sum(axis=1)
     psi_i, v_i, a_i, b_i = (_ihull(c, r, i) for i in (PSI, V, A, B))
     sb_i, cb_i = isin(b_i), icos(b_i)
-    k_i = _isc(1 / lr, sb_i)
-    kc_i = _isc(1 / lr, cb_i)
-    w_i = _iadd(_isc(h / 2, v_i), _isc(h * h / 8, a_i))
-    W_i = _iadd(_isc(h, v_i), _isc(h * h / 2, a_i))
-    th_i = _iadd(psi_i, b_i, imul(k_i, w_i))
-    u_i = _iadd(v_i, _isc(h / 2, a_i))
+    k_i = iscale(1 / lr, sb_i)
+    kc_i = iscale(1 / lr, cb_i)
+    w_i = iadd(iscale(h / 2, v_i), iscale(h * h / 8, a_i))
+    W_i = iadd(iscale(h, v_i), iscale(h * h / 2, a_i))
+    th_i = iadd(psi_i, b_i, imul(k_i, w_i))
+    u_i = iadd(v_i, iscale(h / 2, a_i))
     z0 = (0.0, 0.0)
     one = (1.0, 1.0)
-    dth = [one, _isc(h / 2, k_i), _isc(h * h / 8, k_i), _iadd(one, imul(kc_i, w_i))]
+    dth = [one, iscale(h / 2, k_i), iscale(h * h / 8, k_i), iadd(one, imul(kc_i, w_i))]
     du = [z0, one, (h / 2, h / 2), z0]
     d2th = [[z0] * 4 for _ in range(4)]
-    d2th[1][3] = d2th[3][1] = _isc(h / 2, kc_i)
-    d2th[2][3] = d2th[3][2] = _isc(h * h / 8, kc_i)
-    d2th[3][3] = imul(_isc(-1.0, k_i), w_i)
+    d2th[1][3] = d2th[3][1] = iscale(h / 2, kc_i)
+    d2th[2][3] = d2th[3][2] = iscale(h * h / 8, kc_i)
+    d2th[3][3] = imul(iscale(-1.0, k_i), w_i)
     s_i, c_i = isin(th_i), icos(th_i)
     us_i, uc_i = imul(u_i, s_i), imul(u_i, c_i)
 
@@ -460,35 +451,35 @@ def _continuous_substep(
         Hm = [[z0] * 4 for _ in range(4)]
         for j in range(4):
             for q in range(4):
-                cross = _iadd(imul(du[j], dth[q]), imul(dth[j], du[q]))
-                t = _iadd(
+                cross = iadd(imul(du[j], dth[q]), imul(dth[j], du[q]))
+                t = iadd(
                     imul(trig_a, cross),
-                    imul(_isc(-1.0, uc), imul(dth[j], dth[q])),
-                    imul(_isc(sign, us), d2th[j][q]),
+                    imul(iscale(-1.0, uc), imul(dth[j], dth[q])),
+                    imul(iscale(sign, us), d2th[j][q]),
                 )
-                Hm[j][q] = _isc(h, t)
+                Hm[j][q] = iscale(h, t)
         return Hm
 
     rad = [float(r[i]) for i in (PSI, V, A, B)]
-    rx = _quadratic_form_bound(hess(_isc(-1.0, s_i), uc_i, us_i, -1.0), rad)
+    rx = _quadratic_form_bound(hess(iscale(-1.0, s_i), uc_i, us_i, -1.0), rad)
     ry = _quadratic_form_bound(hess(c_i, us_i, uc_i, 1.0), rad)
     Hp = [[z0] * 4 for _ in range(4)]
-    Hp[1][3] = Hp[3][1] = _isc(h, kc_i)
-    Hp[2][3] = Hp[3][2] = _isc(h * h / 2, kc_i)
-    Hp[3][3] = imul(_isc(-1.0, k_i), W_i)
+    Hp[1][3] = Hp[3][1] = iscale(h, kc_i)
+    Hp[2][3] = Hp[3][2] = iscale(h * h / 2, kc_i)
+    Hp[3][3] = imul(iscale(-1.0, k_i), W_i)
     rpsi = _quadratic_form_bound(Hp, rad)
 
     # midpoint-rule error h^3/24 g''(xi) over the step's a-priori enclosure
-    vs_i = _iadd(v_i, imul(a_i, (0.0, h)))
-    ths_i = _iadd(psi_i, b_i, imul(k_i, _iadd(imul(v_i, (0.0, h)), imul(a_i, (0.0, h * h / 2)))))
+    vs_i = iadd(v_i, imul(a_i, (0.0, h)))
+    ths_i = iadd(psi_i, b_i, imul(k_i, iadd(imul(v_i, (0.0, h)), imul(a_i, (0.0, h * h / 2)))))
     ss_i, cs_i = isin(ths_i), icos(ths_i)
     akv = imul(imul(a_i, k_i), vs_i)
     k2v3 = imul(imul(k_i, k_i), imul(vs_i, imul(vs_i, vs_i)))
-    gx = _iadd(_isc(-3.0, imul(akv, ss_i)), _isc(-1.0, imul(k2v3, cs_i)))
-    gy = _iadd(_isc(3.0, imul(akv, cs_i)), _isc(-1.0, imul(k2v3, ss_i)))
+    gx = iadd(iscale(-3.0, imul(akv, ss_i)), iscale(-1.0, imul(k2v3, cs_i)))
+    gy = iadd(iscale(3.0, imul(akv, cs_i)), iscale(-1.0, imul(k2v3, ss_i)))
     q3 = h**3 / 24
-    rx = _iadd(rx, _isc(q3, gx))
-    ry = _iadd(ry, _isc(q3, gy))
+    rx = iadd(rx, iscale(q3, gx))
+    ry = iadd(ry, iscale(q3, gy))
 
     if _REMAINDER_SCALE != 1.0:
         rx, ry, rpsi = ((_REMAINDER_SCALE * lo, _REMAINDER_SCALE * hi) for lo, hi in (rx, ry, rpsi))
@@ -501,8 +492,8 @@ def _continuous_substep(
 
     # the curve's deviation from its chord over [0, h]: h^2/8 sup |z''|
     kv2 = imul(k_i, imul(vs_i, vs_i))
-    xdd = _iadd(imul(a_i, cs_i), _isc(-1.0, imul(kv2, ss_i)))
-    ydd = _iadd(imul(a_i, ss_i), imul(kv2, cs_i))
+    xdd = iadd(imul(a_i, cs_i), iscale(-1.0, imul(kv2, ss_i)))
+    ydd = iadd(imul(a_i, ss_i), imul(kv2, cs_i))
     pdd = imul(k_i, a_i)
     dev = np.zeros(6)
     dev[X] = h * h / 8 * iabs_max(xdd)

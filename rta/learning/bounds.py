@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from reach import Interval
+from reach.interval_arith import icos, isin
 from rta.learning.obs import N_FEATURES, N_OTHERS, RANGE_M
 from rta.world import WorldSet
 
@@ -43,18 +44,6 @@ def _imul(a: Box, b: Box) -> Box:
     return p.min(axis=0), p.max(axis=0)
 
 
-def _icos(lo: float, hi: float) -> tuple[float, float]:
-    from reach.interval_arith import icos
-
-    return icos((lo, hi))
-
-
-def _isin(lo: float, hi: float) -> tuple[float, float]:
-    from reach.interval_arith import isin
-
-    return isin((lo, hi))
-
-
 def observation_bounds(ws: WorldSet, target_lane: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(lower, upper, maybe)``: bounds of the ego row and of one row per possibly present
     other vehicle (shape ``(1 + M, F)``), and whether each row is certainly present (``False``)
@@ -63,7 +52,7 @@ def observation_bounds(ws: WorldSet, target_lane: int = 1) -> tuple[np.ndarray, 
     e = ws.ego_set
     ex, ey, epsi, ev = (float(e.lower[i]) for i in range(4))
     Ex, Ey, Epsi, Ev = (float(e.upper[i]) for i in range(4))
-    ce, se = _icos(epsi, Epsi), _isin(epsi, Epsi)
+    ce, se = icos((epsi, Epsi)), isin((epsi, Epsi))
     evx = _imul((np.array(ev), np.array(Ev)), (np.array(ce[0]), np.array(ce[1])))
     evy = _imul((np.array(ev), np.array(Ev)), (np.array(se[0]), np.array(se[1])))
     lo_rows = [[1.0, ey / 8.0, (ey - 4.0 * target_lane) / 4.0, float(evx[0]) / 20.0, float(evy[0]) / 20.0, ce[0], se[0]]]
@@ -89,7 +78,7 @@ def observation_bounds(ws: WorldSet, target_lane: int = 1) -> tuple[np.ndarray, 
         sure = dmax_a[i] <= RANGE_M and can_be_nearer < N_OTHERS
         ox_lo, ox_hi = float(b.lower[0]) - Ex, float(b.upper[0]) - ex
         oy_lo, oy_hi = float(b.lower[1]) - Ey, float(b.upper[1]) - ey
-        co, so = _icos(float(b.lower[2]), float(b.upper[2])), _isin(float(b.lower[2]), float(b.upper[2]))
+        co, so = icos((float(b.lower[2]), float(b.upper[2]))), isin((float(b.lower[2]), float(b.upper[2])))
         ovx = _imul((np.array(b.lower[3]), np.array(b.upper[3])), (np.array(co[0]), np.array(co[1])))
         ovy = _imul((np.array(b.lower[3]), np.array(b.upper[3])), (np.array(so[0]), np.array(so[1])))
         lo_rows.append([1.0, ox_lo / RANGE_M, oy_lo / 8.0, (float(ovx[0]) - float(evx[1])) / 20.0, (float(ovy[0]) - float(evy[1])) / 20.0, co[0], so[0]])
@@ -176,6 +165,22 @@ def _softmax_weight_bounds(s_lo: np.ndarray, s_hi: np.ndarray, maybe: np.ndarray
     return w_lo, w_hi
 
 
+def _attention_output(att: Any, scores: list[Box], v_lo: np.ndarray, v_hi: np.ndarray, maybe: np.ndarray) -> Box:
+    """From per-head score intervals and value intervals to bounds of the attention output:
+    softmax weight bounds, the extreme convex combinations, the output projection. Sound."""
+    dh = att.embed_dim // att.num_heads
+    head_lo, head_hi = [], []
+    for h, (s_lo, s_hi) in enumerate(scores):
+        sl = slice(h * dh, (h + 1) * dh)
+        w_lo, w_hi = _softmax_weight_bounds(s_lo, s_hi, maybe)
+        lo, hi = _convex_combination_bounds(w_lo, w_hi, v_lo[:, sl], v_hi[:, sl])
+        head_lo.append(lo)
+        head_hi.append(hi)
+    Wo = att.out_proj.weight.detach().double().numpy()
+    bo = att.out_proj.bias.detach().double().numpy()
+    return _affine(Wo, bo, np.concatenate(head_lo), np.concatenate(head_hi))
+
+
 def attention_bounds(att: Any, q_lo: np.ndarray, q_hi: np.ndarray, kv_lo: np.ndarray, kv_hi: np.ndarray, maybe: np.ndarray) -> Box:
     """Bounds of ``MultiheadAttention(query=ego, keys=values=kv)`` (one query).
 
@@ -195,7 +200,7 @@ def attention_bounds(att: Any, q_lo: np.ndarray, q_hi: np.ndarray, kv_lo: np.nda
     k_lo, k_hi = _affine(W_in[E : 2 * E], b_in[E : 2 * E], kv_lo, kv_hi)
     v_lo, v_hi = _affine(W_in[2 * E :], b_in[2 * E :], kv_lo, kv_hi)
     scale = 1.0 / math.sqrt(dh)
-    head_lo, head_hi = [], []
+    scores: list[Box] = []
     for h in range(H):
         sl = slice(h * dh, (h + 1) * dh)
         ql, qh = qc_lo[sl], qc_hi[sl]
@@ -203,13 +208,8 @@ def attention_bounds(att: Any, q_lo: np.ndarray, q_hi: np.ndarray, kv_lo: np.nda
         p = np.stack([ql * kl, ql * kh, qh * kl, qh * kh])
         s_lo = p.min(axis=0).sum(axis=1) * scale
         s_hi = p.max(axis=0).sum(axis=1) * scale
-        w_lo, w_hi = _softmax_weight_bounds(s_lo, s_hi, maybe)
-        lo, hi = _convex_combination_bounds(w_lo, w_hi, v_lo[:, sl], v_hi[:, sl])
-        head_lo.append(lo)
-        head_hi.append(hi)
-    Wo = att.out_proj.weight.detach().double().numpy()
-    bo = att.out_proj.bias.detach().double().numpy()
-    return _affine(Wo, bo, np.concatenate(head_lo), np.concatenate(head_hi))
+        scores.append((s_lo, s_hi))
+    return _attention_output(att, scores, v_lo, v_hi, maybe)
 
 
 def policy_action_bounds(policy: Any, obs_lo: np.ndarray, obs_hi: np.ndarray, maybe: np.ndarray) -> Box:
@@ -403,7 +403,7 @@ def attention_bounds_zonotope(att: Any, zs: list[_Z], P: int, maybe: np.ndarray)
         v_hi.append(c + r + pad)
     V_lo, V_hi = np.array(v_lo), np.array(v_hi)
     scale = 1.0 / math.sqrt(dh)
-    head_lo, head_hi = [], []
+    scores: list[Box] = []
     for h in range(H):
         sl = slice(h * dh, (h + 1) * dh)
         qc, qG = q_c[sl], q_G[sl]
@@ -417,10 +417,5 @@ def attention_bounds_zonotope(att: Any, zs: list[_Z], P: int, maybe: np.ndarray)
             rad = float(np.abs(lin).sum() + rq @ rk)
             rad += _F32 * (1.0 + abs(centre) + rad)
             s_lo[i], s_hi[i] = (centre - rad) * scale, (centre + rad) * scale
-        w_lo, w_hi = _softmax_weight_bounds(s_lo, s_hi, maybe)
-        lo, hi = _convex_combination_bounds(w_lo, w_hi, V_lo[:, sl], V_hi[:, sl])
-        head_lo.append(lo)
-        head_hi.append(hi)
-    Wo = att.out_proj.weight.detach().double().numpy()
-    bo = att.out_proj.bias.detach().double().numpy()
-    return _affine(Wo, bo, np.concatenate(head_lo), np.concatenate(head_hi))
+        scores.append((s_lo, s_hi))
+    return _attention_output(att, scores, V_lo, V_hi, maybe)

@@ -166,12 +166,6 @@ class SafetySpec:
         return (lo, hi), changing
 
     # ------------------------------------------------------------------ point checks
-    def _footprint_gap(self, a: VehicleState, b: VehicleState) -> float:
-        """Exact distance between two footprints (0 if they intersect)."""
-        from shapely.geometry import Polygon
-
-        return float(Polygon(a.corners()).distance(Polygon(b.corners())))
-
     def explain(self, world: WorldState) -> Verdict:
         """phi_safe for one world state: R1 (footprint on the road), no overlap with any
         vehicle, and R2's clearance to every vehicle not behind the ego."""
@@ -189,7 +183,7 @@ class SafetySpec:
             if math.hypot(o.x_m - ego.x_m, o.y_m - ego.y_m) > reach_r + 0.5 * math.hypot(o.length_m, o.width_m) + self.clearance_m:
                 continue
             n += 1
-            gap = self._footprint_gap(ego, o)
+            gap = ego.gap_m(o)
             responsible = o.x_m + o.length_m / 2 > rear
             need = self.clearance_m if responsible else 0.0
             if gap <= 0.0 or (responsible and gap < need):
