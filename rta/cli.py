@@ -9,6 +9,8 @@ them. Available now:
 * ``simplex-drive evaluate --controller NAME --density D --episodes N --seed S [--json PATH]
   [--workers W]``: seeded episodes (seeds S, S+1, ...) of the Table II scenario; prints the
   metrics and writes them with every episode's record.
+* ``simplex-drive replay TRACE``: re-run a trace (``rta.testing.TraceSpec`` JSON, from a file or
+  inline) behind the monitor in highway-env, print every decision and the property verdicts.
 """
 
 from __future__ import annotations
@@ -142,6 +144,35 @@ def _prove(args: argparse.Namespace) -> int:
     return 0 if results[0].proved and results[1].proved else 1
 
 
+def _replay(args: argparse.Namespace) -> int:
+    from reach.errors import SimplexDriveError
+    from rta.testing import TraceSpec, run_trace
+
+    text = args.trace
+    try:
+        if not text.lstrip().startswith("{"):
+            p = Path(text)
+            if not p.exists():
+                print(f"simplex-drive replay: expected a trace file or its JSON text, got {text!r} (no such file)", file=sys.stderr)
+                return 2
+            text = p.read_text()
+        spec = TraceSpec.from_json(text)
+        res = run_trace(spec)
+    except SimplexDriveError as exc:
+        print(f"simplex-drive replay: {exc}", file=sys.stderr)
+        return 2
+    print(f"trace: density {spec.density}, seed {spec.seed}, AC {spec.advanced}, k = {spec.horizon_periods}, "
+          f"disturbance {spec.disturbance.to_dict()}")
+    for i, (m, c, src, why) in enumerate(zip(res.modes, res.commands, res.sources, res.reasons, strict=True)):
+        print(f"  t={0.5 * i:5.1f}s  {m}  a={c[0]:+.2f} m/s2  delta={c[1]:+.3f} rad  [{src}]  {why}")
+    if res.ok:
+        print(f"ok: {len(res.modes)} decisions, invariant held, no collision, replay identical")
+        return 0
+    for v in res.violations:
+        print(f"VIOLATION: {v}")
+    return 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="simplex-drive", description="Runtime safety assurance toolkit for highway-env driving policies.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -174,6 +205,9 @@ def build_parser() -> argparse.ArgumentParser:
     pv = sub.add_parser("prove", help="machine-check a theorem (z3)")
     pv.add_argument("theorem", help="theorem1")
     pv.set_defaults(func=_prove)
+    rp = sub.add_parser("replay", help="replay a trace (a failing property's or a counterexample) in highway-env")
+    rp.add_argument("trace", help="a trace JSON file, or the JSON text itself")
+    rp.set_defaults(func=_replay)
     return ap
 
 

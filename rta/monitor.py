@@ -53,7 +53,8 @@ class BrakeInLane:
     Its set version (:meth:`input_set`) contains the concrete command of every state of the
     set: the steering is linear in the heading (it shares the state set's generators); the
     acceleration is ``-v / Δt`` (shared) when the whole speed set is under ``brake * Δt``,
-    exactly ``-brake`` when it is all above, and the interval between otherwise.
+    exactly ``-brake`` when it is all above, and otherwise the chord of ``min(brake, v / Δt)``
+    over the speed range (shared) plus an independent term for its gap at the knee.
     """
 
     brake_mps2: float = 5.0
@@ -84,9 +85,16 @@ class BrakeInLane:
         elif v_lo >= knee:
             cu[0] = -self.brake_mps2
         else:
-            hi = -v_lo / self.period_s
-            cu[0] = 0.5 * (-self.brake_mps2 + hi)
-            Gu[0, p] = 0.5 * (hi + self.brake_mps2)
+            # f(v) = min(brake, v / dt) is concave: between its chord over [v_lo, v_hi] and
+            # the chord plus its largest gap (at the knee); a = -f(v) shares v's generators
+            dt, b = self.period_s, self.brake_mps2
+            lam = (b - v_lo / dt) / (v_hi - v_lo)
+            mu = v_lo / dt - lam * v_lo
+            dev = b - (lam * knee + mu)
+            dev = dev + 1e-12 * (1.0 + abs(dev) + b)
+            cu[0] = -(lam * c[3] + mu) - 0.5 * dev
+            Gu[0, :p] = -lam * G[3]
+            Gu[0, p] = 0.5 * dev
         cu[1] = -self.k_psi * c[2]
         Gu[1, :p] = -self.k_psi * G[2]
         return CorrelatedInputSet(Zonotope(cu, Gu), shared=p)
@@ -320,6 +328,9 @@ class RuntimeMonitor:
                 flowpipes["backup_from_state"] = fp_b
                 checks["backup_from_state"] = vb
                 in_rec = ok_b
+                if not ok_b:
+                    reason_ac = ("AC check passed but s not in phi_rec: R(s, BK, inf) leaves phi_safe: "
+                                 + (vb.describe() if vb.violation else "backup does not stop within its horizon"))
         elif self.mode is Mode.AC:
             in_rec = ac_ok
         verdicts = Verdicts(ac_reach_safe=ac_ok, in_phi_rec=in_rec, ac_fault=fault is not None)
@@ -341,6 +352,8 @@ class RuntimeMonitor:
                 cmd, source = (bc_cmd[0], bc_cmd[1]), "orca-drive"
             else:
                 cmd, source = self.backup.command(world), "backup"
+                if "BC FAULT" not in reason_ac:
+                    reason_ac = (reason_ac + "; " if reason_ac else "") + "ORCA-Drive's command not recoverable"
             reason = f"BC ({source}): " + (reason_ac or "in BC, s not in phi_rec")
         # the invariant for the next decision: the applied command is certified recoverable,
         # or it is BK's own command from a state that was certified

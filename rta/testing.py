@@ -4,7 +4,15 @@
   ``t = 0``), shrinking toward fewer vehicles and lower speeds;
 * :func:`scenario_seeds` — (density, seed) of the Table II scenario;
 * :func:`advanced_controllers` — ACs to put behind the monitor: constant, random constant,
-  bang-bang, adversarial toward the nearest vehicle (and, when weights are given, the PPO).
+  bang-bang, adversarial toward the nearest vehicle, the shipped PPO, the PPO with bounded
+  noise (:class:`NoisyController`);
+* :func:`disturbances` — measurement errors and other-vehicle behaviours (hard braking,
+  acceleration jitter) inside a declared :class:`~rta.spec.Assumptions` model.
+
+Traces are data: :class:`TraceSpec` (scenario, AC as a spec dict, disturbance, horizon,
+decisions) runs with :func:`run_trace` and replays from the command line with
+``simplex-drive replay TRACE`` (a JSON file or the JSON text itself). A failing property prints
+that command for its shrunk example.
 
 Every strategy validates its arguments up front.
 """
@@ -23,7 +31,22 @@ from reach.errors import InvalidInputError
 from rta.controllers.base import ActuatorLimits, ConstantController
 from rta.world import VehicleState, WorldSet, WorldState
 
-__all__ = ["world_states", "scenario_seeds", "advanced_controllers", "BangBang", "TowardNearest"]
+__all__ = [
+    "world_states",
+    "scenario_seeds",
+    "advanced_controllers",
+    "advanced_controller_specs",
+    "disturbances",
+    "BangBang",
+    "TowardNearest",
+    "NoisyController",
+    "Disturbance",
+    "controller_from_spec",
+    "controller_spec",
+    "TraceSpec",
+    "TraceResult",
+    "run_trace",
+]
 
 
 @st.composite
@@ -100,26 +123,380 @@ class TowardNearest:
                         [self.limits.accel_max_mps2, self.limits.steering_max_rad])
 
 
+@dataclass(frozen=True)
+class NoisyController:
+    """``base``'s command plus bounded, seeded noise (uniform in ``±width``), clipped to the
+    actuator box. Its ``command_set`` is ``base.command_set`` widened by ``width`` (sound)."""
+
+    base: Any
+    width: tuple[float, float] = (1.0, 0.05)
+    seed: int = 0
+    limits: ActuatorLimits = ActuatorLimits()
+
+    def __post_init__(self) -> None:
+        if len(self.width) != 2 or min(self.width) < 0 or not all(math.isfinite(w) for w in self.width):
+            raise InvalidInputError(f"NoisyController: expected width (accel, steering) >= 0, got {self.width!r}")
+
+    @property
+    def name(self) -> str:
+        return f"{getattr(self.base, 'name', 'ac')}+noise"
+
+    @property
+    def command_set_ignores_world(self) -> bool:
+        return bool(getattr(self.base, "command_set_ignores_world", False))
+
+    def command(self, world: WorldState) -> tuple[float, float]:
+        a, s = self.base.command(world)
+        k = int(round(world.time_s / 0.5))
+        na, ns = np.random.default_rng([self.seed, k]).uniform(-1.0, 1.0, size=2) * np.asarray(self.width)
+        lim = self.limits
+        return (float(np.clip(a + na, lim.accel_min_mps2, lim.accel_max_mps2)),
+                float(np.clip(s + ns, -lim.steering_max_rad, lim.steering_max_rad)))
+
+    def command_set(self, world_set: WorldSet) -> Interval:
+        box = self.base.command_set(world_set).interval_hull()
+        w = np.asarray(self.width, dtype=float)
+        full = self.limits.box()
+        return Interval(np.clip(box.lower - w, full.lower, full.upper), np.clip(box.upper + w, full.lower, full.upper))
+
+
+_AC_KINDS = ("constant", "random", "bang-bang", "adversarial", "ppo", "ppo-noise")
+
+
+def controller_from_spec(spec: dict[str, Any]) -> Any:
+    """A controller from its spec dict (what traces store). Kinds: ``constant`` (``accel``,
+    ``steering``), ``bang-bang`` (``first``, ``second``, ``every``), ``toward-nearest``,
+    ``ppo`` (optional ``weights``), ``noisy`` (``base`` spec, ``width``, ``seed``),
+    ``orca-drive``, ``import`` (``path`` = ``module:attr``, a controller or a factory)."""
+    if not isinstance(spec, dict) or "kind" not in spec:
+        raise InvalidInputError(f"controller_from_spec: expected a dict with 'kind', got {spec!r}")
+    kind = spec["kind"]
+    try:
+        if kind == "constant":
+            return ConstantController(str(spec.get("name", "constant")), float(spec["accel"]), float(spec.get("steering", 0.0)))
+        if kind == "bang-bang":
+            return BangBang(tuple(spec["first"]), tuple(spec["second"]), int(spec.get("every", 2)))
+        if kind == "toward-nearest":
+            return TowardNearest()
+        if kind == "ppo":
+            from rta.learning.controller import AttentionPPO
+
+            return AttentionPPO.load(spec["weights"]) if spec.get("weights") else AttentionPPO.load_default()
+        if kind == "noisy":
+            return NoisyController(controller_from_spec(spec["base"]), tuple(spec.get("width", (1.0, 0.05))),
+                                   int(spec.get("seed", 0)))
+        if kind == "orca-drive":
+            from rta.controllers import OrcaDrive
+
+            return OrcaDrive()
+        if kind == "import":
+            import importlib
+
+            mod, _, attr = str(spec["path"]).partition(":")
+            obj = getattr(importlib.import_module(mod), attr)
+            return obj() if isinstance(obj, type) or (callable(obj) and not hasattr(obj, "command")) else obj
+    except KeyError as exc:
+        raise InvalidInputError(f"controller_from_spec: spec {spec!r} lacks key {exc}") from None
+    raise InvalidInputError(
+        f"controller_from_spec: unknown kind {kind!r}; expected constant, bang-bang, toward-nearest, ppo, noisy, orca-drive, import"
+    )
+
+
+def controller_spec(ctrl: Any) -> dict[str, Any]:
+    """The spec dict of a controller built by :func:`controller_from_spec` (inverse)."""
+    from rta.learning.controller import DEFAULT_WEIGHTS, AttentionPPO
+
+    if isinstance(ctrl, ConstantController):
+        return {"kind": "constant", "name": ctrl.name, "accel": ctrl.accel_mps2, "steering": ctrl.steering_rad}
+    if isinstance(ctrl, BangBang):
+        return {"kind": "bang-bang", "first": list(ctrl.first), "second": list(ctrl.second), "every": ctrl.every}
+    if isinstance(ctrl, TowardNearest):
+        return {"kind": "toward-nearest"}
+    if isinstance(ctrl, NoisyController):
+        return {"kind": "noisy", "base": controller_spec(ctrl.base), "width": list(ctrl.width), "seed": ctrl.seed}
+    if isinstance(ctrl, AttentionPPO):
+        w = getattr(ctrl, "weights_path", None)
+        return {"kind": "ppo"} if w is None or str(w) == str(DEFAULT_WEIGHTS) else {"kind": "ppo", "weights": str(w)}
+    if type(ctrl).__name__ == "OrcaDrive":
+        return {"kind": "orca-drive"}
+    raise InvalidInputError(f"controller_spec: no spec for {type(ctrl).__name__}; use kind 'import' with module:attr")
+
+
 @st.composite
-def advanced_controllers(draw: st.DrawFn, include: tuple[str, ...] = ("constant", "random", "bang-bang", "adversarial"),
-                         ppo_weights: str | None = None) -> Any:
-    """An AC for the monitor. ``include`` names the kinds; ``"ppo"`` needs ``ppo_weights``."""
-    known = {"constant", "random", "bang-bang", "adversarial", "ppo"}
-    if not include or set(include) - known:
-        raise InvalidInputError(f"advanced_controllers: expected kinds among {sorted(known)}, got {include!r}")
-    if "ppo" in include and ppo_weights is None:
-        raise InvalidInputError("advanced_controllers: 'ppo' needs ppo_weights (a weights file)")
+def advanced_controller_specs(draw: st.DrawFn, include: tuple[str, ...] = ("constant", "random", "bang-bang", "adversarial"),
+                              ppo_weights: str | None = None) -> dict[str, Any]:
+    """The spec dict of an AC (see :func:`advanced_controllers`)."""
+    if not include or set(include) - set(_AC_KINDS):
+        raise InvalidInputError(f"advanced_controllers: expected kinds among {list(_AC_KINDS)}, got {include!r}")
     kind = draw(st.sampled_from(list(include)))
     lim = ActuatorLimits()
     if kind == "constant":
-        return ConstantController("constant", draw(st.sampled_from([0.5, 5.0, -1.0])), 0.0)
+        return {"kind": "constant", "name": "constant", "accel": draw(st.sampled_from([0.5, 5.0, -1.0])), "steering": 0.0}
     if kind == "random":
-        return ConstantController("random-constant", draw(st.floats(lim.accel_min_mps2, lim.accel_max_mps2)),
-                                  draw(st.floats(-lim.steering_max_rad, lim.steering_max_rad)))
+        return {"kind": "constant", "name": "random-constant", "accel": draw(st.floats(lim.accel_min_mps2, lim.accel_max_mps2)),
+                "steering": draw(st.floats(-lim.steering_max_rad, lim.steering_max_rad))}
     if kind == "bang-bang":
-        return BangBang((5.0, draw(st.floats(-0.2, 0.2))), (-5.0, draw(st.floats(-0.2, 0.2))), draw(st.integers(1, 4)))
+        return {"kind": "bang-bang", "first": [5.0, draw(st.floats(-0.2, 0.2))], "second": [-5.0, draw(st.floats(-0.2, 0.2))],
+                "every": draw(st.integers(1, 4))}
     if kind == "adversarial":
-        return TowardNearest()
-    from rta.learning.controller import AttentionPPO
+        return {"kind": "toward-nearest"}
+    ppo: dict[str, Any] = {"kind": "ppo"} if ppo_weights is None else {"kind": "ppo", "weights": str(ppo_weights)}
+    if kind == "ppo":
+        return ppo
+    return {"kind": "noisy", "base": ppo, "width": [draw(st.floats(0.0, 3.0)), draw(st.floats(0.0, 0.2))],
+            "seed": draw(st.integers(0, 2**16))}
 
-    return AttentionPPO.load(ppo_weights)  # type: ignore[arg-type]
+
+@st.composite
+def advanced_controllers(draw: st.DrawFn, include: tuple[str, ...] = ("constant", "random", "bang-bang", "adversarial"),
+                         ppo_weights: str | None = None) -> Any:
+    """An AC for the monitor. ``include`` names the kinds among ``constant``, ``random``,
+    ``bang-bang``, ``adversarial`` (toward the nearest vehicle), ``ppo`` (the shipped weights,
+    or ``ppo_weights``) and ``ppo-noise`` (the PPO with bounded noise)."""
+    return controller_from_spec(draw(advanced_controller_specs(include, ppo_weights)))
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Measurement errors and other-vehicle behaviour inside an assumption model.
+
+    Attributes:
+        position_error_m, heading_error_rad, speed_error_mps: amplitudes of the uniform,
+            seeded measurement error added to every vehicle's measured state (at most the
+            assumptions' ``*_error`` bounds, which the monitor's world set covers).
+        brake_rank: the other vehicle (by distance to the ego at t = 0; ``None``: none) that
+            brakes hard from ``brake_start_step`` for ``brake_steps`` policy steps at
+            ``brake_accel_mps2`` (>= the assumptions' ``accel_min``).
+        jitter_mps2: every other vehicle's IDM acceleration plus uniform noise in
+            ``±jitter``, clipped to the assumptions' acceleration bounds; never reversing.
+        seed: the noise seed.
+    """
+
+    position_error_m: float = 0.0
+    heading_error_rad: float = 0.0
+    speed_error_mps: float = 0.0
+    brake_rank: int | None = None
+    brake_start_step: int = 0
+    brake_steps: int = 0
+    brake_accel_mps2: float = -6.0
+    jitter_mps2: float = 0.0
+    seed: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        from dataclasses import asdict
+
+        return asdict(self)
+
+    def assumptions(self) -> Any:
+        """The tightest :class:`~rta.spec.Assumptions` (highway-env's IDM defaults otherwise)
+        whose measurement-error bounds cover this disturbance."""
+        from rta.spec import Assumptions
+
+        return Assumptions(position_error_m=self.position_error_m, heading_error_rad=self.heading_error_rad,
+                           speed_error_mps=self.speed_error_mps)
+
+    def measure(self, world: WorldState, step: int) -> WorldState:
+        """The measured world: every vehicle's state plus the seeded error of ``step``."""
+        if self.position_error_m == self.heading_error_rad == self.speed_error_mps == 0.0:
+            return world
+        rng = np.random.default_rng([self.seed, 1, step])
+        r = np.array([self.position_error_m, self.position_error_m, self.heading_error_rad, self.speed_error_mps])
+
+        def noisy(v: VehicleState) -> VehicleState:
+            e = rng.uniform(-1.0, 1.0, size=4) * r
+            return VehicleState(v.x_m + e[0], v.y_m + e[1], v.heading_rad + e[2], max(v.speed_mps + e[3], 0.0),
+                                v.length_m, v.width_m, v.lane, v.crashed)
+
+        return WorldState(noisy(world.ego), tuple(noisy(o) for o in world.others), world.time_s)
+
+    def install(self, env: Any, assumptions: Any) -> None:
+        """Make the other vehicles of ``env`` behave as this disturbance says (wraps their
+        ``act``); their accelerations stay inside ``assumptions``."""
+        base = env.unwrapped
+        if self.brake_rank is None and self.jitter_mps2 == 0.0:
+            return
+        ego = base.vehicle
+        others = [v for v in base.road.vehicles if v is not ego]
+        order = sorted(range(len(others)), key=lambda i: float(np.linalg.norm(others[i].position - ego.position)))
+        braker = order[self.brake_rank] if self.brake_rank is not None and self.brake_rank < len(order) else None
+        freq = float(base.config["simulation_frequency"])
+        per = int(base.config["simulation_frequency"] // base.config["policy_frequency"])
+        lo, hi = float(assumptions.accel_min_mps2), float(assumptions.accel_max_mps2)
+        dist = self
+
+        def wrap(i: int, v: Any) -> None:
+            orig = v.act
+
+            def act(action: Any = None) -> None:
+                orig(action)
+                if not isinstance(v.action, dict) or "acceleration" not in v.action:
+                    return
+                frame = int(base.steps)
+                acc = float(v.action["acceleration"])
+                if dist.jitter_mps2 > 0:
+                    acc += float(np.random.default_rng([dist.seed, 2, i, frame]).uniform(-1.0, 1.0)) * dist.jitter_mps2
+                if i == braker and dist.brake_start_step * per <= frame < (dist.brake_start_step + dist.brake_steps) * per:
+                    acc = dist.brake_accel_mps2
+                acc = min(max(acc, lo), hi)
+                v.action["acceleration"] = max(acc, -float(v.speed) * freq)  # never reversing
+
+            v.act = act
+
+        for i, v in enumerate(others):
+            wrap(i, v)
+
+
+@st.composite
+def disturbances(draw: st.DrawFn, assumptions: Any = None, max_position_error_m: float = 0.2,
+                 max_speed_error_mps: float = 0.2, max_heading_error_rad: float = 0.01) -> Disturbance:
+    """A :class:`Disturbance` inside ``assumptions`` (default: highway-env's IDM model with no
+    measurement error allowed beyond the given maxima). Shrinks toward no disturbance."""
+    from rta.spec import Assumptions
+
+    A = assumptions if assumptions is not None else Assumptions()
+    if not isinstance(A, Assumptions):
+        raise InvalidInputError(f"disturbances: expected an rta.Assumptions, got {type(A).__name__}")
+    if min(max_position_error_m, max_speed_error_mps, max_heading_error_rad) < 0:
+        raise InvalidInputError("disturbances: expected non-negative maxima")
+    measured = draw(st.booleans())
+    pe = draw(st.floats(0.0, max_position_error_m)) if measured else 0.0
+    se = draw(st.floats(0.0, max_speed_error_mps)) if measured else 0.0
+    he = draw(st.floats(0.0, max_heading_error_rad)) if measured else 0.0
+    brake = draw(st.booleans())
+    return Disturbance(
+        position_error_m=pe,
+        heading_error_rad=he,
+        speed_error_mps=se,
+        brake_rank=draw(st.integers(0, 3)) if brake else None,
+        brake_start_step=draw(st.integers(0, 8)) if brake else 0,
+        brake_steps=draw(st.integers(1, 8)) if brake else 0,
+        brake_accel_mps2=draw(st.floats(A.accel_min_mps2, 0.0)) if brake else A.accel_min_mps2,
+        jitter_mps2=draw(st.sampled_from([0.0, 0.5, 2.0])),
+        seed=draw(st.integers(0, 2**16)),
+    )
+
+
+@dataclass(frozen=True)
+class TraceSpec:
+    """One trace: the Table II scenario (density, seed), the AC as a spec dict, the
+    disturbance, the horizon k and the number of decisions. JSON round-trip with
+    :meth:`to_json` / :meth:`from_json`."""
+
+    density: float
+    seed: int
+    advanced: dict[str, Any]
+    disturbance: Disturbance = Disturbance()
+    horizon_periods: int = 4
+    decisions: int = 16
+
+    def to_json(self) -> str:
+        import json
+
+        return json.dumps({"kind": "simplex-trace", "density": self.density, "seed": self.seed, "advanced": self.advanced,
+                           "disturbance": self.disturbance.to_dict(), "horizon_periods": self.horizon_periods,
+                           "decisions": self.decisions}, separators=(",", ":"))
+
+    @classmethod
+    def from_json(cls, text: str) -> TraceSpec:
+        import json
+
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InvalidInputError(f"TraceSpec.from_json: expected JSON, got {text[:60]!r}: {exc}") from None
+        if not isinstance(d, dict) or d.get("kind") != "simplex-trace":
+            raise InvalidInputError(f"TraceSpec.from_json: expected an object with kind 'simplex-trace', got {str(d)[:80]}")
+        return cls(float(d["density"]), int(d["seed"]), dict(d["advanced"]), Disturbance(**d.get("disturbance", {})),
+                   int(d.get("horizon_periods", 4)), int(d.get("decisions", 16)))
+
+    def replay_command(self) -> str:
+        return f"simplex-drive replay '{self.to_json()}'"
+
+
+@dataclass
+class TraceResult:
+    """What :func:`run_trace` saw: the modes, commands, sources and reasons of every decision,
+    and every property violation found (empty when the trace is safe)."""
+
+    spec: TraceSpec
+    modes: list[str]
+    commands: list[tuple[float, float]]
+    sources: list[str]
+    reasons: list[str]
+    violations: list[str]
+    collided: bool
+    ego_caused: bool
+    replay_modes: list[str]
+
+    @property
+    def ok(self) -> bool:
+        return not self.violations
+
+
+def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
+    """Run ``spec`` in highway-env behind the monitor (ORCA-Drive as BC) and check, at every
+    decision, Theorem 1's invariant on the true state — s ∈ phi_safe, and in AC,
+    R(s, AC, Δt) ⊆ phi_safe recomputed outside the monitor over the measured world set —,
+    that AC is kept only while its check passes, that no collision the ego is responsible for
+    happens, and that a fresh monitor on the recorded (measured) worlds replays the modes."""
+    from reach import BicycleParams, reach_bicycle
+    from rta.controllers import OrcaDrive
+    from rta.evaluation import _ego_caused
+    from rta.highway import make_env
+    from rta.mode_manager import Mode
+    from rta.monitor import RuntimeMonitor
+    from rta.spec import SafetySpec
+
+    spec_ = SafetySpec()
+    params = BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
+    A = spec.disturbance.assumptions()
+    env = make_env(spec.density, seed=spec.seed)
+    lim = ActuatorLimits()
+    violations: list[str] = []
+    modes: list[str] = []
+    cmds: list[tuple[float, float]] = []
+    sources: list[str] = []
+    reasons: list[str] = []
+    collided = caused = False
+    try:
+        spec.disturbance.install(env, A)
+        ac = controller_from_spec(spec.advanced)
+        monitor = RuntimeMonitor(ac, OrcaDrive(), assumptions=A, horizon_periods=spec.horizon_periods)
+        world = WorldState.from_env(env)
+        if not spec_.initial_state_ok(world).ok:
+            violations.append(f"condition (1): s0 not in phi_safe: {spec_.initial_state_ok(world).describe()}")
+        for k in range(spec.decisions):
+            measured = spec.disturbance.measure(world, k)
+            d = monitor.decide(measured)
+            modes.append(d.mode.value)
+            cmds.append((float(d.command[0]), float(d.command[1])))
+            sources.append(str(d.source))
+            reasons.append(str(d.reason))
+            if check_invariant:
+                if not spec_.is_safe(world):
+                    violations.append(f"t={world.time_s:.1f}: s not in phi_safe: {spec_.explain(world).describe()}")
+                if d.mode is Mode.AC:
+                    ws = WorldSet.around(measured, position_m=A.position_error_m, heading_rad=A.heading_error_rad,
+                                         speed_mps=A.speed_error_mps)
+                    fp = reach_bicycle(ws.ego_set, Interval(list(d.command), list(d.command)), 1, params=params)
+                    if not spec_.check(fp, ws, A).ok:
+                        violations.append(f"t={world.time_s:.1f}: mode AC but R(s, AC, dt) not in phi_safe")
+                    if not d.verdicts.ac_reach_safe or d.verdicts.ac_fault:
+                        violations.append(f"t={world.time_s:.1f}: mode AC although the AC check failed ({d.reason})")
+            before = world
+            _, _, terminated, truncated, _ = env.step(lim.to_action(*d.command))
+            world = WorldState.from_env(env)
+            if env.unwrapped.vehicle.crashed:
+                collided = True
+                caused, other = _ego_caused(before, env)
+                violations.append(f"t={world.time_s:.1f}: collision with vehicle {other} ({'ego' if caused else 'other'} responsible)")
+                break
+            if terminated or truncated:
+                break
+        replay = RuntimeMonitor(controller_from_spec(spec.advanced), OrcaDrive(), assumptions=A, horizon_periods=spec.horizon_periods)
+        replay_modes = [replay.decide(h.world).mode.value for h in monitor.history if h.world is not None]
+        if replay_modes != modes:
+            violations.append(f"replay differs: {modes} vs {replay_modes}")
+    finally:
+        env.close()
+    return TraceResult(spec, modes, cmds, sources, reasons, violations, collided, caused, replay_modes)

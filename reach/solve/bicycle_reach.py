@@ -266,14 +266,43 @@ def _saturation(
             cn[row] += sign * k * (lam * zc + mu)
             Gn[row, :p0] += sign * k * lam * zg
         return 0.0, mu
-    # straddling a limit: both branches (s = 0 below the limit, s in [0, s_max] beyond)
+    # straddling a limit: both branches (s = 0 within the limits, s = relu(z) beyond); the
+    # largest s is the largest z over the states of the set that are beyond the limit — a
+    # linear program over the factors with one constraint, solved exactly
     lo = 0.0
     hi = 0.0
     if v_hi > vmax:
-        lo = -max(0.0, a_hi + v_hi - vmax)
+        zmax = _max_linear_given(c[A] + c[V] - vmax, G[A] + G[V], -G[V], c[V] - vmax)
+        lo = -max(0.0, min(zmax, a_hi + v_hi - vmax))
     if v_lo < vmin:
-        hi = max(0.0, vmin - v_lo - a_lo)
+        zmax = _max_linear_given(vmin - c[V] - c[A], -(G[A] + G[V]), G[V], vmin - c[V])
+        hi = max(0.0, min(zmax, vmin - v_lo - a_lo))
     return 0.5 * (lo + hi), 0.5 * (hi - lo)
+
+
+def _max_linear_given(fc: float, f: np.ndarray, g: np.ndarray, h: float) -> float:
+    """``max fc + f·e`` over ``e in [-1, 1]^p`` with ``g·e <= h`` (exact: a fractional
+    knapsack); ``-inf`` if no ``e`` satisfies the constraint. Rounding is covered by a
+    relative margin, as everywhere in the remainder terms."""
+    e = np.where(f > 0, 1.0, np.where(f < 0, -1.0, -np.sign(g)))
+    excess = float(g @ e) - h
+    val = fc + float(np.abs(f).sum())
+    if excess <= 0.0:
+        return val + 1e-12 * (1.0 + abs(val))
+    # reduce g·e by `excess`: moving e_i toward -sign(g_i) frees up to |g_i| |e_i + sign(g_i)|
+    # of the constraint at a cost |f_i| / |g_i| per unit
+    avail = np.abs(g) * np.abs(e + np.sign(g))
+    idx = np.flatnonzero(avail > 0)
+    if float(avail[idx].sum()) < excess * (1.0 - 1e-12):
+        return -math.inf
+    cost = np.abs(f[idx]) / np.abs(g[idx])
+    for j in np.argsort(cost, kind="stable"):
+        take = min(float(avail[idx[j]]), excess)
+        val -= take * float(cost[j])
+        excess -= take
+        if excess <= 0.0:
+            break
+    return val + 1e-9 * (1.0 + abs(val) + float(np.abs(f).sum()))
 
 
 def _euler_substep(

@@ -154,11 +154,12 @@ def _softmax_weight_bounds(s_lo: np.ndarray, s_hi: np.ndarray, maybe: np.ndarray
     sure = ~maybe
     w_lo = np.empty_like(el)
     w_hi = np.empty_like(eh)
-    for i in range(len(el)):
-        others_hi = eh.sum() - eh[i]
-        others_lo_sure = (el * sure).sum() - (el[i] if sure[i] else 0.0)
-        w_lo[i] = 0.0 if maybe[i] else el[i] / (el[i] + others_hi)
-        w_hi[i] = eh[i] / (eh[i] + others_lo_sure)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # 0/0 or inf/inf: handled below
+        for i in range(len(el)):
+            others_hi = eh.sum() - eh[i]
+            others_lo_sure = (el * sure).sum() - (el[i] if sure[i] else 0.0)
+            w_lo[i] = 0.0 if maybe[i] else el[i] / (el[i] + others_hi)
+            w_hi[i] = eh[i] / (eh[i] + others_lo_sure)
     w_hi = np.minimum(w_hi, 1.0)
     if not (np.all(np.isfinite(w_lo)) and np.all(np.isfinite(w_hi))):
         return np.zeros_like(el), np.ones_like(eh)

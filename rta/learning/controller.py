@@ -36,6 +36,7 @@ class AttentionPPO:
         self.target_lane = target_lane
         self.limits = limits or ActuatorLimits()
         self.bound = bound
+        self.weights_path: Path | None = None
 
     @classmethod
     def build_policy(cls) -> Any:
@@ -64,7 +65,9 @@ class AttentionPPO:
         policy = cls.build_policy()
         state = torch.load(p, weights_only=True, map_location="cpu")
         policy.load_state_dict(state)
-        return cls(policy, **kw)
+        ctrl = cls(policy, **kw)
+        ctrl.weights_path = p
+        return ctrl
 
     @classmethod
     def load_default(cls) -> AttentionPPO:

@@ -124,3 +124,22 @@ def test_canary_continuous_without_remainder_is_caught(monkeypatch: pytest.Monke
     fp = reach_bicycle(init, u, 4, params=PARAMS, integration="continuous")
     X0, U = sample_cases(init, u, 4, N_TRAJ)
     assert count_escapes(fp, X0, U)["step"] > 0
+
+
+def test_max_linear_given_matches_an_lp() -> None:
+    """The exact one-constraint LP behind the speed-saturation bound, against HiGHS."""
+    from scipy.optimize import linprog
+
+    from reach.solve.bicycle_reach import _max_linear_given
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        p = int(rng.integers(1, 6))
+        f, g = rng.normal(size=p), rng.normal(size=p)
+        h, fc = float(rng.normal() * 2), float(rng.normal())
+        lp = linprog(-f, A_ub=g[None], b_ub=[h], bounds=[(-1, 1)] * p)
+        mine = _max_linear_given(fc, f, g, h)
+        if lp.status == 2:
+            assert mine == -np.inf
+        else:
+            assert fc - lp.fun - 1e-9 <= mine <= fc - lp.fun + 1e-6

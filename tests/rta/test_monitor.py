@@ -116,8 +116,12 @@ def test_backup_input_set_contains_the_concrete_backup_command() -> None:
     U = cis.set
     rng = np.random.default_rng(0)
     G = ws.ego_set.generators
-    for _ in range(500):
-        alpha = rng.uniform(-1, 1, size=G.shape[1])
+    knee = np.zeros(G.shape[1])
+    knee[3] = (2.5 - 2.0) / 1.5  # the speed at the backup's knee, brake * dt
+    samples = [rng.uniform(-1, 1, size=G.shape[1]) for _ in range(500)]
+    samples += [np.array(c, dtype=float) for c in np.ndindex(*(2,) * G.shape[1])]  # 0/1 corners
+    samples += [2 * c - 1 for c in samples[500:]] + [knee]
+    for alpha in samples:
         s = ws.ego_set.center + G @ alpha
         a, d = bk.command(WorldState(VehicleState(*s)))
         # the concrete command is the input set's point for the same factors (plus own factors)
@@ -155,3 +159,18 @@ def test_later_periods_bound_the_ac_over_predicted_others() -> None:
             v = max(15.0 + a * t, 0.0)
             x = 30 + 15.0 * t + 0.5 * a * t * t if 15.0 + a * t >= 0 else 30 + 15.0**2 / (2 * -a)
             assert box.contains_point([x, 4.0, 0.0, min(v, 40.0)], tol=1e-9)
+
+
+@pytest.mark.parametrize("speed_error", [0.01, 0.1, 0.3])
+def test_backup_stops_a_set_with_measurement_error(speed_error: float) -> None:
+    """With speed measurement error the backup's flowpipe still ends stopped (the speed
+    saturation bound at v = 0 is exact over the set's factors), so the monitor can certify
+    BK and keep the AC; before that bound the speed set grew at every period near zero."""
+    from rta.spec import Assumptions
+
+    world = WorldState(VehicleState(0.0, 4.0, 0.0, 20.0), (VehicleState(80.0, 4.0, 0.0, 15.0),))
+    m = RuntimeMonitor(DUMMY_SLOW, OrcaDrive(), assumptions=Assumptions(position_error_m=0.1, speed_error_mps=speed_error))
+    fp = m.recovery_flowpipe(m.world_set(world), None)
+    h = fp.final_set.interval_hull()
+    assert abs(h.upper[3]) < 1e-3 and abs(h.lower[3]) < 1e-3
+    assert m.decide(world).mode is Mode.AC

@@ -1,55 +1,60 @@
 """Theorem 1's invariant over random traces in highway-env, with ORCA-Drive as BC behind the
-monitor and random / constant / bang-bang / adversarial ACs (hypothesis; the CI profile runs a
-few short traces, ``HYPOTHESIS_PROFILE=slow`` many more)."""
+monitor and random / constant / bang-bang / adversarial ACs, the shipped PPO and the PPO with
+noise, with and without disturbances inside the assumption model (hypothesis).
+
+The CI profile runs a few short traces; ``HYPOTHESIS_PROFILE=slow`` runs ``RTA_SLOW_FACTOR``
+(default 20) times as many (``benchmarks/property_campaign.py`` reports them). A failing
+example prints its trace and the command that replays it (``simplex-drive replay ...``).
+Every checked trace is appended to ``$RTA_TRACE_LOG`` (JSON lines) when that is set.
+"""
 
 from __future__ import annotations
 
-from hypothesis import given, settings
+import json
+import os
+import time
 
-from reach import BicycleParams, Interval, reach_bicycle
-from rta.controllers import ActuatorLimits, OrcaDrive
-from rta.highway import make_env
-from rta.mode_manager import Mode
-from rta.monitor import RuntimeMonitor
-from rta.spec import SafetySpec
-from rta.testing import advanced_controllers, scenario_seeds
-from rta.world import WorldSet, WorldState
+from hypothesis import given, note, settings
+from hypothesis import strategies as st
 
-SPEC = SafetySpec()
-PARAMS = BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
-DECISIONS = 16
+from rta.testing import TraceSpec, advanced_controller_specs, disturbances, run_trace, scenario_seeds
 
 
-def one_period_safe(world: WorldState, cmd: tuple[float, float]) -> bool:
-    """R(s, u, Δt) ⊆ phi_safe, recomputed outside the monitor."""
-    ws = WorldSet.around(world)
-    fp = reach_bicycle(ws.ego_set, Interval([cmd[0], cmd[1]], [cmd[0], cmd[1]]), 1, params=PARAMS)
-    return SPEC.check(fp, ws).ok
+def budget(ci: int) -> int:
+    if os.environ.get("HYPOTHESIS_PROFILE", "ci") == "ci":
+        return ci
+    return ci * int(os.environ.get("RTA_SLOW_FACTOR", "20"))
 
 
-@settings(max_examples=3, deadline=None)
-@given(scenario_seeds(), advanced_controllers())
-def test_invariant_holds_at_every_decision(scenario, ac) -> None:
+def check(spec: TraceSpec) -> None:
+    note(f"trace: {spec.to_json()}")
+    note(f"replay: {spec.replay_command()}")
+    t0 = time.perf_counter()
+    res = run_trace(spec)
+    log = os.environ.get("RTA_TRACE_LOG")
+    if log:
+        with open(log, "a") as f:
+            f.write(json.dumps({"spec": json.loads(spec.to_json()), "decisions": len(res.modes), "ok": res.ok,
+                                "bc": res.modes.count("BC"), "seconds": round(time.perf_counter() - t0, 3)}) + "\n")
+    assert res.ok, "; ".join(res.violations) + f"\nreplay with: {spec.replay_command()}"
+
+
+@settings(max_examples=budget(3), deadline=None)
+@given(scenario_seeds(), advanced_controller_specs(), st.sampled_from([4, 1]))
+def test_invariant_holds_at_every_decision(scenario, ac, k) -> None:
     density, seed = scenario
-    env = make_env(density, seed=seed)
-    monitor = RuntimeMonitor(ac, OrcaDrive())
-    lim = ActuatorLimits()
-    world = WorldState.from_env(env)
-    assert SPEC.initial_state_ok(world).ok  # condition (1)
-    modes = []
-    for _ in range(DECISIONS):
-        d = monitor.decide(world)
-        modes.append(d.mode)
-        assert SPEC.is_safe(world), f"s not in phi_safe at t={world.time_s}: {SPEC.explain(world).describe()}"
-        if d.mode is Mode.AC:
-            assert one_period_safe(world, d.command)
-            # AC -> BC exactly when the check fails; BC -> AC only from phi_rec
-            assert d.verdicts.ac_reach_safe and not d.verdicts.ac_fault
-        _, _, terminated, truncated, _ = env.step(lim.to_action(*d.command))
-        world = WorldState.from_env(env)
-        assert not env.unwrapped.vehicle.crashed, f"collision at t={world.time_s} with AC {ac.name}"
-        if terminated or truncated:
-            break
-    # replay: a fresh monitor on the recorded worlds gives the same modes
-    replay = RuntimeMonitor(ac, OrcaDrive())
-    assert [replay.decide(h.world).mode for h in monitor.history] == modes
+    check(TraceSpec(density, seed, ac, horizon_periods=k, decisions=16))
+
+
+@settings(max_examples=budget(2), deadline=None)
+@given(scenario_seeds(), advanced_controller_specs(include=("ppo", "ppo-noise")), st.sampled_from([1, 4]))
+def test_invariant_with_the_ppo_and_the_noisy_ppo(scenario, ac, k) -> None:
+    density, seed = scenario
+    check(TraceSpec(density, seed, ac, horizon_periods=k, decisions=16))
+
+
+@settings(max_examples=budget(2), deadline=None)
+@given(scenario_seeds(), advanced_controller_specs(include=("constant", "bang-bang", "adversarial", "ppo-noise")), disturbances())
+def test_no_ego_caused_collision_under_disturbances(scenario, ac, dist) -> None:
+    density, seed = scenario
+    check(TraceSpec(density, seed, ac, disturbance=dist, horizon_periods=1, decisions=16))

@@ -1,0 +1,108 @@
+"""The public strategies and trace tools of rta.testing: validation, round trips, and
+disturbances that stay inside the assumption model."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+
+from reach.errors import InvalidInputError
+from rta.highway import make_env
+from rta.spec import Assumptions
+from rta.testing import (
+    BangBang,
+    Disturbance,
+    NoisyController,
+    TraceSpec,
+    advanced_controller_specs,
+    controller_from_spec,
+    controller_spec,
+    disturbances,
+    run_trace,
+)
+from rta.world import VehicleState, WorldSet, WorldState
+
+
+@settings(max_examples=20, deadline=None)
+@given(advanced_controller_specs(include=("constant", "random", "bang-bang", "adversarial", "ppo-noise")))
+def test_controller_specs_round_trip(spec) -> None:
+    assert controller_spec(controller_from_spec(spec)) == {k: (list(v) if isinstance(v, tuple) else v) for k, v in spec.items()}
+
+
+def test_bad_specs_are_typed_errors() -> None:
+    with pytest.raises(InvalidInputError, match="unknown kind"):
+        controller_from_spec({"kind": "nope"})
+    with pytest.raises(InvalidInputError, match="lacks key"):
+        controller_from_spec({"kind": "constant"})
+    with pytest.raises(InvalidInputError, match="kinds among"):
+        advanced_controller_specs(include=("ppo", "bogus")).example()
+    with pytest.raises(InvalidInputError, match="expected an rta.Assumptions"):
+        disturbances(assumptions="IDM").example()
+    with pytest.raises(InvalidInputError, match="simplex-trace"):
+        TraceSpec.from_json('{"kind": "other"}')
+
+
+def test_noisy_controller_bound_contains_its_commands() -> None:
+    nc = NoisyController(BangBang((5.0, 0.1), (-5.0, -0.1), 1), width=(1.0, 0.05), seed=3)
+    world = WorldState(VehicleState(0.0, 4.0, 0.0, 15.0), ())
+    box = nc.command_set(WorldSet.around(world))
+    for k in range(20):
+        a, s = nc.command(WorldState(world.ego, (), time_s=0.5 * k))
+        assert box.contains_point(np.array([a, s]))
+
+
+def test_trace_spec_json_round_trip() -> None:
+    spec = TraceSpec(2.0, 5, {"kind": "toward-nearest"}, Disturbance(position_error_m=0.1, brake_rank=1, brake_steps=3), 1, 4)
+    assert TraceSpec.from_json(spec.to_json()) == spec
+    assert spec.replay_command().startswith("simplex-drive replay '{")
+
+
+@settings(max_examples=3, deadline=None)
+@given(disturbances())
+def test_disturbed_others_stay_inside_the_assumptions(dist) -> None:
+    A = Assumptions()
+    env = make_env(1.5, seed=1)
+    dist.install(env, A)
+    base = env.unwrapped
+    prev = {id(v): float(v.speed) for v in base.road.vehicles if v is not base.vehicle}
+    for _ in range(6):
+        env.step(np.array([0.0, 0.0]))
+        for v in base.road.vehicles:
+            if v is base.vehicle or v.crashed:
+                continue
+            assert v.speed >= -1e-9  # never reversing
+            dv = (float(v.speed) - prev[id(v)]) / 0.5
+            assert A.accel_min_mps2 - 1e-6 <= dv <= A.accel_max_mps2 + 1e-6
+            prev[id(v)] = float(v.speed)
+    env.close()
+
+
+def test_a_hard_braking_leader_is_applied() -> None:
+    env = make_env(1.5, seed=1)
+    dist = Disturbance(brake_rank=0, brake_start_step=0, brake_steps=4, brake_accel_mps2=-6.0)
+    dist.install(env, Assumptions())
+    base = env.unwrapped
+    others = [v for v in base.road.vehicles if v is not base.vehicle]
+    near = min(others, key=lambda v: float(np.linalg.norm(v.position - base.vehicle.position)))
+    v0 = float(near.speed)
+    env.step(np.array([0.0, 0.0]))
+    assert float(near.speed) == pytest.approx(max(v0 - 3.0, 0.0), abs=1e-6)
+    env.close()
+
+
+def test_replay_cli_runs_a_trace_and_rejects_garbage(tmp_path) -> None:
+    spec = TraceSpec(1.0, 2, {"kind": "constant", "accel": 0.5, "steering": 0.0}, decisions=3)
+    f = tmp_path / "trace.json"
+    f.write_text(spec.to_json())
+    r = subprocess.run([sys.executable, "-m", "rta.cli", "replay", str(f)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "ok: 3 decisions" in r.stdout
+    bad = subprocess.run([sys.executable, "-m", "rta.cli", "replay", "{not json"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "expected JSON" in bad.stderr
+    res = run_trace(TraceSpec.from_json(json.dumps(json.loads(spec.to_json()))))
+    assert res.ok and len(res.modes) == 3
