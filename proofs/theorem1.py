@@ -97,6 +97,45 @@ def _model(conditions: set[str], literal_invariant: bool = False) -> tuple[Any, 
     return z3, induction, base
 
 
+def _model_k1(pre_decision: bool) -> tuple[Any, Any]:
+    """Eq. (1) and condition (4) with ``k = 1``. With ``pre_decision`` the invariant is read
+    with the mode *before* the decision at ``s`` (as in the paper's proof); otherwise with the
+    mode decided at ``s`` — the one whose controller acts during the coming period."""
+    import z3
+
+    State = z3.DeclareSort("State")
+    Mode = z3.Datatype("Mode")
+    Mode.declare("AC")
+    Mode.declare("BC")
+    Mode = Mode.create()
+    Safe = z3.Function("Safe", State, z3.BoolSort())
+    Rec = z3.Function("Rec", State, z3.BoolSort())
+    StepAC = z3.Function("StepAC", State, State, z3.BoolSort())
+    StepBC = z3.Function("StepBC", State, State, z3.BoolSort())
+    a, b = z3.Consts("a b", State)
+
+    def ac1(s: Any) -> Any:
+        x = z3.FreshConst(State, "x")
+        return z3.ForAll([x], z3.Implies(StepAC(s, x), Safe(x)))
+
+    def eq1(m: Any, s: Any) -> Any:
+        return z3.If(z3.And(m == Mode.AC, z3.Not(ac1(s))), Mode.BC, z3.If(z3.And(m == Mode.BC, Rec(s)), Mode.AC, m))
+
+    def inv(m: Any, s: Any) -> Any:
+        return z3.And(Safe(s), z3.Or(m == Mode.BC, ac1(s)))
+
+    axioms = [z3.ForAll([a, b], z3.Implies(z3.And(Safe(a), StepBC(a, b)), Safe(b))),  # (3)
+              z3.ForAll([a], z3.Implies(Rec(a), z3.And(Safe(a), ac1(a))))]  # (4), k = 1
+    m, s, s2 = z3.Const("m", Mode), z3.Const("s", State), z3.Const("s2", State)
+    m2 = eq1(m, s)
+    step = z3.If(m2 == Mode.AC, StepAC(s, s2), StepBC(s, s2))  # condition (2)
+    if pre_decision:
+        goal = z3.Implies(z3.And(*axioms, inv(m, s), step), inv(m2, s2))
+    else:
+        goal = z3.Implies(z3.And(*axioms, inv(m2, s), step), inv(eq1(m2, s2), s2))
+    return z3, goal
+
+
 def _prove(z3: Any, goal: Any, name: str, timeout_ms: int = 20_000) -> Result:
     solver = z3.Solver()
     solver.set("timeout", timeout_ms)
@@ -124,6 +163,13 @@ def check_theorem1(timeout_ms: int = 20_000) -> list[Result]:
         r = _prove(z3, goal, f"without condition ({cond}) the {'base case' if cond == '1' else 'induction step'} holds", timeout_ms)
         out.append(Result(f"condition ({cond}) is necessary" if not r.proved else f"condition ({cond}) is NOT necessary in this model",
                           not r.proved, r.detail))
+    z3, goal = _model_k1(pre_decision=False)
+    out.append(_prove(z3, goal, "with k = 1: the invariant read at the mode decided at s (whose controller acts next) "
+                                "is inductive", timeout_ms))
+    z3, goal = _model_k1(pre_decision=True)
+    r = _prove(z3, goal, "with k = 1 the invariant read at the mode before the decision is inductive", timeout_ms)
+    out.append(Result("with k = 1 the invariant read at the mode before the decision is not inductive (why the paper takes k >= 2)"
+                      if not r.proved else "with k = 1 the pre-decision invariant is inductive", not r.proved, r.detail))
     z3, induction, _ = _model(set(CONDITIONS), literal_invariant=True)
     r = _prove(z3, induction, "the paper's literal invariant is inductive", timeout_ms)
     out.append(Result("the paper's literal invariant is not inductive (strengthening needed)" if not r.proved

@@ -9,6 +9,9 @@ them. Available now:
 * ``simplex-drive evaluate --controller NAME --density D --episodes N --seed S [--json PATH]
   [--workers W]``: seeded episodes (seeds S, S+1, ...) of the Table II scenario; prints the
   metrics and writes them with every episode's record.
+* ``simplex-drive table1 [--episodes 50] [--densities 1,1.5,2] [--workers N] [--backend local|ray]
+  [--horizon K] [--scenario table2|blocked-lane] [--out DIR]``: every Table I row on the same
+  seeds, per-episode results (resumable), ``table1.{json,md,csv}`` and plots (``rta.campaign``).
 * ``simplex-drive replay TRACE``: re-run a trace (``rta.testing.TraceSpec`` JSON, from a file or
   inline) behind the monitor in highway-env, print every decision and the property verdicts.
 """
@@ -144,6 +147,37 @@ def _prove(args: argparse.Namespace) -> int:
     return 0 if results[0].proved and results[1].proved else 1
 
 
+def _table1(args: argparse.Namespace) -> int:
+    from reach.errors import SimplexDriveError
+    from rta.campaign import DUMMY_ROWS, ROWS, run_table1
+
+    try:
+        dens = [float(x) for x in args.densities.split(",") if x.strip()]
+    except ValueError:
+        print(f"simplex-drive table1: expected --densities like 1,1.5,2, got {args.densities!r}", file=sys.stderr)
+        return 2
+    known = {name: label for label, name in ROWS + DUMMY_ROWS}
+    rows = None
+    if args.rows:
+        names = [x.strip() for x in args.rows.split(",") if x.strip()]
+        bad = [n for n in names if n not in known]
+        if bad:
+            print(f"simplex-drive table1: unknown rows {bad}; expected some of {sorted(known)}", file=sys.stderr)
+            return 2
+        rows = [(known[n], n) for n in names]
+    try:
+        rep = run_table1(args.out, episodes=args.episodes, densities=dens, workers=args.workers, backend=args.backend,
+                         ray_address=args.ray_address, horizon_periods=args.horizon, rows=rows,
+                         dummy=not args.no_dummy and rows is None, max_steps=args.max_steps, scenario=args.scenario)
+    except SimplexDriveError as exc:
+        print(f"simplex-drive table1: {exc}", file=sys.stderr)
+        return 2
+    print(Path(args.out, "table1.md").read_text())
+    print(f"wrote {args.out}/table1.json, table1.md, table1.csv, table1_bars.png, min_gap.png")
+    failed = sum(r["metrics"].get("failed_episodes", 0) for r in rep["rows"] if not r["not_built"])
+    return 0 if failed == 0 else 1
+
+
 def _replay(args: argparse.Namespace) -> int:
     from reach.errors import SimplexDriveError
     from rta.testing import TraceSpec, run_trace
@@ -205,6 +239,19 @@ def build_parser() -> argparse.ArgumentParser:
     pv = sub.add_parser("prove", help="machine-check a theorem (z3)")
     pv.add_argument("theorem", help="theorem1")
     pv.set_defaults(func=_prove)
+    t1 = sub.add_parser("table1", help="every row of Table I on the same seeds, resumable, with a report")
+    t1.add_argument("--episodes", type=int, default=50)
+    t1.add_argument("--densities", default="1,1.5,2")
+    t1.add_argument("--workers", type=int, default=1)
+    t1.add_argument("--backend", default="local", help="local (process pool) or ray")
+    t1.add_argument("--ray-address", default=None, help="with --backend ray: the cluster address (default: a local Ray)")
+    t1.add_argument("--horizon", type=int, default=1, help="k of Eq. (1) for the Simplex rows")
+    t1.add_argument("--rows", default=None, help="comma-separated controller names (default: every row and the dummy-AC rows)")
+    t1.add_argument("--no-dummy", action="store_true", help="leave out the dummy-AC experiment")
+    t1.add_argument("--scenario", default="table2", help="table2 or blocked-lane (crashed vehicles in the ego's lane)")
+    t1.add_argument("--max-steps", type=int, default=200)
+    t1.add_argument("--out", default="out/table1")
+    t1.set_defaults(func=_table1)
     rp = sub.add_parser("replay", help="replay a trace (a failing property's or a counterexample) in highway-env")
     rp.add_argument("trace", help="a trace JSON file, or the JSON text itself")
     rp.set_defaults(func=_replay)

@@ -119,6 +119,8 @@ def run_episode(
         env = make_env(density, seed=seed, **(env_overrides or {}))
         if hasattr(controller, "reset"):
             controller.reset()
+        if getattr(controller, "drives_env", False):
+            controller.attach(env)  # it drives the ego inside highway-env (e.g. IDM/MOBIL)
         cfg = env.unwrapped.config
         target = cfg.get("target_lane", 1)
         lane_w = 4.0
@@ -260,6 +262,12 @@ def _dummy_aggressive() -> Any:
     return DUMMY_AGGRESSIVE
 
 
+def _idm_mobil() -> Any:
+    from rta.controllers.idm_mobil import IdmMobil
+
+    return IdmMobil()
+
+
 def _ppo() -> Any:
     from rta.learning.controller import AttentionPPO
 
@@ -271,6 +279,7 @@ CONTROLLERS: dict[str, Callable[[], Any]] = {
     "dummy-slow": _dummy_slow,
     "dummy-aggressive": _dummy_aggressive,
     "ppo": _ppo,
+    "idm-mobil": _idm_mobil,
 }
 ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo")
 

@@ -56,9 +56,12 @@ TABLE2_CONFIG: dict[str, Any] = {
     "target_lane": 1,
     "ego_lane": None,  # None: an outer lane chosen by the seed
     "safe_initial_state": True,
+    "blocked_lane": False,  # the paper's Fig. 5: crashed vehicles stand in the ego's lane ahead
+    "blocked_lane_ahead_m": 70.0,
 }
 
-_OWN_KEYS = ("ego_speed", "others_speed", "target_lane", "ego_lane", "safe_initial_state")
+_OWN_KEYS = ("ego_speed", "others_speed", "target_lane", "ego_lane", "safe_initial_state", "blocked_lane",
+             "blocked_lane_ahead_m")
 
 
 class TableIIHighwayEnv(HighwayEnv):
@@ -86,8 +89,25 @@ class TableIIHighwayEnv(HighwayEnv):
             v = other_type.create_random(self.road, speed=float(cfg["others_speed"]), spacing=1 / cfg["vehicles_density"])
             v.randomize_behavior()
             self.road.vehicles.append(v)
+        if cfg["blocked_lane"]:
+            self._block_ego_lane(float(cfg["blocked_lane_ahead_m"]))
         if cfg["safe_initial_state"]:
             self._make_initial_state_safe()
+
+    def _block_ego_lane(self, ahead_m: float) -> None:
+        """The paper's crashed-vehicle scenario: two crashed, standing vehicles one behind the other
+        ahead of the ego, in its lane (the others of that lane between are removed)."""
+        ego = self.vehicle
+        lane = ego.lane_index
+        x_block = float(ego.position[0]) + ahead_m
+        y = float(ego.position[1])
+        keep = [v for v in self.road.vehicles if v is ego or v.lane_index != lane
+                or not (ego.position[0] < v.position[0] < x_block + 15.0)]
+        self.road.vehicles[:] = keep
+        for dx in (0.0, 6.0):
+            v = Vehicle(self.road, [x_block + dx, y], 0.0, 0.0)
+            v.crashed = True
+            self.road.vehicles.append(v)
 
     def _make_initial_state_safe(self) -> None:
         from rta.highway.adapter import world_from_env

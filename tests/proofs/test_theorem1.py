@@ -36,3 +36,12 @@ def test_cli_exit_status(capsys) -> None:
     assert main(["prove", "theorem1"]) == 0
     out = capsys.readouterr().out
     assert out.count("proved:") >= 2 and "countermodel" in out
+
+
+def test_horizon_one_is_enough_when_the_decided_mode_acts(results) -> None:
+    """The Simplex rows of Table I run with k = 1: the invariant read at the decided mode is
+    inductive; read at the mode before the decision (the paper's reading) it is not."""
+    decided = next(r for r in results if r.name.startswith("with k = 1: the invariant read at the mode decided"))
+    assert decided.proved and not decided.detail
+    pre = next(r for r in results if "before the decision" in r.name)
+    assert pre.proved and "not inductive" in pre.name and pre.detail

@@ -1,0 +1,60 @@
+"""The Table I campaign: rows on the same seeds, per-episode records, resumption, report."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from reach.errors import InvalidInputError
+from rta.campaign import load_records, run_table1
+
+
+def test_tiny_campaign_writes_every_report_and_resumes(tmp_path) -> None:
+    rows = [("ORCA-Drive", "orca-drive"), ("Simplex-Drive", "simplex/dummy-slow"), ("AVO", "avo")]
+    rep = run_table1(tmp_path, episodes=2, densities=[1.5], rows=rows, dummy=False, max_steps=3, progress=False)
+    for name in ("table1.json", "table1.md", "table1.csv", "table1_bars.png", "min_gap.png", "episodes.jsonl"):
+        assert (tmp_path / name).exists(), name
+    recs = load_records(tmp_path / "episodes.jsonl")
+    assert len(recs) == 6  # 3 rows x 2 seeds, the unbuilt row recorded too
+    by_row = {r["row"]: r for r in rep["rows"]}
+    assert by_row["AVO"]["not_built"] and not by_row["ORCA-Drive"]["not_built"]
+    assert [e["seed"] for e in by_row["ORCA-Drive"]["per_episode"]] == [0, 1]
+    assert by_row["Simplex-Drive"]["controller"] == "simplex/dummy-slow/k1"
+    assert by_row["Simplex-Drive"]["metrics"]["bc_active_ratio"] is not None
+    assert "not built" in (tmp_path / "table1.md").read_text()
+    # an interrupted campaign: drop one record and tear the last line; a rerun redoes only that one
+    lines = (tmp_path / "episodes.jsonl").read_text().splitlines()
+    (tmp_path / "episodes.jsonl").write_text("\n".join(lines[:-1]) + "\n" + lines[-1][:20])
+    assert all(json.loads(ln)["controller_spec"] for ln in lines[:-1])
+    run_table1(tmp_path, episodes=2, densities=[1.5], rows=rows, dummy=False, max_steps=3, progress=False)
+    assert len(load_records(tmp_path / "episodes.jsonl")) == 6
+    assert len((tmp_path / "episodes.jsonl").read_text().splitlines()) == 6  # 5 kept, the torn one dropped, 1 redone
+
+
+def test_bad_campaign_arguments(tmp_path) -> None:
+    with pytest.raises(InvalidInputError, match="episodes >= 1"):
+        run_table1(tmp_path, episodes=0)
+    with pytest.raises(InvalidInputError, match="backend"):
+        run_table1(tmp_path, episodes=1, densities=[1.0], rows=[("ORCA-Drive", "orca-drive")], dummy=False,
+                   max_steps=1, backend="slurm", progress=False)
+    with pytest.raises(InvalidInputError, match="scenario"):
+        run_table1(tmp_path, episodes=1, scenario="fog")
+
+
+def test_idm_mobil_drives_the_ego_inside_highway_env() -> None:
+    from rta.controllers.idm_mobil import IdmMobil
+    from rta.evaluation import run_episode
+
+    rec = run_episode(IdmMobil(), 1.0, 0, max_steps=6)
+    assert rec.error is None and rec.steps == 6 and rec.avg_speed_mps > 10.0
+
+
+def test_blocked_lane_scenario_puts_crashed_vehicles_in_the_ego_lane() -> None:
+    from rta.highway import make_env
+    from rta.world import WorldState
+
+    w = WorldState.from_env(make_env(1.5, seed=0, blocked_lane=True))
+    blocked = [o for o in w.others if o.crashed]
+    assert len(blocked) == 2
+    assert all(abs(o.y_m - w.ego.y_m) < 0.5 and o.speed_mps == 0.0 and o.x_m > w.ego.x_m + 30 for o in blocked)
