@@ -12,6 +12,8 @@ them. Available now:
 * ``simplex-drive table1 [--episodes 50] [--densities 1,1.5,2] [--workers N] [--backend local|ray]
   [--horizon K] [--scenario table2|blocked-lane] [--out DIR]``: every Table I row on the same
   seeds, per-episode results (resumable), ``table1.{json,md,csv}`` and plots (``rta.campaign``).
+* ``simplex-drive render --controller simplex --seed S --out FILE.gif``: one episode's frames
+  (highway-env, offscreen) with the mode and the ego's reachable sets overlaid (``rta.render``).
 * ``simplex-drive replay TRACE``: re-run a trace (``rta.testing.TraceSpec`` JSON, from a file or
   inline) behind the monitor in highway-env, print every decision and the property verdicts.
 """
@@ -178,6 +180,20 @@ def _table1(args: argparse.Namespace) -> int:
     return 0 if failed == 0 else 1
 
 
+def _render(args: argparse.Namespace) -> int:
+    from reach.errors import SimplexDriveError
+    from rta.render import render_episode
+
+    try:
+        summ = render_episode(args.controller, args.seed, args.out, density=args.density, advanced=args.advanced,
+                              horizon_periods=args.horizon, steps=args.steps, scenario=args.scenario)
+    except SimplexDriveError as exc:
+        print(f"simplex-drive render: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(summ))
+    return 0
+
+
 def _replay(args: argparse.Namespace) -> int:
     from reach.errors import SimplexDriveError
     from rta.testing import TraceSpec, run_trace
@@ -252,6 +268,16 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--max-steps", type=int, default=200)
     t1.add_argument("--out", default="out/table1")
     t1.set_defaults(func=_table1)
+    rn = sub.add_parser("render", help="an episode as a GIF: highway-env's frames with the mode and the reachable sets")
+    rn.add_argument("--controller", default="simplex", help="simplex or any evaluate controller")
+    rn.add_argument("--advanced", default="ppo")
+    rn.add_argument("--seed", type=int, default=0)
+    rn.add_argument("--density", type=float, default=1.5)
+    rn.add_argument("--horizon", type=int, default=1)
+    rn.add_argument("--steps", type=int, default=60, help="policy steps to render")
+    rn.add_argument("--scenario", default="table2", help="table2 or blocked-lane")
+    rn.add_argument("--out", default="out/episode.gif")
+    rn.set_defaults(func=_render)
     rp = sub.add_parser("replay", help="replay a trace (a failing property's or a counterexample) in highway-env")
     rp.add_argument("trace", help="a trace JSON file, or the JSON text itself")
     rp.set_defaults(func=_replay)

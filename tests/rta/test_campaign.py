@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from reach.errors import InvalidInputError
@@ -58,3 +59,18 @@ def test_blocked_lane_scenario_puts_crashed_vehicles_in_the_ego_lane() -> None:
     blocked = [o for o in w.others if o.crashed]
     assert len(blocked) == 2
     assert all(abs(o.y_m - w.ego.y_m) < 0.5 and o.speed_mps == 0.0 and o.x_m > w.ego.x_m + 30 for o in blocked)
+
+
+def test_render_writes_a_gif_with_the_mode_overlaid(tmp_path) -> None:
+    from PIL import Image
+
+    from rta.render import render_episode
+
+    out = tmp_path / "ep.gif"
+    summ = render_episode("simplex", 1, out, advanced="dummy-slow", steps=3)
+    assert summ["frames"] == 3 and summ["ac_frames"] + summ["bc_frames"] == 3
+    im = Image.open(out)
+    assert im.n_frames == 3
+    assert np.asarray(im.convert("RGB")).mean() > 20  # highway-env drew the road (not a blank frame)
+    with pytest.raises(InvalidInputError, match=".gif"):
+        render_episode("simplex", 1, tmp_path / "ep.mp4", steps=1)

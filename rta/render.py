@@ -1,0 +1,109 @@
+"""Episode rendering: highway-env's own frames (offscreen) with the monitor overlaid.
+
+``render_episode(controller, seed, out, density, ...)`` runs one seeded episode of the Table II
+scenario and writes an animated GIF: every policy step is highway-env's ``rgb_array`` frame,
+with the mode (AC green / BC red), the command's source and the time written on it and, for the
+Simplex controller, the ego's reachable set of that decision (the AC's ``R(s, AC, kΔt)`` and
+the backup's recovery flowpipe, as the interval hulls of their step sets, in highway-env's own
+pixel transform) drawn over it.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reach.errors import InvalidInputError
+
+__all__ = ["render_episode"]
+
+
+def _hull_rects(fp: Any, every: int = 2) -> list[tuple[float, float, float, float]]:
+    out = []
+    for S in fp.step_sets[::every]:
+        h = S.interval_hull()
+        out.append((float(h.lower[0]), float(h.lower[1]), float(h.upper[0]), float(h.upper[1])))
+    return out
+
+
+def render_episode(controller: str, seed: int, out: str | Path, *, density: float = 1.5, advanced: str = "ppo",
+                   horizon_periods: int = 1, steps: int = 60, scenario: str = "table2", fps: int = 4) -> dict[str, Any]:
+    """Render ``steps`` policy steps of one episode to ``out`` (a ``.gif``); returns a summary."""
+    # "dummy" makes highway-env switch its viewer off; "offscreen" draws without a display
+    if os.environ.get("SDL_VIDEODRIVER") in (None, "dummy"):
+        os.environ["SDL_VIDEODRIVER"] = "offscreen"
+    from PIL import Image, ImageDraw
+
+    from rta.campaign import scenario_overrides
+    from rta.controllers import ActuatorLimits
+    from rta.evaluation import ADVANCED, make_controller
+    from rta.highway import make_env
+    from rta.world import WorldState
+
+    outp = Path(out)
+    if outp.suffix.lower() != ".gif":
+        raise InvalidInputError(f"render: expected an output file ending in .gif, got {str(outp)!r}")
+    if steps < 1:
+        raise InvalidInputError(f"render: expected steps >= 1, got {steps}")
+    if controller == "simplex":
+        if advanced not in ADVANCED:
+            raise InvalidInputError(f"render: expected --advanced one of {list(ADVANCED)}, got {advanced!r}")
+        name = f"simplex/{advanced}"
+    else:
+        name = controller
+    ctrl = make_controller(name, horizon_periods)
+    env = make_env(density, seed=seed, render_mode="rgb_array",
+                   **{"offscreen_rendering": True, "screen_width": 900, "screen_height": 220, "scaling": 5.0,
+                      "centering_position": [0.35, 0.5]}, **scenario_overrides(scenario, seed))
+    if hasattr(ctrl, "reset"):
+        ctrl.reset()
+    if getattr(ctrl, "drives_env", False):
+        ctrl.attach(env)
+    lim = ActuatorLimits()
+    frames: list[Any] = []
+    modes: list[str] = []
+    crashed = False
+    world = WorldState.from_env(env)
+    for k in range(steps):
+        if hasattr(ctrl, "decide"):
+            d = ctrl.decide(world)
+            cmd, mode, source = d.command, getattr(d, "mode", None), getattr(d, "source", "")
+            fps_sets = getattr(d, "flowpipes", {})
+        else:
+            cmd, mode, source, fps_sets = ctrl.command(world), None, name, {}
+        frame = env.render()
+        img = Image.fromarray(np.asarray(frame)).convert("RGB")
+        draw = ImageDraw.Draw(img, "RGBA")
+        viewer = env.unwrapped.viewer
+        surf = getattr(viewer, "sim_surface", None)
+        if surf is not None:
+            for key, colour in (("ac_horizon", (40, 160, 40, 70)), ("ac_recovery", (40, 90, 200, 50)),
+                                ("bc_recovery", (200, 120, 30, 50))):
+                fp = fps_sets.get(key)
+                if fp is None:
+                    continue
+                for x0, y0, x1, y1 in _hull_rects(fp):
+                    p0, p1 = surf.pos2pix(x0 - 2.5, y0 - 1.0), surf.pos2pix(x1 + 2.5, y1 + 1.0)
+                    draw.rectangle([min(p0[0], p1[0]), min(p0[1], p1[1]), max(p0[0], p1[0]), max(p0[1], p1[1])],
+                                   outline=colour[:3] + (160,), fill=colour)
+        m = getattr(mode, "value", None)
+        label = f"t={0.5 * k:5.1f}s  {m or name}  [{source}]  a={cmd[0]:+.1f}  delta={cmd[1]:+.2f}"
+        draw.rectangle([0, 0, img.width, 16], fill=((30, 130, 30, 200) if m == "AC" else (170, 30, 30, 200) if m == "BC"
+                                                    else (40, 40, 40, 200)))
+        draw.text((4, 2), label, fill=(255, 255, 255, 255))
+        frames.append(img)
+        modes.append(m or "")
+        _, _, terminated, truncated, _ = env.step(lim.to_action(*cmd))
+        world = WorldState.from_env(env)
+        if env.unwrapped.vehicle.crashed:
+            crashed = True
+            break
+        if terminated or truncated:
+            break
+    env.close()
+    outp.parent.mkdir(parents=True, exist_ok=True)
+    frames[0].save(outp, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+    return {"out": str(outp), "frames": len(frames), "crashed": crashed, "bc_frames": modes.count("BC"), "ac_frames": modes.count("AC")}
