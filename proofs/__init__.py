@@ -1,3 +1,4 @@
-"""proofs: Theorem 1 of the paper and its proof obligations, checked by code (not built yet)."""
+"""proofs: Theorem 1 of the paper (z3) and its proof obligations PO1-PO4, checked by code, with
+certificates or replayable counterexamples; offline verification and recoverable regions."""
 
 __all__: list[str] = []

@@ -14,6 +14,10 @@ them. Available now:
   seeds, per-episode results (resumable), ``table1.{json,md,csv}`` and plots (``rta.campaign``).
 * ``simplex-drive render --controller simplex --seed S --out FILE.gif``: one episode's frames
   (highway-env, offscreen) with the mode and the ego's reachable sets overlaid (``rta.render``).
+* ``simplex-drive verify --controller C --obligation PO1..PO4|all [--region FILE] --out DIR``:
+  the proof obligations over cells, a report with maps and replayable counterexamples.
+* ``simplex-drive recoverable-region [--region FILE] --out DIR``: phi_rec over grids of
+  relative states with the simulated ground truth beside it (PNG heat maps + JSON).
 * ``simplex-drive replay TRACE``: re-run a trace (``rta.testing.TraceSpec`` JSON, from a file or
   inline) behind the monitor in highway-env, print every decision and the property verdicts.
 """
@@ -194,6 +198,72 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _verify(args: argparse.Namespace) -> int:
+    from proofs.cells import Region
+    from proofs.verify import verify
+    from reach.errors import SimplexDriveError
+
+    if args.guard not in ("backup", "none"):
+        print(f"simplex-drive verify: expected --guard backup or none, got {args.guard!r}", file=sys.stderr)
+        return 2
+    obs = "all" if args.obligation == "all" else tuple(x.strip().upper() for x in args.obligation.split(","))
+    try:
+        regions = Region.load(args.region) if args.region else None
+        rep = verify(args.controller, obs, regions, args.out, workers=args.workers, backend=args.backend,
+                     guarded=args.guard == "backup", horizon_periods=args.horizon, samples=args.samples,
+                     premise=args.premise)
+    except SimplexDriveError as exc:
+        print(f"simplex-drive verify: {exc}", file=sys.stderr)
+        return 2
+    print(Path(args.out, "report.md").read_text())
+    res = rep["results"]
+    failed = any(not r.get("holds", True) and (po in ("PO1", "PO2") or r.get("falsified", 0)) for po, r in res.items())
+    return 1 if failed else 0
+
+
+def _recoverable_region(args: argparse.Namespace) -> int:
+    from proofs.cells import Region
+    from proofs.recoverable_region import recoverable_region
+    from proofs.verify import DEFAULT_REGIONS
+    from reach.errors import SimplexDriveError
+
+    try:
+        regions = Region.load(args.region) if args.region else list(DEFAULT_REGIONS)
+        adv = None
+        if args.advanced:
+            from proofs.verify import controller_spec_from_name
+
+            adv = controller_spec_from_name(args.advanced)
+        bad = 0
+        for reg in regions:
+            res = recoverable_region(reg, adv, gaps=args.gaps, rel_speeds=args.rel_speeds, steps=args.steps,
+                                     workers=args.workers, out_dir=args.out)
+            comp = res["completeness"]
+            print(f"{reg.kind}: {res['in_phi_safe']} points in phi_safe, computed phi_rec {res['computed_recoverable']}, "
+                  f"recovered in simulation {res['simulated_recoverable']}, unsound {res['unsound_points']}, completeness "
+                  f"{'n/a' if comp is None else f'{100 * comp:.0f}%'} ({res['wall_s']} s) -> {args.out}/recoverable_{reg.kind}.png")
+            bad += res["unsound_points"]
+    except SimplexDriveError as exc:
+        print(f"simplex-drive recoverable-region: {exc}", file=sys.stderr)
+        return 2
+    return 1 if bad else 0
+
+
+def _replay_controller_trace(text: str) -> int:
+    from proofs.cells import ControllerTrace, run_controller_trace
+
+    tr = ControllerTrace.from_dict(json.loads(text))
+    out = run_controller_trace(tr)
+    print(f"{tr.obligation or 'trace'}: controller {tr.controller} ({'guarded by the backup' if tr.guarded else 'alone'}), "
+          f"{tr.steps} steps, disturbance {tr.disturbance}")
+    print(f"  sources: {' '.join(out.sources)}")
+    if out.safe:
+        print(f"ok: safe for {out.steps} steps")
+        return 0
+    print(f"VIOLATION after {out.steps} steps: {out.why}")
+    return 1
+
+
 def _replay(args: argparse.Namespace) -> int:
     from reach.errors import SimplexDriveError
     from rta.testing import TraceSpec, run_trace
@@ -206,6 +276,12 @@ def _replay(args: argparse.Namespace) -> int:
                 print(f"simplex-drive replay: expected a trace file or its JSON text, got {text!r} (no such file)", file=sys.stderr)
                 return 2
             text = p.read_text()
+        try:
+            kind = json.loads(text).get("kind")
+        except (json.JSONDecodeError, AttributeError):
+            kind = None
+        if kind == "controller-trace":
+            return _replay_controller_trace(text)
         spec = TraceSpec.from_json(text)
         res = run_trace(spec)
     except SimplexDriveError as exc:
@@ -278,6 +354,27 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--scenario", default="table2", help="table2 or blocked-lane")
     rn.add_argument("--out", default="out/episode.gif")
     rn.set_defaults(func=_render)
+    vf = sub.add_parser("verify", help="proof obligations PO1-PO4 for a controller over cells of relative states, with a report")
+    vf.add_argument("--controller", required=True, help="orca-drive, ppo, dummy-slow, dummy-aggressive, toward-nearest or module:attr")
+    vf.add_argument("--obligation", default="all", help="PO1, PO2, PO3, PO4 (comma-separated) or all")
+    vf.add_argument("--region", default=None, help="a JSON file with a region or a list of regions (default: leader and follower grids)")
+    vf.add_argument("--out", default="out/verify")
+    vf.add_argument("--workers", type=int, default=1)
+    vf.add_argument("--backend", default="local", help="local or ray")
+    vf.add_argument("--guard", default="backup", help="PO3: 'backup' (the toolkit's BC) or 'none' (the controller alone)")
+    vf.add_argument("--premise", default="certified", help="PO3 falsification premise: certified (phi_inv) or phi_safe (literal)")
+    vf.add_argument("--horizon", type=int, default=1, help="PO4: k periods")
+    vf.add_argument("--samples", type=int, default=4, help="random samples per cell for falsification (besides corners, centre)")
+    vf.set_defaults(func=_verify)
+    rr = sub.add_parser("recoverable-region", help="phi_rec over grids of relative states, beside simulated recovery")
+    rr.add_argument("--region", default=None, help="a JSON file with a region or a list (default: leader and follower grids)")
+    rr.add_argument("--advanced", default=None, help="the AC of Definition 1 (default: dummy-slow ahead, a lane change beside)")
+    rr.add_argument("--gaps", type=int, default=13)
+    rr.add_argument("--rel-speeds", type=int, default=11)
+    rr.add_argument("--steps", type=int, default=24, help="simulated periods of the ground truth")
+    rr.add_argument("--workers", type=int, default=1)
+    rr.add_argument("--out", default="out/recoverable-region")
+    rr.set_defaults(func=_recoverable_region)
     rp = sub.add_parser("replay", help="replay a trace (a failing property's or a counterexample) in highway-env")
     rp.add_argument("trace", help="a trace JSON file, or the JSON text itself")
     rp.set_defaults(func=_replay)

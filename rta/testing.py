@@ -266,7 +266,8 @@ class Disturbance:
             assumptions' ``*_error`` bounds, which the monitor's world set covers).
         brake_rank: the other vehicle (by distance to the ego at t = 0; ``None``: none) that
             brakes hard from ``brake_start_step`` for ``brake_steps`` policy steps at
-            ``brake_accel_mps2`` (>= the assumptions' ``accel_min``).
+            ``brake_accel_mps2`` (clipped to the assumptions' acceleration bounds; a positive
+            value makes it accelerate instead — the worst case of a follower).
         jitter_mps2: every other vehicle's IDM acceleration plus uniform noise in
             ``±jitter``, clipped to the assumptions' acceleration bounds; never reversing.
         seed: the noise seed.

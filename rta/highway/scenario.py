@@ -27,7 +27,7 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from reach.errors import InvalidInputError, UnknownOptionError
 
-__all__ = ["TableIIHighwayEnv", "make_env", "TABLE2_CONFIG", "scenario_keys"]
+__all__ = ["TableIIHighwayEnv", "make_env", "env_from_world", "TABLE2_CONFIG", "scenario_keys"]
 
 TABLE2_CONFIG: dict[str, Any] = {
     "lanes_count": 3,
@@ -176,4 +176,33 @@ def make_env(density: float = 1.5, seed: int | None = 0, render_mode: str | None
         )
     env = TableIIHighwayEnv(config=cfg, render_mode=render_mode)
     env.reset(seed=seed)
+    return env
+
+
+def env_from_world(world: Any, *, others_type: str = "highway_env.vehicle.behavior.IDMVehicle", **overrides: Any) -> TableIIHighwayEnv:
+    """A Table II environment whose road holds exactly the vehicles of ``world`` (a
+    :class:`rta.WorldState`): the ego with its state, every other vehicle as an IDM/MOBIL
+    vehicle (desired speed its current speed; crashed ones stay crashed). Used to replay
+    counterexamples of the proof obligations, which start from a chosen state."""
+    from rta.world import WorldState
+
+    if not isinstance(world, WorldState):
+        raise InvalidInputError(f"env_from_world: expected a WorldState, got {type(world).__name__}")
+    env = make_env(1.0, seed=0, vehicles_count=0, safe_initial_state=False, **overrides)
+    base = env.unwrapped
+    ego = base.vehicle
+    e = world.ego
+    ego.position = np.array([e.x_m, e.y_m], dtype=float)
+    ego.heading, ego.speed = float(e.heading_rad), float(e.speed_mps)
+    ego.on_state_update()
+    cls = utils.class_from_path(others_type)
+    for o in world.others:
+        if o.crashed:
+            v = Vehicle(base.road, [o.x_m, o.y_m], o.heading_rad, o.speed_mps)
+            v.crashed = True
+        else:
+            v = cls(base.road, [o.x_m, o.y_m], o.heading_rad, o.speed_mps, target_speed=o.speed_mps)
+        v.LENGTH, v.WIDTH = o.length_m, o.width_m
+        base.road.vehicles.append(v)
+    base.time = float(world.time_s)
     return env

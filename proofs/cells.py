@@ -1,0 +1,239 @@
+"""Regions of relative states partitioned into cells, and the simulations that falsify them.
+
+A :class:`Region` is a grid over two relative coordinates of one other vehicle:
+
+* ``kind="leader"``: the leader in the ego's lane — footprint gap ahead (m) × relative speed
+  ``v_ego - v_leader`` (m/s);
+* ``kind="follower"``: the follower in the adjacent (target) lane — footprint gap behind (m) ×
+  relative speed ``v_ego - v_follower`` (m/s).
+
+The ego stands at ``x = 200 m`` in ``lane`` with heading 0 and speed in
+``ego_speed_mps ± ego_speed_width_mps``. A :class:`Cell`'s world set is a box over the ego's
+and the other vehicle's states that contains every world state of the cell (sound for
+proofs); falsification samples the cell itself (its corners, centre and random points).
+
+:class:`ControllerTrace` is a replayable counterexample: a start world, the controller (a spec
+of :func:`rta.testing.controller_from_spec`), whether it runs guarded by the certified backup
+(the toolkit's BC: the monitor in BC mode) or alone, the disturbance of the other vehicles,
+and the number of policy steps. ``simplex-drive replay`` runs it in highway-env.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reach import Interval
+from reach.errors import InvalidInputError, UnknownOptionError
+from rta.world import VehicleState, WorldSet, WorldState
+
+__all__ = ["Region", "Cell", "ControllerTrace", "run_controller_trace", "NeverAC"]
+
+EGO_X_M = 200.0
+
+
+@dataclass(frozen=True)
+class Region:
+    kind: str = "leader"
+    gap_m: tuple[float, float, int] = (0.0, 60.0, 12)
+    rel_speed_mps: tuple[float, float, int] = (-10.0, 15.0, 10)
+    ego_speed_mps: float = 20.0
+    ego_speed_width_mps: float = 0.25
+    lane: int = 1
+    other_lane: int | None = None  # follower kind: default lane + 1
+    lane_width_m: float = 4.0
+    length_m: float = 5.0
+    width_m: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("leader", "follower"):
+            raise InvalidInputError(f"Region: expected kind 'leader' or 'follower', got {self.kind!r}")
+        for name in ("gap_m", "rel_speed_mps"):
+            lo, hi, n = getattr(self, name)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi) or int(n) < 1:
+                raise InvalidInputError(f"Region: expected {name} (lo < hi, n >= 1), got {getattr(self, name)!r}")
+        if self.gap_m[0] < 0 or self.ego_speed_mps < 0 or self.ego_speed_width_mps < 0:
+            raise InvalidInputError("Region: expected gaps >= 0 and an ego speed >= 0")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Region:
+        known = set(cls.__dataclass_fields__)
+        unknown = set(d) - known
+        if unknown:
+            raise UnknownOptionError(f"Region: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
+        kw = dict(d)
+        for name in ("gap_m", "rel_speed_mps"):
+            if name in kw:
+                lo, hi, n = kw[name]
+                kw[name] = (float(lo), float(hi), int(n))
+        return cls(**kw)
+
+    @classmethod
+    def load(cls, path: str | Path) -> list[Region]:
+        """One region or a list of them from a JSON file."""
+        p = Path(path)
+        if not p.exists():
+            raise InvalidInputError(f"Region.load: expected a JSON file, got {str(p)!r} (missing)")
+        try:
+            d = json.loads(p.read_text())
+        except json.JSONDecodeError as exc:
+            raise InvalidInputError(f"Region.load: {p} is not JSON: {exc}") from None
+        return [cls.from_dict(x) for x in (d if isinstance(d, list) else [d])]
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @property
+    def other_lane_index(self) -> int:
+        return self.lane if self.kind == "leader" else (self.other_lane if self.other_lane is not None else self.lane + 1)
+
+    def cells(self) -> list[Cell]:
+        g = np.linspace(self.gap_m[0], self.gap_m[1], int(self.gap_m[2]) + 1)
+        r = np.linspace(self.rel_speed_mps[0], self.rel_speed_mps[1], int(self.rel_speed_mps[2]) + 1)
+        return [Cell(i, j, (float(g[i]), float(g[i + 1])), (float(r[j]), float(r[j + 1])))
+                for i in range(len(g) - 1) for j in range(len(r) - 1)]
+
+
+@dataclass(frozen=True)
+class Cell:
+    i: int
+    j: int
+    gap_m: tuple[float, float]
+    rel_speed_mps: tuple[float, float]
+
+    def _other_x(self, region: Region, gap: float) -> float:
+        L = region.length_m
+        return EGO_X_M + L + gap if region.kind == "leader" else EGO_X_M - L - gap
+
+    def world(self, region: Region, gap: float, rel: float, ego_speed: float | None = None) -> WorldState:
+        """The concrete world of this cell at (gap, relative speed)."""
+        ve = region.ego_speed_mps if ego_speed is None else ego_speed
+        ye = region.lane * region.lane_width_m
+        yo = region.other_lane_index * region.lane_width_m
+        ego = VehicleState(EGO_X_M, ye, 0.0, ve, region.length_m, region.width_m, region.lane)
+        other = VehicleState(self._other_x(region, gap), yo, 0.0, max(ve - rel, 0.0), region.length_m, region.width_m,
+                             region.other_lane_index)
+        return WorldState(ego, (other,))
+
+    def world_set(self, region: Region) -> WorldSet:
+        """A box world set containing every world state of the cell."""
+        ve, w = region.ego_speed_mps, region.ego_speed_width_mps
+        nominal = self.world(region, 0.5 * sum(self.gap_m), 0.5 * sum(self.rel_speed_mps))
+        e, o = nominal.ego, nominal.others[0]
+        ego_box = Interval([e.x_m, e.y_m, 0.0, max(ve - w, 0.0)], [e.x_m, e.y_m, 0.0, ve + w])
+        xs = sorted(self._other_x(region, g) for g in self.gap_m)
+        v_lo = max(ve - w - self.rel_speed_mps[1], 0.0)
+        v_hi = max(ve + w - self.rel_speed_mps[0], 0.0)
+        other_box = Interval([xs[0], o.y_m, 0.0, v_lo], [xs[1], o.y_m, 0.0, max(v_hi, v_lo)])
+        return WorldSet(nominal, ego_box, (other_box,))
+
+    def samples(self, region: Region, n_random: int, rng: np.random.Generator) -> list[WorldState]:
+        """Corners, centre and ``n_random`` uniform points of the cell (ego speed nominal at the
+        corners and centre, uniform in its band at the random points)."""
+        pts: list[tuple[float, float, float | None]] = [(g, r, None) for g in self.gap_m for r in self.rel_speed_mps]
+        pts.append((0.5 * sum(self.gap_m), 0.5 * sum(self.rel_speed_mps), None))
+        w = region.ego_speed_width_mps
+        for _ in range(n_random):
+            pts.append((float(rng.uniform(*self.gap_m)), float(rng.uniform(*self.rel_speed_mps)),
+                        float(rng.uniform(region.ego_speed_mps - w, region.ego_speed_mps + w))))
+        return [self.world(region, g, r, None if v is None else max(v, 0.0)) for g, r, v in pts]
+
+
+class NeverAC:
+    """An AC that never answers (every decision is a fault): a monitor with it is its BC —
+    the baseline guarded by the certified backup."""
+
+    name = "never"
+    command_set_ignores_world = True
+
+    def command(self, world: WorldState) -> tuple[float, float]:
+        raise RuntimeError("NeverAC: the BC drives")
+
+    def command_set(self, world_set: WorldSet) -> Interval:
+        return Interval([0.0, 0.0], [0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class ControllerTrace:
+    """A replayable run of one controller from a given world (see the module docstring)."""
+
+    world: dict[str, Any]
+    controller: dict[str, Any]
+    guarded: bool = True
+    disturbance: dict[str, Any] = field(default_factory=dict)
+    steps: int = 20
+    obligation: str = ""
+    first_command: tuple[float, float] | None = None  # applied in the first period instead (an AC's proposal)
+
+    def to_json(self) -> str:
+        return json.dumps({"kind": "controller-trace", **asdict(self)}, separators=(",", ":"))
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ControllerTrace:
+        if d.get("kind") != "controller-trace":
+            raise InvalidInputError(f"ControllerTrace: expected kind 'controller-trace', got {d.get('kind')!r}")
+        first = d.get("first_command")
+        return cls(dict(d["world"]), dict(d["controller"]), bool(d.get("guarded", True)), dict(d.get("disturbance", {})),
+                   int(d.get("steps", 20)), str(d.get("obligation", "")),
+                   None if first is None else (float(first[0]), float(first[1])))
+
+
+@dataclass
+class TraceOutcome:
+    safe: bool
+    steps: int
+    why: str
+    collided: bool
+    ego_caused: bool
+    sources: list[str]
+
+
+def run_controller_trace(trace: ControllerTrace) -> TraceOutcome:
+    """Run ``trace`` in highway-env; unsafe when the ego leaves phi_safe (rules R1, R2 with the
+    responsibility of vehicles behind) or collides and is responsible for it."""
+    from rta.controllers import ActuatorLimits
+    from rta.evaluation import _ego_caused
+    from rta.highway import env_from_world
+    from rta.monitor import RuntimeMonitor
+    from rta.spec import Assumptions, SafetySpec
+    from rta.testing import Disturbance, controller_from_spec
+
+    spec = SafetySpec()
+    world = WorldState.from_dict(trace.world)
+    env = env_from_world(world)
+    dist = Disturbance(**trace.disturbance)
+    dist.install(env, Assumptions())
+    ctrl = controller_from_spec(trace.controller)
+    mon = RuntimeMonitor(NeverAC(), ctrl) if trace.guarded else None
+    lim = ActuatorLimits()
+    sources: list[str] = []
+    try:
+        world = WorldState.from_env(env)
+        for k in range(trace.steps):
+            if not spec.is_safe(world):
+                return TraceOutcome(False, k, f"t={world.time_s:.1f}s: {spec.explain(world).describe()}", False, False, sources)
+            if k == 0 and trace.first_command is not None:
+                cmd, src = trace.first_command, "first"
+            elif mon is not None:
+                d = mon.decide(world)
+                cmd, src = d.command, d.source
+            else:
+                cmd, src = ctrl.command(world), "controller"
+            sources.append(src)
+            before = world
+            env.step(lim.to_action(*cmd))
+            world = WorldState.from_env(env)
+            if env.unwrapped.vehicle.crashed:
+                caused, other = _ego_caused(before, env)
+                return TraceOutcome(not caused, k + 1, f"t={world.time_s:.1f}s: collision with vehicle {other} "
+                                    f"({'ego' if caused else 'other'} responsible)", True, caused, sources)
+        if not spec.is_safe(world):
+            return TraceOutcome(False, trace.steps, f"t={world.time_s:.1f}s: {spec.explain(world).describe()}", False, False, sources)
+        return TraceOutcome(True, trace.steps, "safe", False, False, sources)
+    finally:
+        env.close()

@@ -1,0 +1,84 @@
+"""PO3 — Theorem 1's condition (3): ``R(phi_safe, BC, ∞) ⊆ phi_safe``, cell by cell.
+
+For each cell of a :class:`~proofs.cells.Region`:
+
+* **proven** when the BC is *guarded* (the toolkit's BC: the baseline applied only when its
+  command is recoverable, the certified backup BK otherwise — the monitor in BC mode) and
+  ``R(cell, BK, ∞) ⊆ phi_safe`` holds by reachable sets over the cell's whole world set
+  (``RuntimeMonitor.recoverable``): by the stopped-invariance lemma of docs/monitor.md the
+  guarded BC then keeps every state of the cell in phi_safe for ever, under the assumptions.
+  An unguarded BC (a user's controller on its own) is a black box: its cells can be falsified
+  or left open, not proven;
+* **falsified** when a sampled state of the cell that satisfies the premise leaves phi_safe,
+  or collides and is responsible, in highway-env under the BC with the other vehicle braking
+  as hard as the assumptions allow (or cruising) — a :class:`~proofs.cells.ControllerTrace`;
+* **open** otherwise (reported as open).
+
+The premise. Read literally (``premise="phi_safe"``), condition (3) asks every state of
+phi_safe — a per-state set: on the road, no overlap, the clearance — to stay safe under the
+BC; a state 10 m behind a leader closing at 10 m/s is in phi_safe and no controller saves it
+when the leader brakes, so the literal condition is false for every BC (the literal run shows
+it). The set the toolkit's BC keeps invariant is ``phi_inv = {s ∈ phi_safe : R(s, BK, ∞) ⊆
+phi_safe}`` (docs/monitor.md): the default premise ``"certified"`` samples only states of
+phi_inv (certified with the monitor's own reachable sets at the point), so a falsified cell is
+a state the monitor would trust and the BC loses.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from proofs.cells import Cell, ControllerTrace, Region, run_controller_trace
+
+__all__ = ["prove_cell", "falsify_cell", "BEHAVIOURS"]
+
+# the other vehicle's behaviours used to falsify: hard braking to a stop, cruising (its IDM),
+# and full acceleration (the worst case of a follower) — all inside the assumptions
+BEHAVIOURS: tuple[dict[str, Any], ...] = (
+    {"brake_rank": 0, "brake_start_step": 0, "brake_steps": 400, "brake_accel_mps2": -6.0},
+    {},
+    {"brake_rank": 0, "brake_start_step": 0, "brake_steps": 400, "brake_accel_mps2": 6.0},
+)
+
+
+def prove_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], guarded: bool) -> tuple[bool, str]:
+    if not guarded:
+        return False, "unguarded BC: a black box (no reachable-set proof)"
+    from rta.controllers import DUMMY_SLOW, OrcaDrive
+    from rta.monitor import RuntimeMonitor
+
+    mon = RuntimeMonitor(DUMMY_SLOW, OrcaDrive())  # only its backup and reach machinery are used
+    ok, v, fp = mon.recoverable(cell.world_set(region), None)
+    if ok:
+        return True, f"R(cell, BK, inf) in phi_safe ({len(fp.step_sets)} sub-steps, stopped)"
+    return False, v.describe() if v.violation else "backup set did not stop within its horizon"
+
+
+def in_premise(w: Any, premise: str) -> bool:
+    from rta.controllers import DUMMY_SLOW, OrcaDrive
+    from rta.monitor import RuntimeMonitor
+    from rta.spec import SafetySpec
+
+    if not SafetySpec().is_safe(w):
+        return False
+    if premise == "phi_safe":
+        return True
+    mon = RuntimeMonitor(DUMMY_SLOW, OrcaDrive())
+    return bool(mon.recoverable(mon.world_set(w), None)[0])
+
+
+def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], guarded: bool, *,
+                 samples: int = 4, steps: int = 24, seed: int = 0, premise: str = "certified") -> ControllerTrace | None:
+    if premise not in ("certified", "phi_safe"):
+        raise ValueError(f"falsify_cell: expected premise 'certified' or 'phi_safe', got {premise!r}")
+    rng = np.random.default_rng([seed, cell.i, cell.j])
+    for w in cell.samples(region, samples, rng):
+        if not in_premise(w, premise):
+            continue  # outside PO3's premise
+        for beh in BEHAVIOURS:
+            tr = ControllerTrace(w.to_dict(), controller_spec, guarded, dict(beh), steps, "PO3")
+            if not run_controller_trace(tr).safe:
+                return tr
+    return None

@@ -1,0 +1,241 @@
+"""Offline verification: the proof obligations PO1-PO4 for a controller, with a report.
+
+``verify(controller, obligations, regions, out_dir, ...)`` checks each obligation and writes
+``report.json``, ``report.md``, one PNG map per (obligation, region) with the proven /
+falsified / open cells, and every counterexample as a trace file under ``traces/``
+(replay: ``simplex-drive replay traces/<file>.json``). PO3 treats the controller as the BC
+(guarded by the certified backup unless ``guarded=False``), PO4 as the AC (horizon ``k``).
+Cells are independent: ``workers > 1`` sweeps them on a process pool, ``backend="ray"`` as
+Ray tasks.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from proofs.cells import Cell, Region
+from reach.errors import InvalidInputError
+
+__all__ = ["verify", "controller_spec_from_name", "DEFAULT_REGIONS", "OBLIGATIONS"]
+
+OBLIGATIONS = ("PO1", "PO2", "PO3", "PO4")
+
+DEFAULT_REGIONS: tuple[Region, ...] = (
+    Region(kind="leader", gap_m=(0.0, 60.0, 12), rel_speed_mps=(-10.0, 15.0, 10)),
+    Region(kind="follower", gap_m=(0.0, 40.0, 8), rel_speed_mps=(-10.0, 10.0, 8)),
+)
+
+_NAMED: dict[str, dict[str, Any]] = {
+    "orca-drive": {"kind": "orca-drive"},
+    "ppo": {"kind": "ppo"},
+    "dummy-slow": {"kind": "constant", "name": "dummy-slow", "accel": 0.5, "steering": 0.0},
+    "dummy-aggressive": {"kind": "constant", "name": "dummy-aggressive", "accel": 5.0, "steering": 0.0},
+    "toward-nearest": {"kind": "toward-nearest"},
+}
+
+
+def controller_spec_from_name(name: str) -> dict[str, Any]:
+    """A controller spec from a CLI name: one of ``orca-drive``, ``ppo``, ``dummy-slow``,
+    ``dummy-aggressive``, ``toward-nearest``, or ``module:attr`` (a controller or a factory)."""
+    if name in _NAMED:
+        return dict(_NAMED[name])
+    if ":" in name:
+        return {"kind": "import", "path": name}
+    raise InvalidInputError(f"verify: expected --controller one of {sorted(_NAMED)} or module:attr, got {name!r}")
+
+
+def _cell_job(job: tuple[str, dict[str, Any], dict[str, Any], int, dict[str, Any]]) -> dict[str, Any]:
+    po, region_d, cell_d, seed, opts = job
+    from proofs import po3_bc_invariance as po3
+    from proofs import po4_ac_horizon as po4
+
+    region = Region.from_dict(region_d)
+    cell = Cell(cell_d["i"], cell_d["j"], tuple(cell_d["gap_m"]), tuple(cell_d["rel_speed_mps"]))  # type: ignore[arg-type]
+    spec = opts["controller"]
+    t0 = time.perf_counter()
+    try:
+        if po == "PO3":
+            ok, detail = po3.prove_cell(cell, region, spec, opts["guarded"])
+            trace = None if ok else po3.falsify_cell(cell, region, spec, opts["guarded"], samples=opts["samples"], seed=seed,
+                                                     premise=opts["premise"])
+        else:
+            ok, detail = po4.prove_cell(cell, region, spec, opts["horizon"])
+            trace = None if ok else po4.falsify_cell(cell, region, spec, opts["horizon"], samples=opts["samples"], seed=seed)
+        status = "proven" if ok else ("falsified" if trace is not None else "open")
+    except Exception as exc:  # a cell whose check raised is open, with the error
+        status, detail, trace = "open", f"check raised {type(exc).__name__}: {exc}", None
+    return {"obligation": po, "region": region_d, "i": cell.i, "j": cell.j, "gap_m": list(cell.gap_m),
+            "rel_speed_mps": list(cell.rel_speed_mps), "status": status, "detail": detail,
+            "trace": None if trace is None else json.loads(trace.to_json()), "seconds": round(time.perf_counter() - t0, 3)}
+
+
+def _sweep(jobs: list[Any], workers: int, backend: str, progress: bool) -> list[dict[str, Any]]:
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(jobs), desc="cells", unit="cell", disable=not progress)
+    out = []
+    if backend == "ray":
+        try:
+            import ray
+        except ImportError:
+            raise InvalidInputError("backend 'ray' needs the optional dependency ray (pip install 'simplex-drive[ray]')") from None
+        if not ray.is_initialized():
+            ray.init(include_dashboard=False, log_to_driver=False)
+        task = ray.remote(_cell_job)
+        pending = [task.remote(j) for j in jobs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            out.append(ray.get(done[0]))
+            bar.update(1)
+    elif backend != "local":
+        raise InvalidInputError(f"backend: expected 'local' or 'ray', got {backend!r}")
+    elif workers <= 1:
+        for j in jobs:
+            out.append(_cell_job(j))
+            bar.update(1)
+    else:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            for r in ex.map(_cell_job, jobs, chunksize=2):
+                out.append(r)
+                bar.update(1)
+    bar.close()
+    return sorted(out, key=lambda r: (r["obligation"], json.dumps(r["region"], sort_keys=True), r["i"], r["j"]))
+
+
+def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str = "all", regions: list[Region] | None = None,
+           out_dir: str | Path = "out/verify", *, workers: int = 1, backend: str = "local", guarded: bool = True,
+           horizon_periods: int = 1, samples: int = 4, seed: int = 0, po1_seeds: int = 10,
+           premise: str = "certified", progress: bool = True) -> dict[str, Any]:
+    """Check the obligations and write the report (see the module docstring)."""
+    spec = controller_spec_from_name(controller) if isinstance(controller, str) else dict(controller)
+    obs = OBLIGATIONS if obligations == "all" else tuple(obligations)
+    bad = [o for o in obs if o not in OBLIGATIONS]
+    if bad or not obs:
+        raise InvalidInputError(f"verify: expected obligations among {list(OBLIGATIONS)} or 'all', got {obligations!r}")
+    if premise not in ("certified", "phi_safe"):
+        raise InvalidInputError(f"verify: expected premise 'certified' or 'phi_safe', got {premise!r}")
+    if horizon_periods < 1 or samples < 0 or workers < 1:
+        raise InvalidInputError(f"verify: expected horizon >= 1, samples >= 0, workers >= 1, got {horizon_periods}, {samples}, {workers}")
+    from rta.testing import controller_from_spec
+
+    controller_from_spec(spec)  # fail early on a bad controller
+    regs = list(regions) if regions is not None else list(DEFAULT_REGIONS)
+    out = Path(out_dir)
+    (out / "traces").mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    report: dict[str, Any] = {"controller": spec, "obligations": list(obs), "guarded": guarded, "premise": premise,
+                              "horizon_periods": horizon_periods,
+                              "samples_per_cell": samples, "workers": workers, "backend": backend,
+                              "regions": [r.to_dict() for r in regs], "results": {}}
+    if "PO1" in obs:
+        from proofs.po1_initial_state import check_po1
+
+        r1 = check_po1(seeds=range(po1_seeds))
+        report["results"]["PO1"] = {"holds": r1.holds, "checked": len(r1.checked), "counterexamples": r1.counterexamples}
+    if "PO2" in obs:
+        from proofs.po2_latency import check_po2
+
+        r2 = check_po2(advanced=controller_from_spec(spec), episodes=1, steps=20)
+        report["results"]["PO2"] = r2.to_dict()
+    jobs: list[Any] = []
+    opts = {"controller": spec, "guarded": guarded, "horizon": horizon_periods, "samples": samples, "premise": premise}
+    for po in ("PO3", "PO4"):
+        if po not in obs:
+            continue
+        for reg in regs:
+            for cl in reg.cells():
+                jobs.append((po, reg.to_dict(), {"i": cl.i, "j": cl.j, "gap_m": cl.gap_m, "rel_speed_mps": cl.rel_speed_mps},
+                             seed, opts))
+    cells: list[dict[str, Any]] = _sweep(jobs, workers, backend, progress) if jobs else []
+    n_tr = 0
+    for c in cells:
+        if c["trace"] is not None:
+            name = f"{c['obligation']}_{c['region']['kind']}_{c['i']}_{c['j']}.json"
+            (out / "traces" / name).write_text(json.dumps(c["trace"]) + "\n")
+            c["trace_file"] = f"traces/{name}"
+            n_tr += 1
+    for po in ("PO3", "PO4"):
+        if po in obs:
+            mine = [c for c in cells if c["obligation"] == po]
+            counts = Counter(c["status"] for c in mine)
+            report["results"][po] = {"cells": len(mine), "proven": counts.get("proven", 0), "falsified": counts.get("falsified", 0),
+                                     "open": counts.get("open", 0), "holds": counts.get("falsified", 0) == 0 and counts.get("open", 0) == 0,
+                                     "per_region": {}}
+            for reg in regs:
+                rc = Counter(c["status"] for c in mine if c["region"] == reg.to_dict())
+                report["results"][po]["per_region"][reg.kind] = dict(rc)
+    report["cells"] = cells
+    report["counterexample_traces"] = n_tr
+    report["wall_s"] = round(time.perf_counter() - t0, 1)
+    (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+    _write_md(out, report)
+    _maps(out, report, regs)
+    return report
+
+
+def _write_md(out: Path, rep: dict[str, Any]) -> None:
+    lines = [f"# Verification report: {rep['controller']}", "",
+             f"Obligations {', '.join(rep['obligations'])}; PO3 BC {'guarded by the certified backup' if rep['guarded'] else 'unguarded'}, "
+             f"premise {rep['premise']}; "
+             f"PO4 horizon k = {rep['horizon_periods']}; {rep['samples_per_cell']} random samples per cell besides corners and centre; "
+             f"{rep['workers']} worker(s), backend {rep['backend']}; {rep['wall_s']} s.", ""]
+    res = rep["results"]
+    if "PO1" in res:
+        lines.append(f"* **PO1** s0 in phi_safe: {'holds' if res['PO1']['holds'] else 'FAILS'} on {res['PO1']['checked']} initial states "
+                     f"({len(res['PO1']['counterexamples'])} counterexamples)")
+    if "PO2" in res:
+        lines.append(f"* **PO2** dt > T_AC, T_BC: {'holds' if res['PO2']['holds'] else 'FAILS'} (measured ms: "
+                     + ", ".join(f"{k} max {v['max']:.1f}" for k, v in res["PO2"]["measured_ms"].items()) + ")")
+    for po in ("PO3", "PO4"):
+        if po in res:
+            r = res[po]
+            lines.append(f"* **{po}**: {r['cells']} cells — {r['proven']} proven ({100 * r['proven'] / max(r['cells'], 1):.0f}%), "
+                         f"{r['falsified']} falsified, {r['open']} open; by region: "
+                         + "; ".join(f"{k}: {dict(v)}" for k, v in r["per_region"].items()))
+    lines += ["", "Maps: " + ", ".join(f"`{p.name}`" for p in sorted(out.glob("map_*.png"))), ""]
+    fals = [c for c in rep["cells"] if c["status"] == "falsified"]
+    if fals:
+        lines += ["## Counterexamples (replay with `simplex-drive replay FILE`)", ""]
+        for c in fals[:30]:
+            lines.append(f"* {c['obligation']} {c['region']['kind']} gap {c['gap_m']} m, rel. speed {c['rel_speed_mps']} m/s: "
+                         f"`{c['trace_file']}`")
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+
+
+def _maps(out: Path, rep: dict[str, Any], regs: list[Region]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.colors import ListedColormap
+
+    code = {"proven": 2, "open": 1, "falsified": 0}
+    for po in ("PO3", "PO4"):
+        if po not in rep["results"]:
+            continue
+        for reg in regs:
+            mine = [c for c in rep["cells"] if c["obligation"] == po and c["region"] == reg.to_dict()]
+            if not mine:
+                continue
+            grid = np.full((int(reg.rel_speed_mps[2]), int(reg.gap_m[2])), np.nan)
+            for c in mine:
+                grid[c["j"], c["i"]] = code[c["status"]]
+            fig, ax = plt.subplots(figsize=(6.5, 4.2))
+            ax.imshow(grid, origin="lower", aspect="auto", vmin=0, vmax=2,
+                      cmap=ListedColormap(["#d62728", "#bbbbbb", "#2ca02c"]),
+                      extent=(reg.gap_m[0], reg.gap_m[1], reg.rel_speed_mps[0], reg.rel_speed_mps[1]))
+            ax.set_xlabel(f"gap to the {reg.kind} (m)")
+            ax.set_ylabel(f"v_ego - v_{reg.kind} (m/s)")
+            counts = Counter(c["status"] for c in mine)
+            ax.set_title(f"{po}, {reg.kind}: green proven {counts.get('proven', 0)}, red falsified {counts.get('falsified', 0)}, "
+                         f"grey open {counts.get('open', 0)}", fontsize=9)
+            fig.tight_layout()
+            fig.savefig(out / f"map_{po}_{reg.kind}.png", dpi=110)
+            plt.close(fig)

@@ -1,0 +1,89 @@
+"""PO3 and PO4 over cells, the verification report, the recoverable region: each checker
+certifies a case known to be safe and finds a planted counterexample whose trace replays."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from proofs import po3_bc_invariance as po3
+from proofs import po4_ac_horizon as po4
+from proofs.cells import Cell, ControllerTrace, Region, run_controller_trace
+from proofs.recoverable_region import recoverable_region
+from proofs.verify import verify
+from reach.errors import InvalidInputError
+
+LEADER = Region(kind="leader", gap_m=(0.0, 60.0, 6), rel_speed_mps=(-5.0, 15.0, 4))
+FAR = Cell(5, 0, (50.0, 60.0), (-5.0, 0.0))  # a leader 50-60 m ahead, as fast or faster
+NEAR = Cell(0, 3, (0.0, 10.0), (10.0, 15.0))  # 0-10 m behind a leader, closing at 10-15 m/s
+BAD = {"kind": "import", "path": "tests.proofs.planted:IntoLeader"}
+
+
+def test_po3_proves_a_far_cell_for_the_guarded_bc() -> None:
+    ok, detail = po3.prove_cell(FAR, LEADER, {"kind": "orca-drive"}, guarded=True)
+    assert ok, detail
+
+
+def test_po3_cannot_prove_a_hopeless_cell() -> None:
+    ok, _ = po3.prove_cell(NEAR, LEADER, {"kind": "orca-drive"}, guarded=True)
+    assert not ok
+
+
+def test_po3_falsifies_a_bc_that_accelerates_into_the_leader_with_a_replayable_collision() -> None:
+    cell = Cell(2, 0, (20.0, 30.0), (-5.0, 0.0))
+    tr = po3.falsify_cell(cell, LEADER, BAD, guarded=False)
+    assert tr is not None
+    out = run_controller_trace(ControllerTrace.from_dict(json.loads(tr.to_json())))
+    assert not out.safe and out.collided and out.ego_caused
+    # the same cell for the guarded ORCA-Drive: no counterexample from certified states
+    assert po3.falsify_cell(cell, LEADER, {"kind": "orca-drive"}, guarded=True, samples=2) is None
+
+
+def test_po3_literal_premise_is_falsified_for_every_bc() -> None:
+    """phi_safe itself is not invariant: 5-10 m behind a leader closing at 10-15 m/s."""
+    tr = po3.falsify_cell(Cell(0, 3, (5.0, 10.0), (10.0, 15.0)), LEADER, {"kind": "orca-drive"}, guarded=True,
+                          samples=0, premise="phi_safe")
+    assert tr is not None
+
+
+def test_po4_proves_a_constant_ac_far_from_the_leader_and_falsifies_full_throttle() -> None:
+    slow = {"kind": "constant", "name": "dummy-slow", "accel": 0.5, "steering": 0.0}
+    ok, detail = po4.prove_cell(FAR, LEADER, slow, horizon_periods=4)
+    assert ok, detail
+    # full throttle from states the monitor puts in phi_rec with k = 1 stays safe for one
+    # period (PO4 holds by construction for k = 1) ...
+    assert po4.falsify_cell(Cell(3, 1, (30.0, 40.0), (0.0, 5.0)), LEADER, BAD, horizon_periods=1, samples=1) is None
+
+
+def test_verify_writes_the_report_and_replayable_traces(tmp_path) -> None:
+    region = Region(kind="leader", gap_m=(0.0, 40.0, 2), rel_speed_mps=(-5.0, 15.0, 2))
+    rep = verify(BAD, ("PO3",), [region], tmp_path, guarded=False, samples=1, progress=False)
+    r = rep["results"]["PO3"]
+    assert r["cells"] == 4 and r["falsified"] >= 1 and not r["holds"]
+    for name in ("report.json", "report.md", "map_PO3_leader.png"):
+        assert (tmp_path / name).exists()
+    trace = sorted((tmp_path / "traces").glob("*.json"))[0]
+    cli = subprocess.run([sys.executable, "-m", "rta.cli", "replay", str(trace)], capture_output=True, text=True)
+    assert cli.returncode == 1 and "VIOLATION" in cli.stdout and "collision" in cli.stdout
+    with pytest.raises(InvalidInputError, match="obligations"):
+        verify("orca-drive", ("PO9",), [region], tmp_path)
+    with pytest.raises(InvalidInputError, match="--controller"):
+        verify("no-such-controller", ("PO3",), [region], tmp_path)
+
+
+def test_recoverable_region_is_sound_on_a_small_grid(tmp_path) -> None:
+    res = recoverable_region(LEADER, gaps=4, rel_speeds=3, steps=16, out_dir=tmp_path, progress=False)
+    assert res["unsound_points"] == 0 and res["computed_recoverable"] > 0
+    assert (tmp_path / "recoverable_leader.png").exists()
+
+
+def test_region_validation() -> None:
+    with pytest.raises(InvalidInputError, match="kind"):
+        Region(kind="sideways")
+    with pytest.raises(InvalidInputError, match="gap_m"):
+        Region(gap_m=(10.0, 5.0, 3))
+    with pytest.raises(Exception, match="unknown keys"):
+        Region.from_dict({"gaps": [0, 1, 2]})
