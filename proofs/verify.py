@@ -54,7 +54,7 @@ def _cell_job(job: tuple[str, dict[str, Any], dict[str, Any], int, dict[str, Any
     from proofs import po4_ac_horizon as po4
 
     region = Region.from_dict(region_d)
-    cell = Cell(cell_d["i"], cell_d["j"], tuple(cell_d["gap_m"]), tuple(cell_d["rel_speed_mps"]))  # type: ignore[arg-type]
+    cell = Cell(cell_d["i"], cell_d["j"], tuple(cell_d["gap_m"]), tuple(cell_d["rel_speed_mps"]))
     spec = opts["controller"]
     t0 = time.perf_counter()
     try:
