@@ -34,6 +34,7 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("DQN & IDM", "dqn-idm"),
     ("Simplex-Drive", "simplex/ppo"),
     ("IDM/MOBIL (highway-env)", "idm-mobil"),
+    ("Simplex-Drive, AVO as AC", "simplex/avo"),
 )
 DUMMY_ROWS: tuple[tuple[str, str], ...] = (
     ("Simplex, dummy-slow AC", "simplex/dummy-slow"),

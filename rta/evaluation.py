@@ -262,6 +262,12 @@ def _dummy_aggressive() -> Any:
     return DUMMY_AGGRESSIVE
 
 
+def _avo() -> Any:
+    from rta.controllers.avo import Avo
+
+    return Avo()
+
+
 def _idm_mobil() -> Any:
     from rta.controllers.idm_mobil import IdmMobil
 
@@ -280,8 +286,9 @@ CONTROLLERS: dict[str, Callable[[], Any]] = {
     "dummy-aggressive": _dummy_aggressive,
     "ppo": _ppo,
     "idm-mobil": _idm_mobil,
+    "avo": _avo,
 }
-ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo")
+ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo", "avo")
 
 
 def make_controller(name: str, horizon_periods: int = 4) -> Any:

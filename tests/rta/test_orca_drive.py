@@ -73,3 +73,17 @@ def test_reads_rear_vehicles() -> None:
 def test_to_action_round_trip() -> None:
     for a, s in [(-5, -math.pi / 6), (0, 0), (2.5, 0.1), (5, math.pi / 6)]:
         assert np.allclose(LIM.from_action(LIM.to_action(a, s)), (a, s))
+
+
+def test_avo_keeps_speed_on_an_open_road_and_avoids_a_stopped_car() -> None:
+    from rta.controllers.avo import Avo
+
+    avo = Avo()
+    open_road = WorldState(VehicleState(0.0, 0.0, 0.0, 15.0), ())
+    a, s = avo.command(open_road)
+    assert a > 0 and s > 0  # speeds up, steers toward the target lane (y = 4 m)
+    blocked = WorldState(VehicleState(0.0, 4.0, 0.0, 20.0),
+                         (VehicleState(25.0, 4.0, 0.0, 0.0, crashed=True), VehicleState(20.0, 0.0, 0.0, 20.0),
+                          VehicleState(20.0, 8.0, 0.0, 20.0)))
+    a, s = avo.command(blocked)
+    assert a < -1.0  # both sides taken: it brakes
