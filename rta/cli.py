@@ -18,6 +18,8 @@ them. Available now:
   the proof obligations over cells, a report with maps and replayable counterexamples.
 * ``simplex-drive recoverable-region [--region FILE] --out DIR``: phi_rec over grids of
   relative states with the simulated ground truth beside it (PNG heat maps + JSON).
+* ``simplex-drive snapshot --scenario blocked-lane --seed S --step K --out FILE.png``: the
+  paper's Fig. 5 view of one step (vehicles, reachable sets, ORCA half-planes).
 * ``simplex-drive replay TRACE``: re-run a trace (``rta.testing.TraceSpec`` JSON, from a file or
   inline) behind the monitor in highway-env, print every decision and the property verdicts.
 """
@@ -126,9 +128,15 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    if args.algo != "ppo":
-        print(f"simplex-drive train: unknown algorithm {args.algo!r}; expected 'ppo'", file=sys.stderr)
+    if args.algo not in ("ppo", "dqn-idm"):
+        print(f"simplex-drive train: unknown algorithm {args.algo!r}; expected 'ppo' or 'dqn-idm'", file=sys.stderr)
         return 2
+    if args.algo == "dqn-idm":
+        from rta.learning.dqn_idm import train_dqn_idm
+
+        meta = train_dqn_idm(args.timesteps, args.seed, args.out, resume=args.resume, checkpoint_every=args.checkpoint_every)
+        print(json.dumps({"timesteps": meta["timesteps"], "wall_s": meta["wall_s"], "last": (meta["curve"] or [{}])[-1]}, indent=2))
+        return 0
     from rta.learning.train import train_ppo
 
     meta = train_ppo(args.timesteps, args.seed, args.out, resume=args.resume, n_envs=args.envs,
@@ -264,6 +272,19 @@ def _replay_controller_trace(text: str) -> int:
     return 1
 
 
+def _snapshot(args: argparse.Namespace) -> int:
+    from reach.errors import SimplexDriveError
+    from rta.snapshot import snapshot
+
+    try:
+        print(json.dumps(snapshot(args.seed, args.step, args.out, scenario=args.scenario, density=args.density,
+                                  advanced=args.advanced, horizon_periods=args.horizon)))
+    except SimplexDriveError as exc:
+        print(f"simplex-drive snapshot: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def _replay(args: argparse.Namespace) -> int:
     from reach.errors import SimplexDriveError
     from rta.testing import TraceSpec, run_trace
@@ -319,8 +340,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--horizon", type=int, default=4, help="with --controller simplex: k of Eq. (1), periods")
     ev.add_argument("--json", default=None, help="write metrics and per-episode records here")
     ev.set_defaults(func=_evaluate)
-    tr = sub.add_parser("train", help="train the attention PPO (weights-only checkpoints, resumable)")
-    tr.add_argument("algo", help="ppo")
+    tr = sub.add_parser("train", help="train the attention PPO or the DQN & IDM baseline (weights-only checkpoints, resumable)")
+    tr.add_argument("algo", help="ppo or dqn-idm")
     tr.add_argument("--timesteps", type=int, required=True, help="total timesteps (including those already trained)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--out", required=True, help="checkpoint folder")
@@ -375,6 +396,15 @@ def build_parser() -> argparse.ArgumentParser:
     rr.add_argument("--workers", type=int, default=1)
     rr.add_argument("--out", default="out/recoverable-region")
     rr.set_defaults(func=_recoverable_region)
+    sn = sub.add_parser("snapshot", help="one step drawn from above (reachable sets) and in ORCA's velocity space")
+    sn.add_argument("--scenario", default="blocked-lane")
+    sn.add_argument("--seed", type=int, default=0)
+    sn.add_argument("--step", type=int, default=6)
+    sn.add_argument("--density", type=float, default=1.5)
+    sn.add_argument("--advanced", default="ppo")
+    sn.add_argument("--horizon", type=int, default=1)
+    sn.add_argument("--out", default="out/snapshot.png")
+    sn.set_defaults(func=_snapshot)
     rp = sub.add_parser("replay", help="replay a trace (a failing property's or a counterexample) in highway-env")
     rp.add_argument("trace", help="a trace JSON file, or the JSON text itself")
     rp.set_defaults(func=_replay)

@@ -262,6 +262,12 @@ def _dummy_aggressive() -> Any:
     return DUMMY_AGGRESSIVE
 
 
+def _dqn_idm() -> Any:
+    from rta.learning.dqn_idm import DqnIdm
+
+    return DqnIdm.load_default()
+
+
 def _avo() -> Any:
     from rta.controllers.avo import Avo
 
@@ -287,6 +293,7 @@ CONTROLLERS: dict[str, Callable[[], Any]] = {
     "ppo": _ppo,
     "idm-mobil": _idm_mobil,
     "avo": _avo,
+    "dqn-idm": _dqn_idm,
 }
 ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo", "avo")
 

@@ -74,3 +74,52 @@ def test_render_writes_a_gif_with_the_mode_overlaid(tmp_path) -> None:
     assert np.asarray(im.convert("RGB")).mean() > 20  # highway-env drew the road (not a blank frame)
     with pytest.raises(InvalidInputError, match=".gif"):
         render_episode("simplex", 1, tmp_path / "ep.mp4", steps=1)
+
+
+_TIMING = ("decision_ms_median", "decision_ms_p99", "env_step_ms_median")
+
+
+def _untimed(report: dict) -> list:
+    rows = []
+    for row in report["rows"]:
+        eps = [{k: v for k, v in e.items() if k not in _TIMING and k != "extra"} for e in row["per_episode"]]
+        m = {k: v for k, v in row["metrics"].items() if k not in _TIMING}
+        rows.append((row["row"], row["density"], m, eps))
+    return rows
+
+
+def test_resumed_campaign_gives_the_same_table_as_an_uninterrupted_one(tmp_path) -> None:
+    rows = [("ORCA-Drive", "orca-drive"), ("Simplex-Drive", "simplex/dummy-slow")]
+    kw = {"episodes": 2, "densities": [1.0], "rows": rows, "dummy": False, "max_steps": 4, "progress": False}
+    full = run_table1(tmp_path / "full", **kw)
+    part = tmp_path / "part"
+    run_table1(part, **{**kw, "episodes": 1})  # interrupted after the first seed of every row
+    resumed = run_table1(part, **kw)
+    assert _untimed(resumed) == _untimed(full)
+
+
+def test_local_and_ray_backends_agree(tmp_path) -> None:
+    ray = pytest.importorskip("ray")
+    rows = [("ORCA-Drive", "orca-drive")]
+    kw = {"episodes": 2, "densities": [1.5], "rows": rows, "dummy": False, "max_steps": 4, "progress": False}
+    local = run_table1(tmp_path / "local", **kw)
+    try:
+        ray_rep = run_table1(tmp_path / "ray", backend="ray", **kw)
+        from proofs.cells import Region
+        from proofs.verify import verify
+
+        region = Region(kind="leader", gap_m=(20.0, 40.0, 1), rel_speed_mps=(-5.0, 5.0, 2))
+        v_local = verify("orca-drive", ("PO3",), [region], tmp_path / "v-local", samples=0, progress=False)
+        v_ray = verify("orca-drive", ("PO3",), [region], tmp_path / "v-ray", samples=0, backend="ray", progress=False)
+    finally:
+        ray.shutdown()
+    assert _untimed(local) == _untimed(ray_rep)
+    assert [c["status"] for c in v_local["cells"]] == [c["status"] for c in v_ray["cells"]]
+
+
+def test_blocked_lane_snapshot(tmp_path) -> None:
+    from rta.snapshot import snapshot
+
+    out = snapshot(0, 2, tmp_path / "snap.png", advanced="dummy-slow")
+    assert (tmp_path / "snap.png").stat().st_size > 10_000
+    assert out["crashed_vehicles"] == 2 and out["orca_lines"] >= 1
