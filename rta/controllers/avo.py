@@ -39,6 +39,7 @@ class AvoConfig:
     lateral_gain_per_s: float = 0.6
     lateral_speed_max_mps: float = 2.0
     margin_m: float = 0.5
+    headway_s: float = 0.0  # extra longitudinal margin ahead of the ego: headway * ego speed
     range_m: float = 80.0
     lr_m: float = 2.5
     heading_time_s: float = 1.0
@@ -81,7 +82,9 @@ class Avo:
                 continue
             vo = np.array([o.speed_mps * math.cos(o.heading_rad), o.speed_mps * math.sin(o.heading_rad)])
             rel = (np.array([o.x_m - ego.x_m, o.y_m - ego.y_m])[None, None, :] + vo[None, None, :] * t[None, :, None]) - disp
-            hit = (np.abs(rel[..., 0]) < 0.5 * (ego.length_m + o.length_m) + c.margin_m) & \
+            hx = 0.5 * (ego.length_m + o.length_m) + c.margin_m
+            ahead = rel[..., 0] > 0
+            hit = (np.where(ahead, rel[..., 0] < hx + c.headway_s * ego.speed_mps, -rel[..., 0] < hx)) & \
                   (np.abs(rel[..., 1]) < 0.5 * (ego.width_m + o.width_m) + c.margin_m)
             any_hit = hit.any(axis=1)
             ft = np.where(any_hit, t[np.argmax(hit, axis=1)], np.inf)

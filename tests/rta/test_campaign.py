@@ -100,6 +100,10 @@ def test_resumed_campaign_gives_the_same_table_as_an_uninterrupted_one(tmp_path)
 
 def test_local_and_ray_backends_agree(tmp_path) -> None:
     ray = pytest.importorskip("ray")
+    try:
+        ray.init(include_dashboard=False, log_to_driver=False, num_cpus=2)
+    except Exception as exc:  # an environment that cannot start Ray (no shared memory, ...)
+        pytest.skip(f"Ray is installed but could not start here: {exc}")
     rows = [("ORCA-Drive", "orca-drive")]
     kw = {"episodes": 2, "densities": [1.5], "rows": rows, "dummy": False, "max_steps": 4, "progress": False}
     local = run_table1(tmp_path / "local", **kw)
