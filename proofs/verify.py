@@ -174,13 +174,15 @@ def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str 
     report["counterexample_traces"] = n_tr
     report["wall_s"] = round(time.perf_counter() - t0, 1)
     (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
-    _write_md(out, report)
     _maps(out, report, regs)
+    _write_md(out, report)
     return report
 
 
 def _write_md(out: Path, rep: dict[str, Any]) -> None:
-    lines = [f"# Verification report: {rep['controller']}", "",
+    ctrl = rep["controller"]
+    title = ctrl.get("path") or ctrl.get("name") or ctrl.get("kind")
+    lines = [f"# Verification report: {title}", "", f"Controller spec: `{json.dumps(ctrl)}`", "",
              f"Obligations {', '.join(rep['obligations'])}; PO3 BC {'guarded by the certified backup' if rep['guarded'] else 'unguarded'}, "
              f"premise {rep['premise']}; "
              f"PO4 horizon k = {rep['horizon_periods']}; {rep['samples_per_cell']} random samples per cell besides corners and centre; "

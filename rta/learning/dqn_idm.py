@@ -122,7 +122,7 @@ class DiscreteLaneWrapper(gym.Wrapper):
         lane = int(np.clip(round(world.ego.y_m / 4.0), 0, 2))
         cmd = self.low.command(world, lane + LANE_CHANGES[int(action)])
         obs, r, term, trunc, info = self.env.step(self.limits.to_action(*cmd))
-        return np.asarray(obs, dtype=np.float32).reshape(-1), r, term, trunc, info
+        return np.asarray(obs, dtype=np.float32).reshape(-1), float(r), bool(term), bool(trunc), dict(info)
 
 
 class DqnIdm:
