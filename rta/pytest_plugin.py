@@ -3,7 +3,7 @@
 Fixtures and options:
 
 * ``simplex_shield`` — a factory ``simplex_shield(density=1.5, seed=0, advanced=None,
-  horizon_periods=4)`` returning a reset :class:`rta.highway.SimplexShield` around the Table II
+  horizon_periods=1)`` (k = 1: a black-box proposal needs no bound; docs/evaluation.md) returning a reset :class:`rta.highway.SimplexShield` around the Table II
   scenario with ORCA-Drive as the baseline;
 * ``rta_examples`` — the number of examples asked for with ``--rta-examples N`` (default 5),
   for ``hypothesis.settings(max_examples=...)`` or a plain loop over seeds.
@@ -36,7 +36,7 @@ def simplex_shield() -> Any:
 
     made: list[Any] = []
 
-    def factory(density: float = 1.5, seed: int = 0, advanced: Any = None, horizon_periods: int = 4, **overrides: Any) -> Any:
+    def factory(density: float = 1.5, seed: int = 0, advanced: Any = None, horizon_periods: int = 1, **overrides: Any) -> Any:
         env = make_env(density, seed=seed, **overrides)
         shield = SimplexShield(env, baseline=OrcaDrive(), advanced=advanced, horizon_periods=horizon_periods)
         shield.reset(seed=seed)
