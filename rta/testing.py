@@ -193,7 +193,11 @@ def controller_from_spec(spec: dict[str, Any]) -> Any:
             import importlib
 
             mod, _, attr = str(spec["path"]).partition(":")
-            obj = getattr(importlib.import_module(mod), attr)
+            try:
+                obj = getattr(importlib.import_module(mod), attr)
+            except (ImportError, AttributeError) as exc:
+                raise InvalidInputError(f"controller_from_spec: cannot import {spec['path']!r} (expected module:attr on the "
+                                        f"Python path): {type(exc).__name__}: {exc}") from None
             return obj() if isinstance(obj, type) or (callable(obj) and not hasattr(obj, "command")) else obj
     except KeyError as exc:
         raise InvalidInputError(f"controller_from_spec: spec {spec!r} lacks key {exc}") from None

@@ -106,3 +106,8 @@ def test_replay_cli_runs_a_trace_and_rejects_garbage(tmp_path) -> None:
     assert bad.returncode == 2 and "expected JSON" in bad.stderr
     res = run_trace(TraceSpec.from_json(json.dumps(json.loads(spec.to_json()))))
     assert res.ok and len(res.modes) == 3
+
+
+def test_an_unimportable_controller_is_a_typed_error() -> None:
+    with pytest.raises(InvalidInputError, match="cannot import 'no_such_module:X'"):
+        controller_from_spec({"kind": "import", "path": "no_such_module:X"})
