@@ -41,6 +41,24 @@ def verification_md(v: Path) -> str:
              f"[`{rel}`]({rel}); semantics in `proofs/` (module docstrings) and [`../proofs/theorem1.md`](../proofs/theorem1.md).",
              "Each run's command and wall time on this machine (2 cores, shared with the other runs named in "
              "`commands.json` when they overlapped) are given with it.", ""]
+    lines += ["## Summary", "", "| run | controller | obligation | guard / premise / k | cells | proven | falsified | open |",
+              "|---|---|---|---|---|---|---|---|"]
+    for sub in sorted(p for p in v.iterdir() if p.is_dir() and (p / "report.json").exists()):
+        rj = json.loads((sub / "report.json").read_text())
+        ctrl = rj["controller"].get("path") or rj["controller"].get("name") or rj["controller"]["kind"]
+        for po in ("PO3", "PO4"):
+            r = rj["results"].get(po)
+            if r is None:
+                continue
+            how = (f"{'guarded' if rj['guarded'] else 'alone'}, {rj.get('premise', 'certified')}" if po == "PO3"
+                   else f"k = {rj['horizon_periods']}")
+            n = max(r["cells"], 1)
+            lines.append(f"| `{sub.name}` | {ctrl} | {po} | {how} | {r['cells']} | {r['proven']} ({100 * r['proven'] / n:.0f}%) | "
+                         f"{r['falsified']} ({100 * r['falsified'] / n:.0f}%) | {r['open']} ({100 * r['open'] / n:.0f}%) |")
+    lines += ["", "Proven: the whole cell by reachable sets. Falsified: a sampled state of the premise whose highway-env run "
+              "leaves phi_safe or collides with the ego responsible (trace under `traces/`, replay with `simplex-drive replay`). "
+              "Open: neither. A black-box controller (unguarded BC, or an AC whose bound is vacuous) can only be falsified or "
+              "left open.", ""]
     for sub in sorted(p for p in v.iterdir() if p.is_dir() and (p / "report.md").exists()):
         rep = (sub / "report.md").read_text().split("\n", 1)[1].strip()
         c = cmds.get(sub.name, {})

@@ -64,17 +64,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
-    from concurrent.futures import ProcessPoolExecutor
-
     from tqdm import tqdm
+
+    from rta.parallel import run_jobs
 
     jobs = [(k, args.density, s) for k in KINDS for s in range(args.episodes)]
     t0 = time.perf_counter()
-    if args.workers > 1:
-        with ProcessPoolExecutor(args.workers) as ex:
-            rows = list(tqdm(ex.map(_episode, jobs), total=len(jobs), unit="ep"))
-    else:
-        rows = [_episode(j) for j in tqdm(jobs, unit="ep")]
+    rows = [r for _, r in tqdm(run_jobs(_episode, jobs, workers=args.workers), total=len(jobs), unit="ep")]
     summary = {}
     for k in KINDS:
         mine = [r for r in rows if r["kind"] == k]

@@ -76,20 +76,13 @@ def recoverable_region(region: Region, advanced: dict[str, Any] | None = None, *
     R = np.linspace(region.rel_speed_mps[0], region.rel_speed_mps[1], rel_speeds)
     jobs = [(region.to_dict(), ac, float(g), float(r), steps) for r in R for g in G]
     t0 = time.perf_counter()
-    bar = tqdm(total=len(jobs), desc=f"phi_rec {region.kind}", unit="pt", disable=not progress)
-    pts: list[dict[str, Any]] = []
-    if workers <= 1:
-        for j in jobs:
-            pts.append(_point(j))
-            bar.update(1)
-    else:
-        from concurrent.futures import ProcessPoolExecutor
+    from rta.parallel import run_jobs
 
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for p in ex.map(_point, jobs, chunksize=4):
-                pts.append(p)
-                bar.update(1)
-    bar.close()
+    pts: list[dict[str, Any]] = []
+    with tqdm(total=len(jobs), desc=f"phi_rec {region.kind}", unit="pt", disable=not progress) as bar:
+        for _, pt in run_jobs(_point, jobs, workers=workers):
+            pts.append(pt)
+            bar.update(1)
     safe = [p for p in pts if p["in_phi_safe"]]
     sim = [p for p in safe if p["simulated"]]
     comp = [p for p in safe if p["computed"]]

@@ -49,7 +49,8 @@ class Result:
         return f"proved: {self.name}"
 
 
-def _model(conditions: set[str], literal_invariant: bool = False) -> tuple[Any, Any, Any]:
+def _vocabulary() -> tuple[Any, ...]:
+    """z3, the state sort, the mode datatype, Safe, Rec, StepAC, StepBC and ``ac1`` (R(s, AC, Δt) ⊆ phi_safe)."""
     import z3
 
     State = z3.DeclareSort("State")
@@ -61,11 +62,17 @@ def _model(conditions: set[str], literal_invariant: bool = False) -> tuple[Any, 
     Rec = z3.Function("Rec", State, z3.BoolSort())
     StepAC = z3.Function("StepAC", State, State, z3.BoolSort())
     StepBC = z3.Function("StepBC", State, State, z3.BoolSort())
-    a, b = z3.Consts("a b", State)
 
     def ac1(s: Any) -> Any:  # R(s, AC, Δt) ⊆ phi_safe (fresh bound variables: no capture)
         x = z3.FreshConst(State, "x")
         return z3.ForAll([x], z3.Implies(StepAC(s, x), Safe(x)))
+
+    return z3, State, Mode, Safe, Rec, StepAC, StepBC, ac1
+
+
+def _model(conditions: set[str], literal_invariant: bool = False) -> tuple[Any, Any, Any]:
+    z3, State, Mode, Safe, Rec, StepAC, StepBC, ac1 = _vocabulary()
+    a, b = z3.Consts("a b", State)
 
     def ac2(s: Any) -> Any:  # R(s, AC, 2Δt) ⊆ phi_safe
         x, y = z3.FreshConst(State, "x"), z3.FreshConst(State, "y")
@@ -101,22 +108,8 @@ def _model_k1(pre_decision: bool) -> tuple[Any, Any]:
     """Eq. (1) and condition (4) with ``k = 1``. With ``pre_decision`` the invariant is read
     with the mode *before* the decision at ``s`` (as in the paper's proof); otherwise with the
     mode decided at ``s`` — the one whose controller acts during the coming period."""
-    import z3
-
-    State = z3.DeclareSort("State")
-    Mode = z3.Datatype("Mode")
-    Mode.declare("AC")
-    Mode.declare("BC")
-    Mode = Mode.create()
-    Safe = z3.Function("Safe", State, z3.BoolSort())
-    Rec = z3.Function("Rec", State, z3.BoolSort())
-    StepAC = z3.Function("StepAC", State, State, z3.BoolSort())
-    StepBC = z3.Function("StepBC", State, State, z3.BoolSort())
+    z3, State, Mode, Safe, Rec, StepAC, StepBC, ac1 = _vocabulary()
     a, b = z3.Consts("a b", State)
-
-    def ac1(s: Any) -> Any:
-        x = z3.FreshConst(State, "x")
-        return z3.ForAll([x], z3.Implies(StepAC(s, x), Safe(x)))
 
     def eq1(m: Any, s: Any) -> Any:
         return z3.If(z3.And(m == Mode.AC, z3.Not(ac1(s))), Mode.BC, z3.If(z3.And(m == Mode.BC, Rec(s)), Mode.AC, m))

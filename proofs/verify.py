@@ -76,35 +76,13 @@ def _cell_job(job: tuple[str, dict[str, Any], dict[str, Any], int, dict[str, Any
 def _sweep(jobs: list[Any], workers: int, backend: str, progress: bool) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
-    bar = tqdm(total=len(jobs), desc="cells", unit="cell", disable=not progress)
-    out = []
-    if backend == "ray":
-        try:
-            import ray
-        except ImportError:
-            raise InvalidInputError("backend 'ray' needs the optional dependency ray (pip install 'simplex-drive[ray]')") from None
-        if not ray.is_initialized():
-            ray.init(include_dashboard=False, log_to_driver=False)
-        task = ray.remote(_cell_job)
-        pending = [task.remote(j) for j in jobs]
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            out.append(ray.get(done[0]))
-            bar.update(1)
-    elif backend != "local":
-        raise InvalidInputError(f"backend: expected 'local' or 'ray', got {backend!r}")
-    elif workers <= 1:
-        for j in jobs:
-            out.append(_cell_job(j))
-            bar.update(1)
-    else:
-        from concurrent.futures import ProcessPoolExecutor
+    from rta.parallel import run_jobs
 
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for r in ex.map(_cell_job, jobs, chunksize=2):
-                out.append(r)
-                bar.update(1)
-    bar.close()
+    out = []
+    with tqdm(total=len(jobs), desc="cells", unit="cell", disable=not progress) as bar:
+        for _, r in run_jobs(_cell_job, jobs, workers=workers, backend=backend):
+            out.append(r)
+            bar.update(1)
     return sorted(out, key=lambda r: (r["obligation"], json.dumps(r["region"], sort_keys=True), r["i"], r["j"]))
 
 

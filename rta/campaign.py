@@ -18,11 +18,12 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from reach.errors import InvalidInputError
+from rta.parallel import run_jobs
 
 __all__ = ["ROWS", "DUMMY_ROWS", "PAPER_TABLE1", "run_table1", "write_report", "load_records"]
 
@@ -110,35 +111,6 @@ def scenario_overrides(scenario: str, seed: int) -> dict[str, Any]:
     raise InvalidInputError(f"scenario: expected 'table2' or 'blocked-lane', got {scenario!r}")
 
 
-def _execute(jobs: list[tuple[str, float, int, int, str]], workers: int, backend: str,
-             ray_address: str | None) -> Iterator[dict[str, Any]]:
-    if backend == "ray":
-        try:
-            import ray
-        except ImportError:
-            raise InvalidInputError("backend 'ray' needs the optional dependency ray (pip install 'simplex-drive[ray]')") from None
-        if not ray.is_initialized():
-            ray.init(address=ray_address, include_dashboard=False, log_to_driver=False)
-        task = ray.remote(_run_job)
-        pending = [task.remote(j) for j in jobs]
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            yield ray.get(done[0])
-        return
-    if backend != "local":
-        raise InvalidInputError(f"backend: expected 'local' or 'ray', got {backend!r}")
-    if workers <= 1:
-        for j in jobs:
-            yield _run_job(j)
-        return
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        futs = [ex.submit(_run_job, j) for j in jobs]
-        for f in as_completed(futs):
-            yield f.result()
-
-
 def run_table1(
     out_dir: str | Path,
     *,
@@ -160,6 +132,8 @@ def run_table1(
     dens = [float(d) for d in densities]
     if episodes < 1 or not dens or any(not math.isfinite(d) or d <= 0 for d in dens):
         raise InvalidInputError(f"run_table1: expected episodes >= 1 and positive densities, got {episodes}, {dens}")
+    if backend not in ("local", "ray"):
+        raise InvalidInputError(f"backend: expected 'local' or 'ray', got {backend!r}")
     if horizon_periods < 1 or workers < 1:
         raise InvalidInputError(f"run_table1: expected horizon >= 1 and workers >= 1, got {horizon_periods}, {workers}")
     scenario_overrides(scenario, 0)
@@ -186,7 +160,7 @@ def run_table1(
     (out / "campaign.json").write_text(json.dumps(meta, indent=1) + "\n")
     bar = tqdm(total=len(jobs), desc=f"table1 ({len(done)} episodes already done)", unit="ep", disable=not progress)
     with store.open("a") as f:
-        for rec in _execute(jobs, workers, backend, ray_address):
+        for _, rec in run_jobs(_run_job, jobs, workers=workers, backend=backend, ray_address=ray_address):
             f.write(json.dumps(rec) + "\n")
             f.flush()
             bar.update(1)

@@ -327,23 +327,17 @@ def _run_one(args: tuple[str, float, int, int, int]) -> dict[str, Any]:
 def evaluate(name: str, density: float, episodes: int, seed: int = 0, *, workers: int = 1, max_steps: int = 200,
              progress: bool = True, horizon_periods: int = 4) -> dict[str, Any]:
     """``episodes`` seeded episodes (seeds ``seed, seed+1, ...``) of controller ``name``."""
-    from concurrent.futures import ProcessPoolExecutor
-
     from tqdm import tqdm
 
+    from rta.parallel import run_jobs
+
     jobs = [(name, float(density), seed + i, max_steps, horizon_periods) for i in range(episodes)]
-    results: list[dict[str, Any]] = []
-    bar = tqdm(total=len(jobs), desc=f"{name} density {density}", disable=not progress, unit="ep")
-    if workers <= 1:
-        for j in jobs:
-            results.append(_run_one(j))
+    by_index: dict[int, dict[str, Any]] = {}
+    with tqdm(total=len(jobs), desc=f"{name} density {density}", disable=not progress, unit="ep") as bar:
+        for i, r in run_jobs(_run_one, jobs, workers=workers):
+            by_index[i] = r
             bar.update(1)
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for r in ex.map(_run_one, jobs):
-                results.append(r)
-                bar.update(1)
-    bar.close()
+    results = [by_index[i] for i in range(len(jobs))]
     recs = [record_from_dict(r) for r in results]
     per_episode = []
     for r in results:

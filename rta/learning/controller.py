@@ -55,15 +55,10 @@ class AttentionPPO:
     @classmethod
     def load(cls, path: str | Path, **kw: Any) -> AttentionPPO:
         """From a weights-only ``state_dict`` (``policy.pt`` of a training checkpoint)."""
-        import torch
+        from rta.learning.weights import load_state_dict
 
-        p = Path(path)
-        if p.is_dir():
-            p = p / "policy.pt"
-        if not p.exists():
-            raise InvalidInputError(f"AttentionPPO.load: expected a weights file, got {str(p)!r} (missing)")
+        state, p = load_state_dict(path, "AttentionPPO.load")
         policy = cls.build_policy()
-        state = torch.load(p, weights_only=True, map_location="cpu")
         policy.load_state_dict(state)
         ctrl = cls(policy, **kw)
         ctrl.weights_path = p

@@ -26,7 +26,6 @@ import gymnasium as gym
 import numpy as np
 
 from reach import Interval
-from reach.errors import InvalidInputError
 from rta.controllers.base import ActuatorLimits
 from rta.learning.obs import OBS_SHAPE, observe
 from rta.world import VehicleState, WorldSet, WorldState
@@ -148,15 +147,11 @@ class DqnIdm:
 
     @classmethod
     def load(cls, path: str | Path) -> DqnIdm:
-        import torch
+        from rta.learning.weights import load_state_dict
 
-        p = Path(path)
-        if p.is_dir():
-            p = p / "policy.pt"
-        if not p.exists():
-            raise InvalidInputError(f"DqnIdm.load: expected a weights file, got {str(p)!r} (missing)")
+        state, _ = load_state_dict(path, "DqnIdm.load")
         policy = cls.build_policy()
-        policy.load_state_dict(torch.load(p, weights_only=True, map_location="cpu"))
+        policy.load_state_dict(state)
         return cls(policy)
 
     @classmethod

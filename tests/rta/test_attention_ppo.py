@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import pickle
-
 import numpy as np
 import pytest
 import torch
 
+from reach.errors import InvalidInputError
 from rta.learning.controller import AttentionPPO
 from rta.learning.obs import OBS_SHAPE, observe
 from rta.world import VehicleState, WorldState
@@ -61,8 +60,9 @@ def test_weights_only_round_trip(tmp_path, ppo: AttentionPPO) -> None:
             return (print, ("executed",))
 
     torch.save({"x": Evil()}, tmp_path / "evil.pt")
-    with pytest.raises(pickle.UnpicklingError):
+    with pytest.raises(InvalidInputError, match="not a weights-only state_dict") as info:
         AttentionPPO.load(tmp_path / "evil.pt")
+    assert "UnpicklingError" in str(info.value)  # refused by torch's weights-only unpickler
 
 
 @pytest.mark.parametrize("position_m,heading_rad,speed_mps", [(1e-6, 1e-7, 1e-6), (1e-3, 1e-4, 1e-3), (0.05, 0.005, 0.05)])

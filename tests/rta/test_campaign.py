@@ -12,14 +12,14 @@ from rta.campaign import load_records, run_table1
 
 
 def test_tiny_campaign_writes_every_report_and_resumes(tmp_path) -> None:
-    rows = [("ORCA-Drive", "orca-drive"), ("Simplex-Drive", "simplex/dummy-slow"), ("AVO", "avo")]
+    rows = [("ORCA-Drive", "orca-drive"), ("Simplex-Drive", "simplex/dummy-slow"), ("Missing", "not-a-controller")]
     rep = run_table1(tmp_path, episodes=2, densities=[1.5], rows=rows, dummy=False, max_steps=3, progress=False)
     for name in ("table1.json", "table1.md", "table1.csv", "table1_bars.png", "min_gap.png", "episodes.jsonl"):
         assert (tmp_path / name).exists(), name
     recs = load_records(tmp_path / "episodes.jsonl")
     assert len(recs) == 6  # 3 rows x 2 seeds, the unbuilt row recorded too
     by_row = {r["row"]: r for r in rep["rows"]}
-    assert by_row["AVO"]["not_built"] and not by_row["ORCA-Drive"]["not_built"]
+    assert by_row["Missing"]["not_built"] and not by_row["ORCA-Drive"]["not_built"]
     assert [e["seed"] for e in by_row["ORCA-Drive"]["per_episode"]] == [0, 1]
     assert by_row["Simplex-Drive"]["controller"] == "simplex/dummy-slow/k1"
     assert by_row["Simplex-Drive"]["metrics"]["bc_active_ratio"] is not None
