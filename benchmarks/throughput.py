@@ -32,7 +32,6 @@ def main(argv: list[str] | None = None) -> int:
     bare_s, bare_m = _campaign("idm-mobil", args.episodes, args.density, 1, args.horizon)
     simp_s, simp_m = _campaign("simplex/ppo", args.episodes, args.density, 1, args.horizon)
     simp2_s, _ = _campaign("simplex/ppo", args.episodes, args.density, 2, args.horizon)
-    steps_bare = bare_m.get("episodes", 0)
     rep = {
         "episodes": args.episodes, "density": args.density, "horizon_periods": args.horizon, "seeds": f"100..{100 + args.episodes - 1}",
         "idm_mobil_bare": {"wall_s": round(bare_s, 2), "episodes_per_s": round(args.episodes / bare_s, 4),
@@ -42,8 +41,9 @@ def main(argv: list[str] | None = None) -> int:
         "simplex_ppo_2_workers": {"wall_s": round(simp2_s, 2), "episodes_per_s": round(args.episodes / simp2_s, 4)},
         "monitor_overhead_vs_bare": round(simp_s / bare_s - 1.0, 3),
         "speedup_1_to_2_workers": round(simp_s / simp2_s, 3),
-        "note": "episodes of different controllers run different numbers of steps only if one collides; both ran "
-                f"{steps_bare} episodes of up to 200 steps",
+        "collisions": {"idm_mobil": bare_m.get("collision_rate"), "simplex_ppo": simp_m.get("collision_rate")},
+        "note": "an episode runs 200 steps unless the ego collides; the 1-worker runs pay the imports and the "
+                "first model load in this process, which favours the 2-worker figure slightly",
     }
     print(json.dumps(rep, indent=1))
     if args.json:
