@@ -148,11 +148,13 @@ def run_table1(
         # a write torn by an interruption: drop the partial line before appending
         text = store.read_text()
         store.write_text(text[: text.rfind("\n") + 1])
+    # seed-major order: an interrupted campaign leaves every row and density with (nearly) the
+    # same seeds done, so a partial table still compares rows on the same episodes
     jobs = []
-    for _, name in all_rows:
-        c = _controller(name, horizon_periods)
+    for s in range(episodes):
         for d in dens:
-            for s in range(episodes):
+            for _, name in all_rows:
+                c = _controller(name, horizon_periods)
                 if _key(c, d, s) not in done:
                     jobs.append((c, d, s, max_steps, scenario))
     meta = {"episodes": episodes, "densities": dens, "horizon_periods": horizon_periods, "scenario": scenario,
