@@ -3,6 +3,8 @@
 * :func:`world_states` — a lane layout, then vehicles consistent with it (no overlap at
   ``t = 0``), shrinking toward fewer vehicles and lower speeds;
 * :func:`scenario_seeds` — (density, seed) of the Table II scenario;
+* :func:`traffic_scenarios` — a lane layout, then traffic consistent with it (a
+  :class:`TrafficScenario`, ``make_env()`` builds it in highway-env);
 * :func:`advanced_controllers` — ACs to put behind the monitor: constant, random constant,
   bang-bang, adversarial toward the nearest vehicle, the shipped PPO, the PPO with bounded
   noise (:class:`NoisyController`);
@@ -34,6 +36,8 @@ from rta.world import VehicleState, WorldSet, WorldState
 __all__ = [
     "world_states",
     "scenario_seeds",
+    "traffic_scenarios",
+    "TrafficScenario",
     "advanced_controllers",
     "advanced_controller_specs",
     "disturbances",
@@ -70,6 +74,47 @@ def world_states(draw: st.DrawFn, lanes: int = 3, max_others: int = 6, lane_widt
         taken[lane].append(x)
         others.append(VehicleState(x, lane * lane_width_m, 0.0, draw(st.floats(0.0, max_speed_mps))))
     return WorldState(ego, tuple(others))
+
+
+@dataclass(frozen=True)
+class TrafficScenario:
+    """A drawn road: ``lanes`` lanes, the density it was drawn at, and the world on it."""
+
+    lanes: int
+    density: float
+    world: WorldState
+
+    def make_env(self) -> Any:
+        from rta.highway import env_from_world
+
+        return env_from_world(self.world, lanes_count=self.lanes)
+
+
+@st.composite
+def traffic_scenarios(draw: st.DrawFn, density: tuple[float, float] = (0.5, 2.0), lanes: tuple[int, int] = (2, 4),
+                      max_vehicles: int = 12, lane_width_m: float = 4.0) -> TrafficScenario:
+    """A lane layout, then traffic consistent with it: the lane count, the density, the ego in
+    some lane at 10-20 m/s, then per lane a queue of vehicles whose gaps are drawn around the
+    density's spacing (at least 8 m between centres, none overlapping the ego), at 10-20 m/s,
+    heading along the road. Shrinks toward fewer lanes, lower density, fewer vehicles, lower
+    speeds."""
+    if not (0 < density[0] <= density[1]) or not (1 <= lanes[0] <= lanes[1]) or max_vehicles < 0:
+        raise InvalidInputError(f"traffic_scenarios: expected 0 < density lo <= hi, 1 <= lanes lo <= hi, max_vehicles >= 0, "
+                                f"got {density}, {lanes}, {max_vehicles}")
+    n_lanes = draw(st.integers(*lanes))
+    d = draw(st.floats(*density))
+    ego_lane = draw(st.integers(0, n_lanes - 1))
+    ego = VehicleState(200.0, ego_lane * lane_width_m, 0.0, draw(st.floats(10.0, 20.0)), lane=ego_lane)
+    spacing = 100.0 / (3.0 * d)  # highway-env's create_random spacing scale for this density
+    others: list[VehicleState] = []
+    budget = draw(st.integers(0, max_vehicles))
+    for lane in range(n_lanes):
+        x = 200.0 - 60.0 + draw(st.floats(0.0, spacing))
+        while len(others) < budget and x < 200.0 + 120.0:
+            if abs(x - 200.0) >= 8.0 or lane != ego_lane:
+                others.append(VehicleState(x, lane * lane_width_m, 0.0, draw(st.floats(10.0, 20.0)), lane=lane))
+            x += 8.0 + draw(st.floats(0.0, 2.0 * spacing))
+    return TrafficScenario(n_lanes, d, WorldState(ego, tuple(others)))
 
 
 def scenario_seeds(densities: tuple[float, ...] = (1.0, 1.5, 2.0), max_seed: int = 10_000) -> st.SearchStrategy[tuple[float, int]]:
@@ -383,9 +428,10 @@ def disturbances(draw: st.DrawFn, assumptions: Any = None, max_position_error_m:
 
 @dataclass(frozen=True)
 class TraceSpec:
-    """One trace: the Table II scenario (density, seed), the AC as a spec dict, the
-    disturbance, the horizon k and the number of decisions. JSON round-trip with
-    :meth:`to_json` / :meth:`from_json`."""
+    """One trace: the Table II scenario (density, seed) — or, when ``world`` is given, exactly
+    that world (``WorldState.to_dict``) on a road of ``lanes`` lanes (``env_from_world``) —,
+    the AC as a spec dict, the disturbance, the horizon k and the number of decisions. JSON
+    round-trip with :meth:`to_json` / :meth:`from_json`."""
 
     density: float
     seed: int
@@ -393,13 +439,18 @@ class TraceSpec:
     disturbance: Disturbance = Disturbance()
     horizon_periods: int = 4
     decisions: int = 16
+    world: dict[str, Any] | None = None
+    lanes: int = 3
 
     def to_json(self) -> str:
         import json
 
-        return json.dumps({"kind": "simplex-trace", "density": self.density, "seed": self.seed, "advanced": self.advanced,
-                           "disturbance": self.disturbance.to_dict(), "horizon_periods": self.horizon_periods,
-                           "decisions": self.decisions}, separators=(",", ":"))
+        d: dict[str, Any] = {"kind": "simplex-trace", "density": self.density, "seed": self.seed, "advanced": self.advanced,
+                             "disturbance": self.disturbance.to_dict(), "horizon_periods": self.horizon_periods,
+                             "decisions": self.decisions}
+        if self.world is not None:
+            d["world"], d["lanes"] = self.world, self.lanes
+        return json.dumps(d, separators=(",", ":"))
 
     @classmethod
     def from_json(cls, text: str) -> TraceSpec:
@@ -412,7 +463,7 @@ class TraceSpec:
         if not isinstance(d, dict) or d.get("kind") != "simplex-trace":
             raise InvalidInputError(f"TraceSpec.from_json: expected an object with kind 'simplex-trace', got {str(d)[:80]}")
         return cls(float(d["density"]), int(d["seed"]), dict(d["advanced"]), Disturbance(**d.get("disturbance", {})),
-                   int(d.get("horizon_periods", 4)), int(d.get("decisions", 16)))
+                   int(d.get("horizon_periods", 4)), int(d.get("decisions", 16)), d.get("world"), int(d.get("lanes", 3)))
 
     def replay_command(self) -> str:
         return f"simplex-drive replay '{self.to_json()}'"
@@ -452,10 +503,15 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
     from rta.monitor import RuntimeMonitor
     from rta.spec import SafetySpec
 
-    spec_ = SafetySpec()
+    spec_ = SafetySpec(lanes=spec.lanes)
     params = BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
     A = spec.disturbance.assumptions()
-    env = make_env(spec.density, seed=spec.seed)
+    if spec.world is not None:
+        from rta.highway import env_from_world
+
+        env = env_from_world(WorldState.from_dict(spec.world), lanes_count=spec.lanes)
+    else:
+        env = make_env(spec.density, seed=spec.seed)
     lim = ActuatorLimits()
     violations: list[str] = []
     modes: list[str] = []
@@ -466,7 +522,7 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
     try:
         spec.disturbance.install(env, A)
         ac = controller_from_spec(spec.advanced)
-        monitor = RuntimeMonitor(ac, OrcaDrive(), assumptions=A, horizon_periods=spec.horizon_periods)
+        monitor = RuntimeMonitor(ac, OrcaDrive(lanes=spec.lanes), spec=spec_, assumptions=A, horizon_periods=spec.horizon_periods)
         world = WorldState.from_env(env)
         if not spec_.initial_state_ok(world).ok:
             violations.append(f"condition (1): s0 not in phi_safe: {spec_.initial_state_ok(world).describe()}")
@@ -498,7 +554,8 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
                 break
             if terminated or truncated:
                 break
-        replay = RuntimeMonitor(controller_from_spec(spec.advanced), OrcaDrive(), assumptions=A, horizon_periods=spec.horizon_periods)
+        replay = RuntimeMonitor(controller_from_spec(spec.advanced), OrcaDrive(lanes=spec.lanes), spec=spec_, assumptions=A,
+                                horizon_periods=spec.horizon_periods)
         replay_modes = [replay.decide(h.world).mode.value for h in monitor.history if h.world is not None]
         if replay_modes != modes:
             violations.append(f"replay differs: {modes} vs {replay_modes}")

@@ -14,10 +14,17 @@ import json
 import os
 import time
 
-from hypothesis import given, note, settings
+from hypothesis import assume, given, note, settings
 from hypothesis import strategies as st
 
-from rta.testing import TraceSpec, advanced_controller_specs, disturbances, run_trace, scenario_seeds
+from rta.testing import (
+    TraceSpec,
+    advanced_controller_specs,
+    disturbances,
+    run_trace,
+    scenario_seeds,
+    traffic_scenarios,
+)
 
 
 def budget(ci: int) -> int:
@@ -58,3 +65,13 @@ def test_invariant_with_the_ppo_and_the_noisy_ppo(scenario, ac, k) -> None:
 def test_no_ego_caused_collision_under_disturbances(scenario, ac, dist) -> None:
     density, seed = scenario
     check(TraceSpec(density, seed, ac, disturbance=dist, horizon_periods=1, decisions=16))
+
+
+@settings(max_examples=budget(2), deadline=None)
+@given(traffic_scenarios(max_vehicles=8), advanced_controller_specs(include=("constant", "bang-bang", "adversarial")))
+def test_invariant_on_drawn_traffic_scenarios(scenario, ac) -> None:
+    from rta.spec import SafetySpec
+
+    assume(SafetySpec(lanes=scenario.lanes).initial_state_ok(scenario.world).ok)  # condition (1)
+    check(TraceSpec(scenario.density, 0, ac, horizon_periods=1, decisions=12, world=scenario.world.to_dict(),
+                    lanes=scenario.lanes))

@@ -24,6 +24,7 @@ from rta.testing import (
     controller_spec,
     disturbances,
     run_trace,
+    traffic_scenarios,
 )
 from rta.world import VehicleState, WorldSet, WorldState
 
@@ -111,3 +112,33 @@ def test_replay_cli_runs_a_trace_and_rejects_garbage(tmp_path) -> None:
 def test_an_unimportable_controller_is_a_typed_error() -> None:
     with pytest.raises(InvalidInputError, match="cannot import 'no_such_module:X'"):
         controller_from_spec({"kind": "import", "path": "no_such_module:X"})
+
+
+@settings(max_examples=10, deadline=None)
+@given(traffic_scenarios(max_vehicles=10))
+def test_traffic_scenarios_are_consistent_with_their_layout(sc) -> None:
+    w = sc.world
+    for v in (w.ego, *w.others):
+        assert 0 <= v.lane < sc.lanes and abs(v.y_m - 4.0 * v.lane) < 1e-9
+    for i, a in enumerate((w.ego, *w.others)):
+        for b in (w.ego, *w.others)[i + 1:]:
+            assert a.lane != b.lane or abs(a.x_m - b.x_m) >= 8.0 - 1e-9  # no overlap at t = 0
+    env = sc.make_env()
+    assert env.unwrapped.config["lanes_count"] == sc.lanes and len(env.unwrapped.road.vehicles) == 1 + len(w.others)
+    env.close()
+
+
+def test_traffic_scenarios_validate() -> None:
+    from rta.testing import traffic_scenarios as ts
+
+    with pytest.raises(InvalidInputError, match="traffic_scenarios"):
+        ts(density=(2.0, 1.0)).example()
+
+
+def test_a_trace_from_a_drawn_world_round_trips_and_runs() -> None:
+    world = WorldState(VehicleState(200.0, 4.0, 0.0, 15.0, lane=1), (VehicleState(260.0, 4.0, 0.0, 15.0, lane=1),))
+    spec = TraceSpec(1.0, 0, {"kind": "constant", "name": "c", "accel": 0.5, "steering": 0.0}, decisions=3,
+                     world=world.to_dict(), lanes=2)
+    assert TraceSpec.from_json(spec.to_json()) == spec
+    res = run_trace(spec)
+    assert res.ok and len(res.modes) == 3
