@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from pathlib import Path
 from typing import Any
 
@@ -181,11 +180,9 @@ def train_dqn_idm(timesteps: int, seed: int, out: str | Path, *, resume: bool = 
     ``checkpoint_every`` steps. A resumed run restores the Q-network (not the replay buffer)."""
     import torch
     from stable_baselines3 import DQN
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
-    from tqdm import tqdm
 
-    from rta.learning.train import make_training_env
+    from rta.learning.train import checkpoint_progress, make_training_env
 
     torch.set_num_threads(1)
     out_dir = Path(out)
@@ -200,42 +197,15 @@ def train_dqn_idm(timesteps: int, seed: int, out: str | Path, *, resume: bool = 
         model.learning_starts = model.num_timesteps + int(DQN_KWARGS["learning_starts"])
     start = int(meta["timesteps"])
     remaining = max(int(timesteps) - start, 0)
-    t0 = time.perf_counter()
-    wall0 = float(meta.get("wall_s", 0.0))
 
-    class Progress(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.bar = tqdm(total=remaining, desc="dqn-idm", unit="step", disable=not progress)
-            self.last = start
-            self.rewards: list[float] = []
+    def save() -> None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        torch.save(model.policy.state_dict(), out_dir / "policy.pt.tmp")
+        (out_dir / "policy.pt.tmp").replace(out_dir / "policy.pt")
+        (out_dir / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
 
-        def _on_step(self) -> bool:
-            self.bar.update(1)
-            for info in self.locals.get("infos", []):
-                if info.get("episode") is not None:
-                    self.rewards.append(float(info["episode"]["r"]))
-            if self.num_timesteps - self.last >= checkpoint_every:
-                self._save()
-            return True
-
-        def _save(self) -> None:
-            self.last = self.num_timesteps
-            if self.rewards:
-                meta["curve"].append({"timesteps": int(self.num_timesteps), "mean_episode_reward": float(np.mean(self.rewards[-50:])),
-                                      "episodes": len(self.rewards)})
-            meta["timesteps"] = int(self.num_timesteps)
-            meta["wall_s"] = wall0 + time.perf_counter() - t0
-            out_dir.mkdir(parents=True, exist_ok=True)
-            torch.save(model.policy.state_dict(), out_dir / "policy.pt.tmp")
-            (out_dir / "policy.pt.tmp").replace(out_dir / "policy.pt")
-            (out_dir / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
-
-        def _on_training_end(self) -> None:
-            self._save()
-            self.bar.close()
-
+    cb = checkpoint_progress(remaining, start, checkpoint_every, meta, save, desc="dqn-idm", progress=progress)
     if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=Progress(), reset_num_timesteps=False)
+        model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
     env.close()
     return meta

@@ -143,33 +143,21 @@ def build_model(env: Any, seed: int) -> Any:
     return PPO(AttentionPolicy, env, seed=seed, device="cpu", verbose=0, **PPO_KWARGS)
 
 
-def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = False, n_envs: int = 2,
-              checkpoint_every: int = 10_000, progress: bool = True) -> dict[str, Any]:
-    """Train (or resume) the attention PPO; checkpoints every ``checkpoint_every`` steps."""
-    import torch
+def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int, meta: dict[str, Any], save: Any, *,
+                        desc: str, progress: bool = True) -> Any:
+    """An SB3 callback: a progress bar, the mean episode reward of the last 50 episodes in
+    ``meta["curve"]``, and ``save()`` (a weights-only checkpoint of ``meta``) every
+    ``checkpoint_every`` steps and at the end. Shared by every trainer here."""
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
     from tqdm import tqdm
 
-    out_dir = Path(out)
-    venv = SubprocVecEnv([_env_fn(seed + i) for i in range(n_envs)]) if n_envs > 1 else DummyVecEnv([_env_fn(seed)])
-    model = build_model(venv, seed)
-    meta: dict[str, Any] = {"seed": seed, "timesteps": 0, "ppo": PPO_KWARGS, "reward": REWARD, "obs_shape": list(OBS_SHAPE),
-                            "curve": [], "wall_s": 0.0, "n_envs": n_envs}
-    if resume and (out_dir / "meta.json").exists():
-        meta = json.loads((out_dir / "meta.json").read_text())
-        model.policy.load_state_dict(torch.load(out_dir / "policy.pt", weights_only=True))
-        model.policy.optimizer.load_state_dict(torch.load(out_dir / "optimizer.pt", weights_only=True))
-        model.num_timesteps = int(meta["timesteps"])
-    start_steps = int(meta["timesteps"])
-    remaining = max(int(timesteps) - start_steps, 0)
     t_start = time.perf_counter()
     wall0 = float(meta.get("wall_s", 0.0))
 
     class Progress(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
-            self.bar = tqdm(total=remaining, desc="ppo", unit="step", disable=not progress)
+            self.bar = tqdm(total=remaining, desc=desc, unit="step", disable=not progress)
             self.last_ckpt = start_steps
             self.rewards: list[float] = []
 
@@ -190,13 +178,36 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
                                       "episodes": len(self.rewards)})
             meta["timesteps"] = int(self.num_timesteps)
             meta["wall_s"] = wall0 + time.perf_counter() - t_start
-            save_checkpoint(model, out_dir, meta)
+            save()
 
         def _on_training_end(self) -> None:
             self._save()
             self.bar.close()
 
+    return Progress()
+
+
+def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = False, n_envs: int = 2,
+              checkpoint_every: int = 10_000, progress: bool = True) -> dict[str, Any]:
+    """Train (or resume) the attention PPO; checkpoints every ``checkpoint_every`` steps."""
+    import torch
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    out_dir = Path(out)
+    venv = SubprocVecEnv([_env_fn(seed + i) for i in range(n_envs)]) if n_envs > 1 else DummyVecEnv([_env_fn(seed)])
+    model = build_model(venv, seed)
+    meta: dict[str, Any] = {"seed": seed, "timesteps": 0, "ppo": PPO_KWARGS, "reward": REWARD, "obs_shape": list(OBS_SHAPE),
+                            "curve": [], "wall_s": 0.0, "n_envs": n_envs}
+    if resume and (out_dir / "meta.json").exists():
+        meta = json.loads((out_dir / "meta.json").read_text())
+        model.policy.load_state_dict(torch.load(out_dir / "policy.pt", weights_only=True))
+        model.policy.optimizer.load_state_dict(torch.load(out_dir / "optimizer.pt", weights_only=True))
+        model.num_timesteps = int(meta["timesteps"])
+    start_steps = int(meta["timesteps"])
+    remaining = max(int(timesteps) - start_steps, 0)
+    cb = checkpoint_progress(remaining, start_steps, checkpoint_every, meta, lambda: save_checkpoint(model, out_dir, meta),
+                             desc="ppo", progress=progress)
     if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=Progress(), reset_num_timesteps=False)
+        model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
     venv.close()
     return meta
