@@ -17,7 +17,9 @@ ap.add_argument("--steps", type=int, default=60)
 args = ap.parse_args()
 
 agent = AttentionPPO.load_default()  # the shipped attention PPO (weights only)
-shield = SimplexShield(make_env(args.density, seed=args.seed), baseline=OrcaDrive())
+# k = 1: the proposal is a black box (its bound is the actuator box), so only its first period
+# is checked, and the certified backup's recovery after it (docs/evaluation.md)
+shield = SimplexShield(make_env(args.density, seed=args.seed), baseline=OrcaDrive(), horizon_periods=1)
 shield.reset(seed=args.seed)
 mode = None
 for t in range(args.steps):
