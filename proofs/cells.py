@@ -130,6 +130,13 @@ class Cell:
         v_lo = max(ve - w - self.rel_speed_mps[1], 0.0)
         v_hi = max(ve + w - self.rel_speed_mps[0], 0.0)
         other_box = Interval([xs[0], o.y_m, 0.0, v_lo], [xs[1], o.y_m, 0.0, max(v_hi, v_lo)])
+        # the nominal world is the boxes' centres: the spec and the monitor read a world set as
+        # nominal +- its largest half-widths, which then covers each box even where a speed
+        # bound was clipped at 0
+        from dataclasses import replace
+
+        nominal = WorldState(replace(e, speed_mps=float(ego_box.center[3])),
+                             (replace(o, x_m=float(other_box.center[0]), speed_mps=float(other_box.center[3])),))
         return WorldSet(nominal, ego_box, (other_box,))
 
     def samples(self, region: Region, n_random: int, rng: np.random.Generator) -> list[WorldState]:

@@ -87,3 +87,14 @@ def test_region_validation() -> None:
         Region(gap_m=(10.0, 5.0, 3))
     with pytest.raises(Exception, match="unknown keys"):
         Region.from_dict({"gaps": [0, 1, 2]})
+
+
+def test_cell_world_set_is_centred_where_a_speed_bound_is_clipped() -> None:
+    """Leader speeds v_ego - rel clipped at 0: the nominal must be the box centre, or
+    'nominal +- half-width' (how the spec reads a world set) would not cover the box."""
+    region = Region(kind="leader", gap_m=(10.0, 20.0, 1), rel_speed_mps=(15.0, 25.0, 1))
+    ws = region.cells()[0].world_set(region)
+    o, box = ws.nominal.others[0], ws.other_sets[0]
+    assert box.lower[3] == 0.0
+    assert o.speed_mps == pytest.approx(float(box.center[3])) and o.x_m == pytest.approx(float(box.center[0]))
+    assert ws.nominal.ego.speed_mps == pytest.approx(float(ws.ego_set.center[3]))
