@@ -26,13 +26,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--densities", default="1,1.5,2")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--horizon", type=int, default=1, help="k of Eq. (1) (docs/evaluation.md)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     out = {"benchmark": "simplex_campaign", "advanced": args.advanced, "episodes": args.episodes, "densities": [],
            "paper_bc_active": PAPER_BC_ACTIVE.get(args.advanced)}
     for d in (float(x) for x in args.densities.split(",")):
         t0 = time.perf_counter()
-        res = evaluate(f"simplex/{args.advanced}", d, args.episodes, args.seed, workers=args.workers)
+        res = evaluate(f"simplex/{args.advanced}", d, args.episodes, args.seed, workers=args.workers,
+                       horizon_periods=args.horizon)
         res["wall_s"] = time.perf_counter() - t0
         m = res["metrics"]
         if m.get("decision_ms_median") and m.get("env_step_ms_median"):
