@@ -6,7 +6,7 @@ The package sees numbers and sets, never an environment. Public API:
 * the plant: :class:`BicycleParams`, :func:`simulate_bicycle` (highway-env's ``Vehicle.step``
   to the letter);
 * reachability: :func:`reach_bicycle` -> :class:`Flowpipe`;
-* occupancy: :func:`ego_occupancy`, :func:`other_vehicle_occupancy`, :func:`clearance`.
+* occupancy: :func:`ego_occupancy` (and its boxes, :func:`ego_occupancy_hulls`), :func:`other_vehicle_occupancy`, :func:`clearance`.
 """
 
 from reach.bicycle import BicycleParams, bicycle_euler_step, bicycle_ode_rhs, simulate_bicycle
@@ -23,6 +23,7 @@ from reach.occupancy import (
     OtherVehicleBounds,
     clearance,
     ego_occupancy,
+    ego_occupancy_hulls,
     footprint_offsets,
     other_vehicle_occupancy,
     other_vehicle_reach,
@@ -44,6 +45,7 @@ __all__ = [
     "CorrelatedInputSet",
     "INTEGRATIONS",
     "ego_occupancy",
+    "ego_occupancy_hulls",
     "other_vehicle_occupancy",
     "other_vehicle_reach",
     "OtherVehicleBounds",

@@ -13,6 +13,7 @@ Every function returns an over-approximation of the true occupancy (stated per f
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,6 +24,7 @@ from reach.errors import InvalidInputError, ShapeError
 from reach.sets.zonotope import Interval, Zonotope
 
 __all__ = [
+    "ego_occupancy_hulls",
     "footprint_offsets",
     "ego_occupancy",
     "OtherVehicleBounds",
@@ -82,6 +84,31 @@ def ego_occupancy(state_set: Zonotope, length_m: float = 5.0, width_m: float = 2
     r_psi = float(np.abs(G[2]).sum())
     off = footprint_offsets(float(c[2]), r_psi, L, W)
     return Zonotope._trusted(c[:2], np.hstack([G[:2], off.generators]))
+
+
+def ego_occupancy_hulls(
+    state_sets: Sequence[Zonotope], length_m: float = 5.0, width_m: float = 2.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The interval hulls over (x, y) of :func:`ego_occupancy` of each set, as arrays
+    ``(lower, upper)`` of shape ``(n, 2)``: the same boxes as
+    ``ego_occupancy(S).interval_hull()``, without building the zonotopes."""
+    L = check_positive_float(length_m, where="ego_occupancy_hulls", name="length_m")
+    W = check_positive_float(width_m, where="ego_occupancy_hulls", name="width_m")
+    n = len(state_sets)
+    lo = np.empty((n, 2))
+    hi = np.empty((n, 2))
+    for j, S in enumerate(state_sets):
+        if not isinstance(S, Zonotope) or S.dim < 3:
+            raise InvalidInputError(f"ego_occupancy_hulls: expected 4-D reach.Zonotope state sets, got {S!r} at {j}")
+        c, G = S.center, S.generators
+        absG = np.abs(G[:3])
+        hx, hy = _rect_half_extents(L, W, max(float(absG[2].sum()), 0.0))
+        cpsi, spsi = abs(math.cos(float(c[2]))), abs(math.sin(float(c[2])))
+        rx = float(absG[0].sum()) + cpsi * hx + spsi * hy
+        ry = float(absG[1].sum()) + spsi * hx + cpsi * hy
+        lo[j, 0], hi[j, 0] = c[0] - rx, c[0] + rx
+        lo[j, 1], hi[j, 1] = c[1] - ry, c[1] + ry
+    return lo, hi
 
 
 @dataclass(frozen=True)

@@ -140,7 +140,7 @@ def _train(args: argparse.Namespace) -> int:
     from rta.learning.train import train_ppo
 
     meta = train_ppo(args.timesteps, args.seed, args.out, resume=args.resume, n_envs=args.envs,
-                     checkpoint_every=args.checkpoint_every)
+                     checkpoint_every=args.checkpoint_every, init_from=args.init_from)
     last = meta["curve"][-1] if meta["curve"] else {}
     print(json.dumps({"timesteps": meta["timesteps"], "wall_s": meta["wall_s"], "last": last}, indent=2))
     return 0
@@ -348,6 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     tr.add_argument("--envs", type=int, default=2)
     tr.add_argument("--checkpoint-every", type=int, default=10_000)
+    tr.add_argument("--init-from", default=None, help="ppo: start from this checkpoint's policy weights (fine-tuning)")
     tr.set_defaults(func=_train)
     pv = sub.add_parser("prove", help="machine-check a theorem (z3)")
     pv.add_argument("theorem", help="theorem1")

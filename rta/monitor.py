@@ -288,6 +288,51 @@ class RuntimeMonitor:
         checks["backup_from_state"] = vb
         return ok_b
 
+    def _check_ac_horizon(self, ws: WorldSet, proposal: tuple[float, float], flowpipes: dict[str, Flowpipe],
+                          checks: dict[str, Verdict]) -> tuple[bool, str, str | None]:
+        """Eq. (1)'s ``R(s, AC, kΔt) ⊆ phi_safe`` and Definition 1 (3) for the proposal:
+        ``(ok, reason, fault)``, ``fault`` set when the AC's ``command_set`` failed."""
+        try:
+            fp_h = self.ac_horizon_flowpipe(ws, proposal)
+        except Exception as exc:  # the AC's command_set failed: a fault of the AC
+            msg = f"AC command_set failed: {type(exc).__name__}: {exc}"
+            return False, msg, msg
+        flowpipes["ac_horizon"] = fp_h
+        vh = self.spec.check(fp_h, ws, self.assumptions)
+        checks["ac_horizon"] = vh
+        if not vh.ok:
+            return False, f"R(s, AC, {self.k}Δt) leaves phi_safe: {vh.describe()}", None
+        ok_r, vr, fp_r = self.recoverable(ws, proposal)
+        flowpipes["ac_recovery"] = fp_r
+        checks["ac_recovery"] = vr
+        return ok_r, self._recovery_reason(ok_r, vr), None
+
+    def _check_ac_one_period(self, ws: WorldSet, proposal: tuple[float, float], flowpipes: dict[str, Flowpipe],
+                             checks: dict[str, Verdict]) -> tuple[bool, str]:
+        """The same two checks for k = 1 from one flowpipe: ``R(s, AC, Δt)`` is the first
+        period of ``R(R(s, AC, Δt), BK, ∞)`` (same initial set, same first command), and
+        :meth:`SafetySpec.check` returns the earliest violation, so the horizon check fails
+        iff the recovery check's violation lies in the first period."""
+        ok_r, vr, fp_r = self.recoverable(ws, proposal)
+        m = fp_r.substeps
+        fp_h = Flowpipe(step_sets=fp_r.step_sets[: m + 1], times_s=fp_r.times_s[: m + 1], policy_period_s=fp_r.policy_period_s,
+                        substeps=m, integration=fp_r.integration, params=fp_r.params, pieces=fp_r.pieces,
+                        _interval_builder=lambda: fp_r.interval_sets[:m])
+        flowpipes["ac_horizon"] = fp_h
+        if vr.violation is not None and vr.violation.step <= m:
+            checks["ac_horizon"] = vr
+            return False, f"R(s, AC, 1Δt) leaves phi_safe: {vr.describe()}"
+        checks["ac_horizon"] = Verdict(True, None, vr.checked_vehicles)
+        flowpipes["ac_recovery"] = fp_r
+        checks["ac_recovery"] = vr
+        return ok_r, self._recovery_reason(ok_r, vr)
+
+    @staticmethod
+    def _recovery_reason(ok: bool, vr: Verdict) -> str:
+        if ok:
+            return "AC reach safe and recoverable"
+        return f"AC proposal not recoverable: {vr.describe() if vr.violation else 'backup does not stop within its horizon'}"
+
     # ------------------------------------------------------------------ the decision
     def decide(self, world: WorldState) -> Decision:
         """One decision (Eq. (1) with Definition 1's phi_rec)."""
@@ -299,24 +344,12 @@ class RuntimeMonitor:
         checks: dict[str, Verdict] = {}
         proposal, fault = self.propose(world)
         ac_ok = False
-        if fault is None and proposal is not None:
-            try:
-                fp_h = self.ac_horizon_flowpipe(ws, proposal)
-            except Exception as exc:  # the AC's command_set failed: a fault of the AC
-                fault = f"AC command_set failed: {type(exc).__name__}: {exc}"
         reason_ac = fault or ""
         if fault is None and proposal is not None:
-            flowpipes["ac_horizon"] = fp_h
-            vh = self.spec.check(fp_h, ws, self.assumptions)
-            checks["ac_horizon"] = vh
-            if vh.ok:
-                ok_r, vr, fp_r = self.recoverable(ws, proposal)
-                flowpipes["ac_recovery"] = fp_r
-                checks["ac_recovery"] = vr
-                ac_ok = ok_r
-                reason_ac = "AC reach safe and recoverable" if ok_r else f"AC proposal not recoverable: {vr.describe() if vr.violation else 'backup does not stop within its horizon'}"
+            if self.k == 1:
+                ac_ok, reason_ac = self._check_ac_one_period(ws, proposal, flowpipes, checks)
             else:
-                reason_ac = f"R(s, AC, {self.k}Δt) leaves phi_safe: {vh.describe()}"
+                ac_ok, reason_ac, fault = self._check_ac_horizon(ws, proposal, flowpipes, checks)
         in_rec = False
         if self.mode is Mode.BC and ac_ok:
             if self._certified:

@@ -14,6 +14,7 @@ only module that imports highway-env).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -191,21 +192,22 @@ class WorldSet:
             raise InvalidInputError(
                 f"WorldSet.around: expected non-negative errors, got {position_m}, {heading_rad}, {speed_mps}"
             )
-        r = np.array([position_m, position_m, heading_rad, speed_mps])
+        r = np.array([position_m, position_m, heading_rad, speed_mps], dtype=np.float64)
+        # the states are finite by VehicleState's validation: the boxes need no re-checking
         return cls(
             nominal=world,
-            ego_set=Interval.from_center_radius(world.ego.state, r),
-            other_sets=tuple(Interval.from_center_radius(o.state, r) for o in world.others),
+            ego_set=Interval._trusted_bounds(world.ego.state - r, world.ego.state + r),
+            other_sets=tuple(Interval._trusted_bounds(o.state - r, o.state + r) for o in world.others),
         )
 
-    @property
+    @functools.cached_property
     def position_error_m(self) -> float:
         """The largest position half-width over the other vehicles' boxes."""
         if not self.other_sets:
             return 0.0
         return float(max(max(b.radius[0], b.radius[1]) for b in self.other_sets))
 
-    @property
+    @functools.cached_property
     def speed_error_mps(self) -> float:
         if not self.other_sets:
             return 0.0

@@ -5,15 +5,19 @@ Reward (Table II; where the paper is ambiguous, the choice is written here):
 * ``r1 = +2`` once, when the ego first reaches the target lane (centre inside it, heading
   within 0.1 rad);
 * ``r2 = -5`` on a collision (the episode then ends, as highway-env does);
-* ``lambda1 * |r3| / V_target`` with ``lambda1 = -0.2`` and ``r3 = v - V_target``
-  (``V_target = 20`` m/s): the speed error, normalised so that it is at most 0.2 per step;
+* ``lambda1 * |r3| / s`` with ``lambda1 = -0.2``, ``r3 = v - V_target`` (``V_target = 20``
+  m/s) and ``s = 10`` m/s: the speed error, so that the step reward is positive above 10 m/s and
+  reaches its maximum 0.2 only at 20 m/s. (The first shipped policy used ``s = V_target = 20``,
+  which made a 13 m/s crawl nearly as good as 20 m/s; ``meta.json`` records the reward used.)
 * ``lambda2 * r4`` with ``lambda2 = 0.2`` and ``r4 = cos(heading)``;
 * ``r5 = -2`` for every step in which the footprint crosses an outer road border.
 
 Training environment: the Table II scenario with the simulation cost cut where that does not
 change what the policy learns — 12 other vehicles instead of 24, no collision checks between
 other vehicles (the ego's are kept), 100 policy steps per episode, the density drawn from
-{1, 1.5, 2} at each reset. Evaluation uses the real scenario.
+{1, 1.5, 2} at each reset, and in half of the episodes the ego's initial speed drawn uniformly
+from [5, 20] m/s instead of Table II's 20 m/s (so that the policy has seen the slow states the
+baseline controller leaves it in after an intervention). Evaluation uses the real scenario.
 
 Checkpoints are weights only: ``policy.pt`` (the policy's ``state_dict``), ``optimizer.pt``
 and ``meta.json`` (timesteps, seed, hyper-parameters, learning curve). Loading uses
@@ -37,7 +41,10 @@ from rta.world import WorldState
 __all__ = ["TableIIRewardWrapper", "make_training_env", "train_ppo", "PPO_KWARGS", "REWARD"]
 
 REWARD = {"r1_target_lane": 2.0, "r2_collision": -5.0, "lambda1_speed_error": -0.2, "lambda2_heading": 0.2,
-          "r5_border": -2.0, "v_target_mps": 20.0}
+          "r5_border": -2.0, "v_target_mps": 20.0, "speed_error_scale_mps": 10.0}
+
+#: Training-environment randomisation (the evaluation scenario is never changed).
+TRAINING_ENV = {"start_speed_prob": 0.5, "start_speed_range_mps": (5.0, 20.0)}
 
 PPO_KWARGS: dict[str, Any] = {
     "n_steps": 256,
@@ -54,8 +61,16 @@ PPO_KWARGS: dict[str, Any] = {
 class TableIIRewardWrapper(gym.Wrapper):
     """The attention-PPO observation (:func:`observe`) and the Table II reward."""
 
-    def __init__(self, env: gym.Env, densities: tuple[float, ...] | None = None, fast: bool = False) -> None:
+    def __init__(self, env: gym.Env, densities: tuple[float, ...] | None = None, fast: bool = False,
+                 start_speed_prob: float = 0.0, start_speed_range_mps: tuple[float, float] = (5.0, 20.0)) -> None:
         super().__init__(env)
+        if not 0.0 <= start_speed_prob <= 1.0:
+            raise ValueError(f"start_speed_prob: expected a probability in [0, 1], got {start_speed_prob!r}")
+        lo, hi = start_speed_range_mps
+        if not 0.0 <= lo <= hi:
+            raise ValueError(f"start_speed_range_mps: expected 0 <= low <= high, got {start_speed_range_mps!r}")
+        self.start_speed_prob = float(start_speed_prob)
+        self.start_speed_range_mps = (float(lo), float(hi))
         self.observation_space = gym.spaces.Box(-5.0, 5.0, shape=OBS_SHAPE, dtype=np.float32)
         self.densities = densities
         self.fast = fast
@@ -79,6 +94,8 @@ class TableIIRewardWrapper(gym.Wrapper):
             for v in base.road.vehicles:
                 if v is not base.vehicle:
                     v.check_collisions = False
+        if self.start_speed_prob > 0.0 and self._rng.random() < self.start_speed_prob:
+            self._base().vehicle.speed = float(self._rng.uniform(*self.start_speed_range_mps))
         self._arrived = False
         return observe(self._world(), self._base().config.get("target_lane", 1)), info
 
@@ -93,7 +110,7 @@ class TableIIRewardWrapper(gym.Wrapper):
             r += REWARD["r1_target_lane"]
         if ego.crashed:
             r += REWARD["r2_collision"]
-        r += REWARD["lambda1_speed_error"] * abs(ego.speed_mps - REWARD["v_target_mps"]) / REWARD["v_target_mps"]
+        r += REWARD["lambda1_speed_error"] * abs(ego.speed_mps - REWARD["v_target_mps"]) / REWARD["speed_error_scale_mps"]
         r += REWARD["lambda2_heading"] * math.cos(ego.heading_rad)
         ys = ego.corners()[:, 1]
         lanes = self._base().config["lanes_count"]
@@ -108,7 +125,7 @@ def make_training_env(seed: int = 0) -> gym.Env:
     from rta.highway import make_env
 
     env = make_env(1.5, seed=seed, vehicles_count=12, duration=50)
-    return TableIIRewardWrapper(env, densities=(1.0, 1.5, 2.0), fast=True)
+    return TableIIRewardWrapper(env, densities=(1.0, 1.5, 2.0), fast=True, **TRAINING_ENV)  # type: ignore[arg-type]
 
 
 def _env_fn(seed: int) -> Any:
@@ -188,8 +205,12 @@ def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int,
 
 
 def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = False, n_envs: int = 2,
-              checkpoint_every: int = 10_000, progress: bool = True) -> dict[str, Any]:
-    """Train (or resume) the attention PPO; checkpoints every ``checkpoint_every`` steps."""
+              checkpoint_every: int = 10_000, progress: bool = True, init_from: str | Path | None = None) -> dict[str, Any]:
+    """Train (or resume) the attention PPO; checkpoints every ``checkpoint_every`` steps.
+
+    ``init_from``: a checkpoint folder whose policy weights (not its optimizer state) start a
+    new run — fine-tuning under this module's reward; its timesteps are not counted in ``out``.
+    """
     import torch
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -197,7 +218,14 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
     venv = SubprocVecEnv([_env_fn(seed + i) for i in range(n_envs)]) if n_envs > 1 else DummyVecEnv([_env_fn(seed)])
     model = build_model(venv, seed)
     meta: dict[str, Any] = {"seed": seed, "timesteps": 0, "ppo": PPO_KWARGS, "reward": REWARD, "obs_shape": list(OBS_SHAPE),
-                            "curve": [], "wall_s": 0.0, "n_envs": n_envs}
+                            "curve": [], "wall_s": 0.0, "n_envs": n_envs, "training_env": TRAINING_ENV}
+    if init_from is not None and not (resume and (out_dir / "meta.json").exists()):
+        src = Path(init_from)
+        if not (src / "policy.pt").is_file():
+            raise FileNotFoundError(f"init_from: expected a checkpoint folder with policy.pt, got {src}")
+        model.policy.load_state_dict(torch.load(src / "policy.pt", weights_only=True))
+        src_meta = json.loads((src / "meta.json").read_text()) if (src / "meta.json").is_file() else {}
+        meta["init_from"] = {"path": str(src), "timesteps": src_meta.get("timesteps"), "reward": src_meta.get("reward")}
     if resume and (out_dir / "meta.json").exists():
         meta = json.loads((out_dir / "meta.json").read_text())
         model.policy.load_state_dict(torch.load(out_dir / "policy.pt", weights_only=True))

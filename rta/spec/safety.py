@@ -28,7 +28,7 @@ import numpy as np
 
 from reach import Flowpipe, Interval, clearance, ego_occupancy
 from reach.errors import InvalidInputError, UnknownOptionError
-from reach.occupancy import other_vehicle_occupancy_bounds
+from reach.occupancy import ego_occupancy_hulls, other_vehicle_occupancy_bounds
 from rta.spec.assumptions import Assumptions
 from rta.world import VehicleState, WorldSet, WorldState
 
@@ -239,22 +239,21 @@ class SafetySpec:
         world = world_set.nominal
         ego = world.ego
         times = ego_flowpipe.times_s
-        occs = [ego_occupancy(S, ego.length_m, ego.width_m) for S in ego_flowpipe.step_sets]
-        hulls = [o.interval_hull() for o in occs]
+        step_sets = ego_flowpipe.step_sets
+        H_lo, H_hi = ego_occupancy_hulls(step_sets, ego.length_m, ego.width_m)
         # R1: the road (the interval hull is exact in y: the y-support of the occupancy)
         first: Violation | None = None
-        for j, h in enumerate(hulls):
-            if h.lower[1] < self.road_y_min_m or h.upper[1] > self.road_y_max_m:
-                over = max(self.road_y_min_m - h.lower[1], h.upper[1] - self.road_y_max_m)
+        for j in range(len(step_sets)):
+            y_lo, y_hi = float(H_lo[j, 1]), float(H_hi[j, 1])
+            if y_lo < self.road_y_min_m or y_hi > self.road_y_max_m:
+                over = max(self.road_y_min_m - y_lo, y_hi - self.road_y_max_m)
                 first = Violation(j, float(times[j]), -1, "off-road", -float(over), 0.0)
                 break
-        horizon = first.step if first is not None else len(occs)
-        H_lo = np.array([h.lower for h in hulls])
-        H_hi = np.array([h.upper for h in hulls])
+        horizon = first.step if first is not None else len(step_sets)
         all_lo = H_lo.min(axis=0)
         all_hi = H_hi.max(axis=0)
         ego_rear0 = float(world_set.ego_set.lower[0]) - ego.length_m / 2
-        ego_lanes0 = self._lanes_covered(float(hulls[0].lower[1]), float(hulls[0].upper[1]))
+        ego_lanes0 = self._lanes_covered(float(H_lo[0, 1]), float(H_hi[0, 1]))
         n = 0
         pe = max(world_set.position_error_m, A.position_error_m)
         se = max(world_set.speed_error_mps, A.speed_error_mps)
@@ -283,7 +282,8 @@ class SafetySpec:
                     & (o_lo[:horizon, 1] - H_hi[:horizon, 1] <= c) & (H_lo[:horizon, 1] - o_hi[:horizon, 1] <= c)
                 )[0]
                 for j in near.tolist():
-                    gap = clearance(occs[j], Interval._trusted_bounds(o_lo[j], o_hi[j])).gap_lower_bound_m
+                    occ = ego_occupancy(step_sets[j], ego.length_m, ego.width_m)
+                    gap = clearance(occ, Interval._trusted_bounds(o_lo[j], o_hi[j])).gap_lower_bound_m
                     if gap < self.clearance_m:
                         first = Violation(j, float(times[j]), i, "clearance", gap, self.clearance_m)
                         horizon = j
@@ -295,14 +295,13 @@ class SafetySpec:
                     continue
                 n += 1
                 for j in range(horizon):
-                    h = hulls[j]
-                    if not (f_lanes & self._lanes_covered(float(h.lower[1]), float(h.upper[1]))):
+                    if not (f_lanes & self._lanes_covered(float(H_lo[j, 1]), float(H_hi[j, 1]))):
                         continue
-                    S = ego_flowpipe.step_sets[j].interval_hull()
+                    S = step_sets[j].interval_hull()
                     v_e_min = max(float(S.lower[3]), 0.0)
                     v_f = o.speed_mps + se
                     front_f = o.x_m + pe + o.length_m / 2 + v_f * float(times[j])
-                    gap = float(h.lower[0]) - front_f
+                    gap = float(H_lo[j, 0]) - front_f
                     need = self.follower_gap_required_m(v_f, v_e_min)
                     if gap < need:
                         first = Violation(j, float(times[j]), i, "cut-in", gap, need)

@@ -16,6 +16,7 @@ from reach import (
     Zonotope,
     clearance,
     ego_occupancy,
+    ego_occupancy_hulls,
     other_vehicle_occupancy,
     reach_bicycle,
 )
@@ -41,6 +42,16 @@ def test_ego_occupancy_contains_footprint_corners(psi0: float, r_psi: float, see
         s[2] = rng.choice([S.lower[2], S.upper[2], s[2]])
         pts.append(corners(s[0], s[1], s[2]))
     assert occ.contains_points(np.vstack(pts)).all()
+
+
+@given(st.lists(zonotopes(dim=4), min_size=1, max_size=5), st.floats(3.0, 6.0), st.floats(1.5, 2.5))
+def test_occupancy_hulls_are_the_hulls_of_the_occupancies(sets: list[Zonotope], L: float, W: float) -> None:
+    """The fast path the safety check uses gives the same boxes as building each occupancy."""
+    lo, hi = ego_occupancy_hulls(sets, L, W)
+    for j, S in enumerate(sets):
+        h = ego_occupancy(S, L, W).interval_hull()
+        np.testing.assert_allclose(lo[j], h.lower, rtol=0, atol=1e-9 * (1 + np.abs(h.lower).max()))
+        np.testing.assert_allclose(hi[j], h.upper, rtol=0, atol=1e-9 * (1 + np.abs(h.upper).max()))
 
 
 def test_ego_occupancy_of_flowpipe_contains_simulated_corners() -> None:

@@ -174,3 +174,26 @@ def test_backup_stops_a_set_with_measurement_error(speed_error: float) -> None:
     h = fp.final_set.interval_hull()
     assert abs(h.upper[3]) < 1e-3 and abs(h.lower[3]) < 1e-3
     assert m.decide(world).mode is Mode.AC
+
+
+@pytest.mark.parametrize("ac", [DUMMY_SLOW, DUMMY_AGGRESSIVE], ids=["slow", "aggressive"])
+def test_one_period_shortcut_agrees_with_the_general_horizon_check(ac: object) -> None:
+    """k = 1 reads R(s, AC, Δt) off the recovery flowpipe; the general path computes it on
+    its own. Both must reach the same verdicts (leader ahead at every distance, a car
+    beside, a follower), on both sides of the switch."""
+    m = RuntimeMonitor(ac, OrcaDrive(), horizon_periods=1)
+    seen = set()
+    for gap in range(10, 160, 6):
+        for others in ((VehicleState(gap, 4, 0, 5.0),), (VehicleState(gap, 4, 0, 15.0), VehicleState(gap / 4, 0, 0.05, 15.0)),
+                       (VehicleState(-gap / 2, 4, 0, 22.0),)):
+            w = WorldState(VehicleState(0, 4, 0, 18.0), others)
+            ws = m.world_set(w)
+            prop, fault = m.propose(w)
+            assert fault is None and prop is not None
+            ok1, why1 = m._check_ac_one_period(ws, prop, {}, {})
+            ok2, why2, f2 = m._check_ac_horizon(ws, prop, {}, {})
+            assert f2 is None
+            assert ok1 == ok2, (gap, others, why1, why2)
+            assert why1.split(":")[0] == why2.split(":")[0], (why1, why2)
+            seen.add(ok1)
+    assert seen == {True, False}  # the worlds cover both verdicts
