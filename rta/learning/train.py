@@ -15,7 +15,7 @@ Reward (Table II; where the paper is ambiguous, the choice is written here):
 Training environment: the Table II scenario with the simulation cost cut where that does not
 change what the policy learns — 12 other vehicles instead of 24, no collision checks between
 other vehicles (the ego's are kept), 100 policy steps per episode, the density drawn from
-{1, 1.5, 2} at each reset, and in half of the episodes the ego's initial speed drawn uniformly
+{1, 1.5, 2} at each reset, and in 30 % of the episodes the ego's initial speed drawn uniformly
 from [5, 20] m/s instead of Table II's 20 m/s (so that the policy has seen the slow states the
 baseline controller leaves it in after an intervention). Evaluation uses the real scenario.
 
@@ -44,7 +44,12 @@ REWARD = {"r1_target_lane": 2.0, "r2_collision": -5.0, "lambda1_speed_error": -0
           "r5_border": -2.0, "v_target_mps": 20.0, "speed_error_scale_mps": 10.0}
 
 #: Training-environment randomisation (the evaluation scenario is never changed).
-TRAINING_ENV = {"start_speed_prob": 0.5, "start_speed_range_mps": (5.0, 20.0)}
+TRAINING_ENV = {"start_speed_prob": 0.3, "start_speed_range_mps": (5.0, 20.0)}
+
+#: Fine-tuning from another checkpoint (``init_from``): the critic alone is trained first (its
+#: targets changed with the reward; training the shared features on a mis-fitted critic
+#: destroyed a trained policy within 20k steps), then everything at a lower learning rate.
+FINE_TUNE = {"critic_warmup_steps": 16_384, "learning_rate": 1e-4}
 
 PPO_KWARGS: dict[str, Any] = {
     "n_steps": 256,
@@ -150,14 +155,17 @@ def save_checkpoint(model: Any, out: Path, meta: dict[str, Any]) -> None:
     (out / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
 
 
-def build_model(env: Any, seed: int) -> Any:
+def build_model(env: Any, seed: int, learning_rate: float | None = None) -> Any:
     import torch
     from stable_baselines3 import PPO
 
     from rta.learning.network import AttentionPolicy
 
     torch.set_num_threads(1)
-    return PPO(AttentionPolicy, env, seed=seed, device="cpu", verbose=0, **PPO_KWARGS)
+    kw = dict(PPO_KWARGS)
+    if learning_rate is not None:
+        kw["learning_rate"] = learning_rate
+    return PPO(AttentionPolicy, env, seed=seed, device="cpu", verbose=0, **kw)
 
 
 def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int, meta: dict[str, Any], save: Any, *,
@@ -216,26 +224,42 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
 
     out_dir = Path(out)
     venv = SubprocVecEnv([_env_fn(seed + i) for i in range(n_envs)]) if n_envs > 1 else DummyVecEnv([_env_fn(seed)])
-    model = build_model(venv, seed)
+    resuming = resume and (out_dir / "meta.json").exists()
+    prior = json.loads((out_dir / "meta.json").read_text()) if resuming else None
+    fine_tune = init_from is not None or bool(prior and prior.get("init_from"))
+    model = build_model(venv, seed, learning_rate=FINE_TUNE["learning_rate"] if fine_tune else None)
     meta: dict[str, Any] = {"seed": seed, "timesteps": 0, "ppo": PPO_KWARGS, "reward": REWARD, "obs_shape": list(OBS_SHAPE),
                             "curve": [], "wall_s": 0.0, "n_envs": n_envs, "training_env": TRAINING_ENV}
-    if init_from is not None and not (resume and (out_dir / "meta.json").exists()):
+    if prior is not None:
+        meta = prior
+        model.policy.load_state_dict(torch.load(out_dir / "policy.pt", weights_only=True))
+        model.policy.optimizer.load_state_dict(torch.load(out_dir / "optimizer.pt", weights_only=True))
+        model.num_timesteps = int(meta["timesteps"])
+    elif init_from is not None:
         src = Path(init_from)
         if not (src / "policy.pt").is_file():
             raise FileNotFoundError(f"init_from: expected a checkpoint folder with policy.pt, got {src}")
         model.policy.load_state_dict(torch.load(src / "policy.pt", weights_only=True))
         src_meta = json.loads((src / "meta.json").read_text()) if (src / "meta.json").is_file() else {}
-        meta["init_from"] = {"path": str(src), "timesteps": src_meta.get("timesteps"), "reward": src_meta.get("reward")}
-    if resume and (out_dir / "meta.json").exists():
-        meta = json.loads((out_dir / "meta.json").read_text())
-        model.policy.load_state_dict(torch.load(out_dir / "policy.pt", weights_only=True))
-        model.policy.optimizer.load_state_dict(torch.load(out_dir / "optimizer.pt", weights_only=True))
-        model.num_timesteps = int(meta["timesteps"])
-    start_steps = int(meta["timesteps"])
-    remaining = max(int(timesteps) - start_steps, 0)
-    cb = checkpoint_progress(remaining, start_steps, checkpoint_every, meta, lambda: save_checkpoint(model, out_dir, meta),
-                             desc="ppo", progress=progress)
-    if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
+        meta["init_from"] = {"path": str(src), "timesteps": src_meta.get("timesteps"), "reward": src_meta.get("reward"),
+                             **FINE_TUNE}
+
+    def phase(until: int, desc: str) -> None:
+        start = int(model.num_timesteps)
+        if until <= start:
+            return
+        cb = checkpoint_progress(until - start, start, checkpoint_every, meta, lambda: save_checkpoint(model, out_dir, meta),
+                                 desc=desc, progress=progress)
+        model.learn(total_timesteps=until - start, callback=cb, reset_num_timesteps=False)
+
+    if fine_tune and int(model.num_timesteps) < FINE_TUNE["critic_warmup_steps"]:
+        critic = {id(p) for m in (model.policy.value_net, model.policy.mlp_extractor.value_net) for p in m.parameters()}
+        frozen = [p for p in model.policy.parameters() if id(p) not in critic]
+        for p in frozen:
+            p.requires_grad_(False)
+        phase(min(int(FINE_TUNE["critic_warmup_steps"]), int(timesteps)), "ppo (critic warm-up)")
+        for p in frozen:
+            p.requires_grad_(True)
+    phase(int(timesteps), "ppo")
     venv.close()
     return meta

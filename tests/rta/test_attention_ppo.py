@@ -105,3 +105,23 @@ def test_command_set_covers_float32_rounding(ppo: AttentionPPO, method: str) -> 
         w = WorldState.from_env(make_env(1.5, seed=seed))
         box = command_bounds(ppo, WorldSet.around(w), method)
         assert box.contains_point(ppo.command(w), tol=0.0)
+
+
+def test_fine_tuning_trains_the_critic_alone_first(tmp_path, monkeypatch) -> None:
+    """``train_ppo(init_from=...)``: during the critic warm-up only the critic's layers move
+    (the actor and the shared attention features keep the source checkpoint's weights)."""
+    import torch
+
+    from rta.learning import train as tr
+    from rta.learning.controller import DEFAULT_WEIGHTS
+
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "policy.pt").write_bytes(DEFAULT_WEIGHTS.read_bytes())
+    monkeypatch.setitem(tr.FINE_TUNE, "critic_warmup_steps", 256)
+    meta = tr.train_ppo(256, 0, tmp_path / "out", n_envs=1, checkpoint_every=256, progress=False, init_from=src)
+    assert meta["init_from"]["path"] == str(src) and meta["timesteps"] >= 256
+    before = torch.load(src / "policy.pt", weights_only=True)
+    after = torch.load(tmp_path / "out" / "policy.pt", weights_only=True)
+    moved = {k for k in before if not torch.equal(before[k], after[k])}
+    assert moved and all(k.startswith(("value_net.", "mlp_extractor.value_net.")) for k in moved), moved
