@@ -29,6 +29,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--horizon", type=int, default=1)
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
+    # one-time costs (imports of highway-env and torch, the first policy load) are paid by a
+    # 3-step warm-up episode of each controller, timed apart: the overhead is per episode
+    warm_s = {}
+    for name in ("idm-mobil", "simplex/ppo"):
+        t0 = time.perf_counter()
+        from rta.evaluation import evaluate
+
+        evaluate(name, args.density, 1, 999, workers=1, max_steps=3, progress=False, horizon_periods=args.horizon)
+        warm_s[name] = round(time.perf_counter() - t0, 2)
     bare_s, bare_m = _campaign("idm-mobil", args.episodes, args.density, 1, args.horizon)
     simp_s, simp_m = _campaign("simplex/ppo", args.episodes, args.density, 1, args.horizon)
     simp2_s, _ = _campaign("simplex/ppo", args.episodes, args.density, 2, args.horizon)
@@ -41,9 +50,11 @@ def main(argv: list[str] | None = None) -> int:
         "simplex_ppo_2_workers": {"wall_s": round(simp2_s, 2), "episodes_per_s": round(args.episodes / simp2_s, 4)},
         "monitor_overhead_vs_bare": round(simp_s / bare_s - 1.0, 3),
         "speedup_1_to_2_workers": round(simp_s / simp2_s, 3),
+        "warm_up_s": warm_s,
         "collisions": {"idm_mobil": bare_m.get("collision_rate"), "simplex_ppo": simp_m.get("collision_rate")},
-        "note": "an episode runs 200 steps unless the ego collides; the 1-worker runs pay the imports and the "
-                "first model load in this process, which favours the 2-worker figure slightly",
+        "note": "an episode runs 200 steps unless the ego collides; the 1-worker runs follow a warm-up episode "
+                "of each controller (imports, first policy load: warm_up_s); the 2-worker run's fresh processes pay "
+                "their own imports, which disfavours the 2-worker figure slightly",
     }
     print(json.dumps(rep, indent=1))
     if args.json:

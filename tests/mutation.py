@@ -57,6 +57,20 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "            if k == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
         ["tests/rta/test_monitor.py"],
     ),
+    (
+        "k = 1: recovery's first period with a zero command",
+        "rta/monitor.py",
+        "            if first is not None and k == 0:\n                return Interval([first[0], first[1]], [first[0], first[1]])",
+        "            if first is not None and k == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
+        ["tests/rta/test_monitor.py", "tests/rta/test_simplex_properties.py"],
+    ),
+    (
+        "deept: softmax linear term dropped",
+        "rta/learning/bounds.py",
+        "        w_c, w_G = _with_fresh(w0, J @ s_G, w_rem, syms)",
+        "        w_c, w_G = _with_fresh(w0, 0.0 * (J @ s_G), w_rem, syms)",
+        ["tests/rta/test_attention_ppo.py"],
+    ),
 ]
 
 

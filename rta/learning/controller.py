@@ -24,14 +24,15 @@ class AttentionPPO:
     Load with :meth:`load` (a weights-only ``state_dict`` file) or :meth:`load_default` (the
     shipped weights). ``command_set`` propagates the world set through the observation map
     and the network (:mod:`rta.learning.bounds`): ``bound="ibp"`` (default, fast, loose),
-    ``"deepz"`` or ``"both"`` (tighter, slower).
+    ``"deepz"`` or ``"both"`` (tighter, slower), ``"deept"`` (affine forms through attention
+    and softmax too: the tightest).
     """
 
     name = "ppo"
 
     def __init__(self, policy: Any, target_lane: int = 1, limits: ActuatorLimits | None = None, bound: str = "ibp") -> None:
-        if bound not in ("ibp", "deepz", "both"):
-            raise InvalidInputError(f"AttentionPPO: expected bound 'ibp', 'deepz' or 'both', got {bound!r}")
+        if bound not in ("ibp", "deepz", "both", "deept"):
+            raise InvalidInputError(f"AttentionPPO: expected bound 'ibp', 'deepz', 'both' or 'deept', got {bound!r}")
         self.policy = policy
         self.target_lane = target_lane
         self.limits = limits or ActuatorLimits()

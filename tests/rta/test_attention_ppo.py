@@ -66,7 +66,7 @@ def test_weights_only_round_trip(tmp_path, ppo: AttentionPPO) -> None:
 
 
 @pytest.mark.parametrize("position_m,heading_rad,speed_mps", [(1e-6, 1e-7, 1e-6), (1e-3, 1e-4, 1e-3), (0.05, 0.005, 0.05)])
-@pytest.mark.parametrize("method", ["ibp", "deepz"])
+@pytest.mark.parametrize("method", ["ibp", "deepz", "deept"])
 def test_command_set_contains_sampled_commands(ppo: AttentionPPO, position_m: float, heading_rad: float, speed_mps: float, method: str) -> None:
     from rta.highway import make_env
     from rta.learning.bounds import command_bounds
@@ -94,7 +94,7 @@ def test_command_set_is_not_vacuous_for_tiny_sets(ppo: AttentionPPO) -> None:
     assert np.all(dz.upper - dz.lower < 0.1 * (ibp.upper - ibp.lower))  # DeepZ is far tighter
 
 
-@pytest.mark.parametrize("method", ["ibp", "deepz"])
+@pytest.mark.parametrize("method", ["ibp", "deepz", "deept"])
 def test_command_set_covers_float32_rounding(ppo: AttentionPPO, method: str) -> None:
     """A zero-width world set: the network's own (float32) command lies in the bound, exactly."""
     from rta.highway import make_env
@@ -125,3 +125,49 @@ def test_fine_tuning_trains_the_critic_alone_first(tmp_path, monkeypatch) -> Non
     after = torch.load(tmp_path / "out" / "policy.pt", weights_only=True)
     moved = {k for k in before if not torch.equal(before[k], after[k])}
     assert moved and all(k.startswith(("value_net.", "mlp_extractor.value_net.")) for k in moved), moved
+
+
+def test_deept_canary_without_the_attention_dependence_is_caught(monkeypatch) -> None:
+    """The same sampling that passes the sound bound catches a variant that drops how the
+    attention output depends on the world set (its centre kept, its generators zeroed)."""
+    import rta.learning.bounds as bnd
+    from rta.highway import make_env
+    from rta.world import WorldSet
+
+    ppo = AttentionPPO.load_default()
+    orig = bnd._f_attention
+
+    def centre_only(att, rc, rg, syms):  # type: ignore[no-untyped-def]
+        c, G = orig(att, rc, rg, syms)
+        return c, 0.0 * G
+
+    w = WorldState.from_env(make_env(1.5, seed=3))
+    ws = WorldSet.around(w, position_m=0.05, heading_rad=0.005, speed_mps=0.05)
+    rng = np.random.default_rng(0)
+    cmds = [ppo.command(ws.sample(rng)) for _ in range(300)]
+    sound = bnd.command_bounds(ppo, ws, "deept")
+    assert all(sound.contains_point(c, tol=1e-9) for c in cmds)
+    monkeypatch.setattr(bnd, "_f_attention", centre_only)
+    broken = bnd.command_bounds(ppo, ws, "deept")
+    assert sum(not broken.contains_point(c, tol=1e-9) for c in cmds) > 0
+
+
+def test_deept_is_tight_for_small_sets() -> None:
+    """±0.1 m of position error: the steering bound is at most 1.5 times the sampled spread
+    (the issue's tightness target), and far tighter than DeepZ's."""
+    from rta.highway import make_env
+    from rta.learning.bounds import command_bounds
+    from rta.world import WorldSet
+
+    ppo = AttentionPPO.load_default()
+    env = make_env(1.5, seed=0)
+    for _ in range(6):
+        env.step(np.zeros(2))
+    ws = WorldSet.around(WorldState.from_env(env), position_m=0.1)
+    rng = np.random.default_rng(0)
+    cmds = np.array([ppo.command(ws.sample(rng)) for _ in range(1000)])
+    b = command_bounds(ppo, ws, "deept")
+    spread = cmds.max(axis=0) - cmds.min(axis=0)
+    assert (b.upper[1] - b.lower[1]) <= 1.5 * spread[1] + 1e-6
+    dz = command_bounds(ppo, ws, "deepz")
+    assert (b.upper - b.lower)[1] < 0.2 * (dz.upper - dz.lower)[1]

@@ -24,9 +24,10 @@ def test_open_road_gives_the_ac_control() -> None:
     assert d.checks["ac_horizon"].ok and d.checks["ac_recovery"].ok
 
 
-def test_stopped_car_ahead_switches_to_bc_before_the_reach_set_touches_it() -> None:
+@pytest.mark.parametrize("k", [1, 4])
+def test_stopped_car_ahead_switches_to_bc_before_the_reach_set_touches_it(k: int) -> None:
     """Approach a stopped car: the monitor hands over while braking can still stop short."""
-    m = RuntimeMonitor(DUMMY_AGGRESSIVE, OrcaDrive())
+    m = RuntimeMonitor(DUMMY_AGGRESSIVE, OrcaDrive(), horizon_periods=k)
     m.mode = Mode.AC
     bk = BrakeInLane()
     x_stop = 70.0
@@ -197,3 +198,22 @@ def test_one_period_shortcut_agrees_with_the_general_horizon_check(ac: object) -
             assert why1.split(":")[0] == why2.split(":")[0], (why1, why2)
             seen.add(ok1)
     assert seen == {True, False}  # the worlds cover both verdicts
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_harder_acceleration_needs_more_room_to_be_recoverable(k: int) -> None:
+    """The smallest gap to a stopped car at which the monitor keeps the AC grows with the AC's
+    first-period acceleration: R(R(s, u, Δt), BK, ∞) is computed with the proposal u itself.
+    (At 10 m/s: +5 m/s² for 0.5 s then full braking needs about 5.7 m more than +0.5 m/s².)"""
+
+    def smallest_gap(ac: object) -> float:
+        for gap10 in range(100, 1000):
+            gap = gap10 / 10.0
+            m = RuntimeMonitor(ac, OrcaDrive(), horizon_periods=k)
+            m.mode = Mode.AC
+            if m.decide(WorldState(VehicleState(0, 4, 0, 10.0), (VehicleState(gap, 4, 0, 0.0),))).mode is Mode.AC:
+                return gap
+        raise AssertionError("the AC is never kept")
+
+    slow, aggressive = smallest_gap(DUMMY_SLOW), smallest_gap(DUMMY_AGGRESSIVE)
+    assert aggressive - slow > 3.0, (slow, aggressive)
