@@ -5,7 +5,7 @@
 For world sets of ±0.1 m, ±0.5 m and ±1 m position uncertainty around states of seeded Table
 II episodes: width of the bound / width of the sampled commands (per command axis; a zero
 sample width reports the bound's width instead), escapes (must be 0), and the time per call,
-for each propagation method.
+for each propagation method (ibp, deepz, deept).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
         worlds.append(WorldState.from_env(env))
     rows = []
     for pos in (0.1, 0.5, 1.0):
-        for method in ("ibp", "deepz"):
+        for method in ("ibp", "deepz", "deept"):
             widths, samples, times, escapes = [], [], [], 0
             for w in worlds:
                 ws = WorldSet.around(w, position_m=pos)
