@@ -14,8 +14,9 @@ Every prediction period (Δt = 0.5 s), from the *full* world state (rear vehicle
 4. the ego's reachable velocity set ``V_A`` under the bicycle constraints (speed change
    ``±5 Δt`` within the speed range, heading change bounded by the steering limit and by a
    heading bound) as half-planes, and the road edges as half-planes (line 10);
-5. the velocity nearest the preferred one (V_target along the road, toward the target lane's
-   centre) under all those hard constraints: the incremental 2-D LP of :mod:`lp2d` (lines
+5. the velocity nearest the preferred one (V_target along the road, toward the preferred
+   lane's centre; below the speed of a vehicle that blocks the target lane beside the ego, to
+   merge behind it) under all those hard constraints: the incremental 2-D LP of :mod:`lp2d` (lines
    11-12, 20);
 6. if infeasible, the weighted sampling fallback over ``V_A`` (lines 13-18): the score of a
    sample is ``W_orca * sum_i min(d_i, 1 m/s) - W_current * |v - v_current|``, ``d_i`` the
@@ -70,6 +71,9 @@ class OrcaDriveConfig:
     w_current: float = 0.3
     fallback_samples: int = 15
     range_m: float = 90.0
+    merge_drop_mps: float = 3.0
+    pre_target_margin_mps: float = 8.0
+    post_target_margin_mps: float = 0.5
     actuators: ActuatorLimits = field(default_factory=ActuatorLimits)
     assumptions: Assumptions = field(default_factory=Assumptions)
 
@@ -262,14 +266,14 @@ class OrcaDrive:
 
     def preferred_lane(self, world: WorldState) -> int:
         """The tactical choice among the current and adjacent lanes, by expected speed: until
-        the target lane is reached, another lane must promise 3 m/s more than the target lane;
-        afterwards 0.5 m/s more (overtaking, then back), the current lane keeping 0.5 m/s of
-        hysteresis."""
+        the target lane is reached, another lane must promise ``pre_target_margin_mps`` (8 m/s)
+        more than the target lane; afterwards ``post_target_margin_mps`` (0.5 m/s) more
+        (overtaking, then back), the current lane keeping 0.5 m/s of hysteresis."""
         c = self.config
         cur = self._lane_of(world.ego.y_m)
         target = c.target_lane if c.target_lane is not None else cur
         cands = {cur, max(cur - 1, 0), min(cur + 1, c.lanes - 1)}
-        penalty = 0.5 if self.reached_target else 3.0
+        penalty = c.post_target_margin_mps if self.reached_target else c.pre_target_margin_mps
         score = {ln: self._lane_speed(world, ln) - (0.0 if ln == target else penalty) + (0.5 if ln == cur else 0.0) for ln in cands}
         best = max(sorted(cands), key=lambda ln: score[ln])
         if target in cands and score[target] >= score[best] - 1e-9:
@@ -277,12 +281,20 @@ class OrcaDrive:
         return best
 
     def preferred_velocity(self, world: WorldState) -> np.ndarray:
-        """Toward the preferred lane's centre (lateral gain, clipped), at V_target."""
+        """Toward the preferred lane's centre (lateral gain, clipped), at V_target — except
+        while the target lane is not reached yet and a vehicle beside the ego and ahead of it
+        blocks the adjacent target lane: then ``merge_drop_mps`` below that vehicle's speed, so
+        that the ego drops behind it and merges (matching its speed would keep it beside)."""
         c = self.config
         ego = world.ego
         lane = self.preferred_lane(world)
         vy = float(np.clip(c.lateral_gain_per_s * (lane * c.lane_width_m - ego.y_m), -c.lateral_speed_max_mps, c.lateral_speed_max_mps))
         v_goal = c.v_target_mps
+        target = c.target_lane
+        if target is not None and not self.reached_target and lane != target and abs(target - self._lane_of(ego.y_m)) == 1:
+            _, blocker = self._lane_outlook(world, target)
+            if blocker is not None and blocker.x_m >= ego.x_m:
+                v_goal = min(v_goal, max(blocker.speed_mps - c.merge_drop_mps, 0.0))
         vx = math.sqrt(max(v_goal**2 - vy**2, 0.0))
         return np.array([vx, vy])
 

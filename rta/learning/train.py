@@ -6,9 +6,13 @@ Reward (Table II; where the paper is ambiguous, the choice is written here):
   within 0.1 rad);
 * ``r2 = -5`` on a collision (the episode then ends, as highway-env does);
 * ``lambda1 * |r3| / s`` with ``lambda1 = -0.2``, ``r3 = v - V_target`` (``V_target = 20``
-  m/s) and ``s = 10`` m/s: the speed error, so that the step reward is positive above 10 m/s and
-  reaches its maximum 0.2 only at 20 m/s. (The first shipped policy used ``s = V_target = 20``,
-  which made a 13 m/s crawl nearly as good as 20 m/s; ``meta.json`` records the reward used.)
+  m/s) and ``s = 5`` m/s (the difference V_target - V_other): ``-0.04`` per m/s below V_target
+  per step, so the step reward is positive above 15 m/s. Measured alternatives (``meta.json``
+  records the reward each checkpoint was trained with): ``s = 20`` (the first policy) made a
+  13 m/s cruise on a free road nearly as good as 20 m/s; a fine-tune with ``s = 10`` did not
+  move it in 100k steps; ``s = 1`` (Table II's term unnormalised) made every step below
+  19 m/s negative, and the policy learned to end its episodes by a collision (episodes of about
+  16 steps after 36k steps of fine-tuning).
 * ``lambda2 * r4`` with ``lambda2 = 0.2`` and ``r4 = cos(heading)``;
 * ``r5 = -2`` for every step in which the footprint crosses an outer road border.
 
@@ -16,7 +20,7 @@ Training environment: the Table II scenario with the simulation cost cut where t
 change what the policy learns — 12 other vehicles instead of 24, no collision checks between
 other vehicles (the ego's are kept), 100 policy steps per episode, the density drawn from
 {1, 1.5, 2} at each reset, and in 30 % of the episodes the ego's initial speed drawn uniformly
-from [5, 20] m/s instead of Table II's 20 m/s (so that the policy has seen the slow states the
+from [10, 20] m/s instead of Table II's 20 m/s (so that the policy has seen the slow states the
 baseline controller leaves it in after an intervention). Evaluation uses the real scenario.
 
 Checkpoints are weights only: ``policy.pt`` (the policy's ``state_dict``), ``optimizer.pt``
@@ -41,10 +45,10 @@ from rta.world import WorldState
 __all__ = ["TableIIRewardWrapper", "make_training_env", "train_ppo", "PPO_KWARGS", "REWARD"]
 
 REWARD = {"r1_target_lane": 2.0, "r2_collision": -5.0, "lambda1_speed_error": -0.2, "lambda2_heading": 0.2,
-          "r5_border": -2.0, "v_target_mps": 20.0, "speed_error_scale_mps": 10.0}
+          "r5_border": -2.0, "v_target_mps": 20.0, "speed_error_scale_mps": 5.0}
 
 #: Training-environment randomisation (the evaluation scenario is never changed).
-TRAINING_ENV = {"start_speed_prob": 0.3, "start_speed_range_mps": (5.0, 20.0)}
+TRAINING_ENV = {"start_speed_prob": 0.3, "start_speed_range_mps": (10.0, 20.0)}
 
 #: Fine-tuning from another checkpoint (``init_from``): the critic alone is trained first (its
 #: targets changed with the reward; training the shared features on a mis-fitted critic

@@ -6,10 +6,11 @@ The ego is responsible (after responsibility-sensitive safety) for:
 * **R2 ahead and beside**: it keeps ``clearance_m`` from the predicted occupancy of every
   vehicle whose front is not behind the ego's rear at the decision time (leaders and vehicles
   beside it), predicted under :class:`~rta.spec.assumptions.Assumptions`;
-* **R3 cut-in**: when it enters a lane it did not occupy at the decision time, it keeps at
-  least the follower's safe distance from every vehicle behind it in that lane
+* **R3 cut-in**: when it enters a lane it did not occupy at the decision time, it has at
+  least the follower's safe distance from every vehicle behind it in that lane at the entry
   (``v_f rho_f + v_f^2 / (2 b_f) - v_e^2 / (2 b_e)``, RSS with the follower's reaction time
-  and braking, the ego braking at most ``ego_brake_mps2``);
+  and braking, the ego braking at most ``ego_brake_mps2``); from then on the follower is
+  responsible, as for any vehicle behind the ego in its lane;
 * **R4 braking while followed**: it does not brake harder than ``ego_brake_mps2`` (the
   actuator bound, which the controllers respect by construction).
 
@@ -294,14 +295,24 @@ class SafetySpec:
                 if f_lanes & ego_lanes0:
                     continue
                 n += 1
+                # checked where the ego's occupancy enters the lane (the first sub-step that
+                # overlaps it after one that does not); from then on the follower is
+                # responsible (RSS; the ego brakes at most ego_brake_mps2, rule R4). The entry
+                # happened after the previous sub-step: its rear there (lower bound; speeds are
+                # >= 0) against the follower's front at this one, the lower speed of the two
+                inside = False
                 for j in range(horizon):
-                    if not (f_lanes & self._lanes_covered(float(H_lo[j, 1]), float(H_hi[j, 1]))):
+                    now = bool(f_lanes & self._lanes_covered(float(H_lo[j, 1]), float(H_hi[j, 1])))
+                    entering = now and not inside
+                    inside = now
+                    if not entering:
                         continue
-                    S = step_sets[j].interval_hull()
-                    v_e_min = max(float(S.lower[3]), 0.0)
+                    jp = max(j - 1, 0)
+                    S, Sp = step_sets[j].interval_hull(), step_sets[jp].interval_hull()
+                    v_e_min = max(min(float(S.lower[3]), float(Sp.lower[3])), 0.0)
                     v_f = o.speed_mps + se
                     front_f = o.x_m + pe + o.length_m / 2 + v_f * float(times[j])
-                    gap = float(H_lo[j, 0]) - front_f
+                    gap = float(min(H_lo[j, 0], H_lo[jp, 0])) - front_f
                     need = self.follower_gap_required_m(v_f, v_e_min)
                     if gap < need:
                         first = Violation(j, float(times[j]), i, "cut-in", gap, need)

@@ -87,3 +87,24 @@ def test_avo_keeps_speed_on_an_open_road_and_avoids_a_stopped_car() -> None:
                           VehicleState(20.0, 8.0, 0.0, 20.0)))
     a, s = avo.command(blocked)
     assert a < -1.0  # both sides taken: it brakes
+
+
+def test_blocked_target_lane_drops_behind_the_vehicle_beside() -> None:
+    """Target lane 1 blocked by a vehicle beside and ahead: ORCA-Drive aims below its speed
+    (to merge behind it); beside and behind: it keeps V_target (to pass)."""
+    orca = OrcaDrive()
+    ahead = WorldState(VehicleState(0, 8, 0, 15), (VehicleState(2.0, 4.0, 0, 14.0),))
+    pref = orca.preferred_velocity(ahead)
+    assert pref[0] <= 14.0 - orca.config.merge_drop_mps + 1e-9
+    behind = WorldState(VehicleState(0, 8, 0, 15), (VehicleState(-3.0, 4.0, 0, 14.0),))
+    assert orca.preferred_velocity(behind)[0] > 19.0
+
+
+def test_target_lane_preferred_over_a_free_lane_until_reached() -> None:
+    """Before the target lane is reached, a free current lane does not beat a target lane
+    whose leader is 7 m/s slower (the margin is 8 m/s); afterwards it does."""
+    world = WorldState(VehicleState(0, 8, 0, 15), (VehicleState(25.0, 4.0, 0, 13.0),))
+    orca = OrcaDrive()
+    assert orca.preferred_lane(world) == 1
+    orca._reached_target = True
+    assert orca.preferred_lane(world) == 2

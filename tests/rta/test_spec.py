@@ -98,3 +98,35 @@ def test_check_uses_the_assumption_model_of_the_leader() -> None:
     assert spec.check(fp, WorldSet.around(w), Assumptions(accel_min_mps2=0.0, accel_max_mps2=0.0)).ok
     v = spec.check(fp, WorldSet.around(w), Assumptions())
     assert not v.ok and v.violation.kind == "clearance" and v.violation.step > 0
+
+
+def _cut_in_then_brake(follower_x: float, follower_speed: float) -> tuple[object, WorldSet]:
+    """The ego at 15 m/s in lane 0 steers into lane 1 for one period, then brakes at 5 m/s^2
+    (its declared bound) for three, with a follower in lane 1."""
+    from reach import Interval as Iv
+
+    w = WorldState(VehicleState(0, 0, 0, 15), (VehicleState(follower_x, 4.0, 0, follower_speed),))
+    inputs = [Iv([0.0, 0.12], [0.0, 0.12]), Iv([-5.0, -0.12], [-5.0, -0.12]), Iv([-5.0, 0.0], [-5.0, 0.0]),
+              Iv([-5.0, 0.0], [-5.0, 0.0])]
+    S0 = Interval([0, 0, 0, 15], [0, 0, 0, 15])
+    fp = reach_bicycle(S0, inputs, 4, params=BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0))
+    return fp, WorldSet.around(w)
+
+
+def test_cut_in_is_judged_at_the_entry_then_the_follower_is_responsible() -> None:
+    """R3 (RSS): with the follower's safe distance at the entry, braking afterwards within the
+    declared bound is allowed; the same manoeuvre in front of a closer follower is a cut-in,
+    reported at the entry sub-step."""
+    spec = SafetySpec()
+    fp, ws = _cut_in_then_brake(-20.0, 15.0)  # the per-sub-step rule rejected this (braking at 1.1 s)
+    v = spec.check(fp, ws, Assumptions())
+    assert v.ok, v.describe()
+    fp, ws = _cut_in_then_brake(-14.0, 15.0)
+    v = spec.check(fp, ws, Assumptions())
+    assert not v.ok and v.violation.kind == "cut-in"
+    # the entry: the first sub-step whose occupancy reaches lane 1 (y >= 2 m minus the width)
+    from reach import ego_occupancy_hulls
+
+    lo, hi = ego_occupancy_hulls(fp.step_sets)
+    lanes1 = [j for j in range(len(fp.step_sets)) if hi[j, 1] > 2.0]
+    assert v.violation.step == lanes1[0]
