@@ -13,14 +13,19 @@ Every prediction period (Δt = 0.5 s), from the *full* world state (rear vehicle
    nearest the current relative velocity, permitting the side away from it (lines 7-8);
 4. the ego's reachable velocity set ``V_A`` under the bicycle constraints (speed change
    ``±5 Δt`` within the speed range, heading change bounded by the steering limit and by a
-   heading bound) as half-planes, and the road edges as half-planes (line 10);
+   heading bound) as half-planes, and the road edges as half-planes (line 10); plus the RSS
+   stopping line ``v_x <= v_safe`` of every leader in the ego's lane and in the lane it is
+   merging into (braking at the actuator bound after one period stops behind that leader
+   braking at the assumptions' bound);
 5. the velocity nearest the preferred one (V_target along the road, toward the preferred
    lane's centre; below the speed of a vehicle that blocks the target lane beside the ego, to
    merge behind it) under all those hard constraints: the incremental 2-D LP of :mod:`lp2d` (lines
    11-12, 20);
 6. if infeasible, the weighted sampling fallback over ``V_A`` (lines 13-18): the score of a
    sample is ``W_orca * sum_i min(d_i, 1 m/s) - W_current * |v - v_current|``, ``d_i`` the
-   signed distance to ORCA line ``i`` (positive on the permitted side); the best is kept;
+   signed distance to ORCA line ``i`` (positive on the permitted side); the best is kept, the
+   road edges and the RSS stopping lines staying hard (the least-violating sample if none
+   satisfies them);
 7. a tracking law from the chosen velocity to (acceleration, steering).
 
 ``command_set(world_set)`` is a *structural* bound, sound for any outcome of steps 1-6: the
@@ -89,6 +94,7 @@ class OrcaDecision:
     other_lines: list[lp2d.Line]
     feasible: bool
     used_fallback: bool
+    stop_lines: list[lp2d.Line] = field(default_factory=list)
 
 
 def _box_obstacle_polygon(p: np.ndarray, hx: float, hy: float, w: np.ndarray, tau: float, s_max: float) -> np.ndarray:
@@ -332,9 +338,23 @@ class OrcaDrive:
                     point, normal = face
             # permitted: normal . (v_A - (v_B + point)) >= 0
             lines.append(lp2d.Line(vb + point, np.array([normal[1], -normal[0]])))
-            if p[0] > 0 and abs(p[1]) < 0.5 * (c.width_m + o.width_m) + 1.0:
-                lines.append(self._stopping_line(ego, o))
         return lines
+
+    def stopping_lines(self, world: WorldState, lanes: set[int] | None = None) -> list[lp2d.Line]:
+        """The RSS stopping line of every leader in the ego's lane band, and of every leader in
+        ``lanes`` (the lane the ego is merging into): hard constraints, in the LP and in the
+        fallback alike."""
+        c = self.config
+        ego = world.ego
+        out = []
+        for o in world.others:
+            dx = o.x_m - ego.x_m
+            if dx <= 0 or dx > c.range_m:
+                continue
+            in_band = abs(o.y_m - ego.y_m) < 0.5 * (c.width_m + o.width_m) + 1.0
+            if in_band or (lanes and self._lane_of(o.y_m) in lanes and abs(o.y_m - self._lane_of(o.y_m) * c.lane_width_m) < c.lane_width_m / 2):
+                out.append(self._stopping_line(ego, o))
+        return out
 
     def _stopping_line(self, ego: VehicleState, o: VehicleState) -> lp2d.Line:
         """RSS: the largest forward speed from which braking at ``-accel_min`` (after one
@@ -369,16 +389,17 @@ class OrcaDrive:
         lines.append(lp2d.Line.from_halfplane([0.0, -1.0], (ego.y_m - y_lo) / c.period_s))
         return lines, max(v_hi, 1e-3)
 
-    def _fallback(self, world: WorldState, orca: list[lp2d.Line], own: list[lp2d.Line]) -> np.ndarray:
+    def _fallback(self, world: WorldState, orca: list[lp2d.Line], own: list[lp2d.Line],
+                  stops: list[lp2d.Line] | None = None) -> np.ndarray:
         """Alg. 1 lines 13-18: sample ``V_A`` (speed x heading grid); score
         ``W_orca * sum_i min(d_i, 1) - W_current * |v - v_current|`` over the ORCA lines, the
-        road lines kept hard (a sample that leaves the road is taken only if all do, the
-        least-violating first)."""
+        road lines and the stopping lines kept hard (a sample that violates one is taken only
+        if all do, the least-violating first)."""
         c = self.config
         ego = world.ego
         v_lo, v_hi = self._speed_range(ego.speed_mps)
         h_lo, h_hi = self._heading_range(ego.heading_rad, ego.speed_mps)
-        road = own[-2:]
+        road = own[-2:] + list(stops or [])
         sp = np.linspace(v_lo, v_hi, c.fallback_samples)
         hs = np.linspace(h_lo, h_hi, c.fallback_samples)
         V = (sp[:, None, None] * np.stack([np.cos(hs), np.sin(hs)], axis=-1)[None, :, :]).reshape(-1, 2)
@@ -431,13 +452,14 @@ class OrcaDrive:
         orca = self.orca_lines(world)
         own, radius = self._own_lines(world)
         pref = self.preferred_velocity(world)
-        res = lp2d.solve(own + orca, radius, pref)
+        stops = self.stopping_lines(world, {self.preferred_lane(world)})
+        res = lp2d.solve(own + orca + stops, radius, pref)
         if res.feasible:
             v, fb = res.velocity, False
         else:
-            v, fb = self._fallback(world, orca, own), True
+            v, fb = self._fallback(world, orca, own, stops), True
         cmd = self.track(world, v)
-        return OrcaDecision(cmd, v, pref, orca, own, res.feasible, fb)
+        return OrcaDecision(cmd, v, pref, orca, own, res.feasible, fb, stops)
 
     def command(self, world: WorldState) -> tuple[float, float]:
         """(accel_mps2, steering_rad) for one world state."""
