@@ -52,8 +52,9 @@ TRAINING_ENV = {"start_speed_prob": 0.3, "start_speed_range_mps": (10.0, 20.0)}
 
 #: Fine-tuning from another checkpoint (``init_from``): the critic alone is trained first (its
 #: targets changed with the reward; training the shared features on a mis-fitted critic
-#: destroyed a trained policy within 20k steps), then everything at a lower learning rate.
-FINE_TUNE = {"critic_warmup_steps": 16_384, "learning_rate": 1e-4}
+#: destroyed a trained policy within 20k steps), then everything (at 1e-4 the speed did not
+#: move in 56k steps; 3e-4 after the warm-up). ``meta["learning_rates"]`` records each change.
+FINE_TUNE = {"critic_warmup_steps": 16_384, "learning_rate": 3e-4}
 
 PPO_KWARGS: dict[str, Any] = {
     "n_steps": 256,
@@ -236,6 +237,10 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
                             "curve": [], "wall_s": 0.0, "n_envs": n_envs, "training_env": TRAINING_ENV}
     if prior is not None:
         meta = prior
+        lr_now = FINE_TUNE["learning_rate"] if fine_tune else PPO_KWARGS["learning_rate"]
+        hist = meta.setdefault("learning_rates", [])
+        if not hist or hist[-1]["learning_rate"] != lr_now:
+            hist.append({"from_timesteps": int(meta["timesteps"]), "learning_rate": lr_now})
         model.policy.load_state_dict(torch.load(out_dir / "policy.pt", weights_only=True))
         model.policy.optimizer.load_state_dict(torch.load(out_dir / "optimizer.pt", weights_only=True))
         model.num_timesteps = int(meta["timesteps"])
