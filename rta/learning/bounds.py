@@ -564,9 +564,9 @@ def _observation_forms(ws: WorldSet, target_lane: int) -> tuple[np.ndarray, np.n
     n = syms.n
     C = np.array(rows_c)
     G = np.zeros((len(rows_c), N_FEATURES, n))
-    for r, gs in enumerate(rows_g):
+    for row, gs in enumerate(rows_g):
         for f, g in enumerate(gs):
-            G[r, f, : len(g)] = g
+            G[row, f, : len(g)] = g
     # float32 rounding of the observation itself: a relative margin on every feature
     pad = 1e-6 * (1.0 + np.abs(C) + np.abs(G).sum(axis=2))
     start, _ = syms.fresh(pad.ravel())

@@ -6,22 +6,23 @@ Reward (Table II; where the paper is ambiguous, the choice is written here):
   within 0.1 rad);
 * ``r2 = -5`` on a collision (the episode then ends, as highway-env does);
 * ``lambda1 * |r3| / s`` with ``lambda1 = -0.2``, ``r3 = v - V_target`` (``V_target = 20``
-  m/s) and ``s = 5`` m/s (the difference V_target - V_other): ``-0.04`` per m/s below V_target
-  per step, so the step reward is positive above 15 m/s. Measured alternatives (``meta.json``
-  records the reward each checkpoint was trained with): ``s = 20`` (the first policy) made a
-  13 m/s cruise on a free road nearly as good as 20 m/s; a fine-tune with ``s = 10`` did not
-  move it in 100k steps; ``s = 1`` (Table II's term unnormalised) made every step below
-  19 m/s negative, and the policy learned to end its episodes by a collision (episodes of about
-  16 steps after 36k steps of fine-tuning).
+  m/s) and ``s = 20`` m/s by default (``--speed-scale``): the speed error, at most 0.2 per step.
+  The shipped policy was trained so. Measured alternatives, each a fine-tune of the shipped
+  policy (``docs/training.md``; ``meta.json`` records the reward of every checkpoint):
+  ``s = 10`` did not change its speed in 100k steps; ``s = 1`` (Table II's term unnormalised)
+  makes every step below 19 m/s negative, and the policy learned to end its episodes by a
+  collision (episodes of about 16 steps after 36k steps); ``s = 5`` did not change its speed in
+  106k steps (lr 1e-4, then 3e-4);
 * ``lambda2 * r4`` with ``lambda2 = 0.2`` and ``r4 = cos(heading)``;
 * ``r5 = -2`` for every step in which the footprint crosses an outer road border.
 
 Training environment: the Table II scenario with the simulation cost cut where that does not
 change what the policy learns — 12 other vehicles instead of 24, no collision checks between
 other vehicles (the ego's are kept), 100 policy steps per episode, the density drawn from
-{1, 1.5, 2} at each reset, and in 30 % of the episodes the ego's initial speed drawn uniformly
-from [10, 20] m/s instead of Table II's 20 m/s (so that the policy has seen the slow states the
-baseline controller leaves it in after an intervention). Evaluation uses the real scenario.
+{1, 1.5, 2} at each reset; optionally (``--start-speed-prob P``) in a share ``P`` of the
+episodes the ego's initial speed drawn uniformly from [10, 20] m/s instead of Table II's 20 m/s
+(so that the policy sees the slow states the baseline controller may leave it in). Evaluation
+uses the real scenario.
 
 Checkpoints are weights only: ``policy.pt`` (the policy's ``state_dict``), ``optimizer.pt``
 and ``meta.json`` (timesteps, seed, hyper-parameters, learning curve). Loading uses
@@ -45,10 +46,10 @@ from rta.world import WorldState
 __all__ = ["TableIIRewardWrapper", "make_training_env", "train_ppo", "PPO_KWARGS", "REWARD"]
 
 REWARD = {"r1_target_lane": 2.0, "r2_collision": -5.0, "lambda1_speed_error": -0.2, "lambda2_heading": 0.2,
-          "r5_border": -2.0, "v_target_mps": 20.0, "speed_error_scale_mps": 5.0}
+          "r5_border": -2.0, "v_target_mps": 20.0, "speed_error_scale_mps": 20.0}
 
 #: Training-environment randomisation (the evaluation scenario is never changed).
-TRAINING_ENV = {"start_speed_prob": 0.3, "start_speed_range_mps": (10.0, 20.0)}
+TRAINING_ENV = {"start_speed_prob": 0.0, "start_speed_range_mps": (10.0, 20.0)}
 
 #: Fine-tuning from another checkpoint (``init_from``): the critic alone is trained first (its
 #: targets changed with the reward; training the shared features on a mis-fitted critic
@@ -72,8 +73,12 @@ class TableIIRewardWrapper(gym.Wrapper):
     """The attention-PPO observation (:func:`observe`) and the Table II reward."""
 
     def __init__(self, env: gym.Env, densities: tuple[float, ...] | None = None, fast: bool = False,
-                 start_speed_prob: float = 0.0, start_speed_range_mps: tuple[float, float] = (5.0, 20.0)) -> None:
+                 start_speed_prob: float = 0.0, start_speed_range_mps: tuple[float, float] = (10.0, 20.0),
+                 reward: dict[str, float] | None = None) -> None:
         super().__init__(env)
+        self.reward = dict(REWARD if reward is None else reward)
+        if not self.reward.get("speed_error_scale_mps", 0.0) > 0.0:
+            raise ValueError(f"reward: expected speed_error_scale_mps > 0, got {self.reward.get('speed_error_scale_mps')!r}")
         if not 0.0 <= start_speed_prob <= 1.0:
             raise ValueError(f"start_speed_prob: expected a probability in [0, 1], got {start_speed_prob!r}")
         lo, hi = start_speed_range_mps
@@ -114,35 +119,40 @@ class TableIIRewardWrapper(gym.Wrapper):
         w = self._world()
         ego = w.ego
         target = self._base().config.get("target_lane", 1)
+        R = self.reward
         r = 0.0
         if not self._arrived and abs(ego.y_m - 4.0 * target) < 2.0 and abs(ego.heading_rad) < 0.1:
             self._arrived = True
-            r += REWARD["r1_target_lane"]
+            r += R["r1_target_lane"]
         if ego.crashed:
-            r += REWARD["r2_collision"]
-        r += REWARD["lambda1_speed_error"] * abs(ego.speed_mps - REWARD["v_target_mps"]) / REWARD["speed_error_scale_mps"]
-        r += REWARD["lambda2_heading"] * math.cos(ego.heading_rad)
+            r += R["r2_collision"]
+        r += R["lambda1_speed_error"] * abs(ego.speed_mps - R["v_target_mps"]) / R["speed_error_scale_mps"]
+        r += R["lambda2_heading"] * math.cos(ego.heading_rad)
         ys = ego.corners()[:, 1]
         lanes = self._base().config["lanes_count"]
         if ys.min() < -2.0 or ys.max() > 4.0 * lanes - 2.0:
-            r += REWARD["r5_border"]
+            r += R["r5_border"]
         info = dict(info)
         info["reached_target_lane"] = self._arrived
         return observe(w, target), float(r), bool(terminated), bool(truncated), info
 
 
-def make_training_env(seed: int = 0) -> gym.Env:
+def make_training_env(seed: int = 0, reward: dict[str, float] | None = None,
+                       training_env: dict[str, Any] | None = None) -> gym.Env:
     from rta.highway import make_env
 
     env = make_env(1.5, seed=seed, vehicles_count=12, duration=50)
-    return TableIIRewardWrapper(env, densities=(1.0, 1.5, 2.0), fast=True, **TRAINING_ENV)  # type: ignore[arg-type]
+    te = dict(TRAINING_ENV if training_env is None else training_env)
+    return TableIIRewardWrapper(env, densities=(1.0, 1.5, 2.0), fast=True, reward=reward,
+                                start_speed_prob=float(te["start_speed_prob"]),
+                                start_speed_range_mps=tuple(te["start_speed_range_mps"]))
 
 
-def _env_fn(seed: int) -> Any:
+def _env_fn(seed: int, reward: dict[str, float] | None = None, training_env: dict[str, Any] | None = None) -> Any:
     def f() -> gym.Env:
         from stable_baselines3.common.monitor import Monitor
 
-        env = Monitor(make_training_env(seed))
+        env = Monitor(make_training_env(seed, reward, training_env))
         env.reset(seed=seed)
         return env
 
@@ -218,23 +228,38 @@ def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int,
 
 
 def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = False, n_envs: int = 2,
-              checkpoint_every: int = 10_000, progress: bool = True, init_from: str | Path | None = None) -> dict[str, Any]:
+              checkpoint_every: int = 10_000, progress: bool = True, init_from: str | Path | None = None,
+              speed_scale_mps: float | None = None, start_speed_prob: float | None = None) -> dict[str, Any]:
     """Train (or resume) the attention PPO; checkpoints every ``checkpoint_every`` steps.
 
     ``init_from``: a checkpoint folder whose policy weights (not its optimizer state) start a
     new run — fine-tuning under this module's reward; its timesteps are not counted in ``out``.
+    ``speed_scale_mps`` and ``start_speed_prob`` override the reward's ``s`` and the share of
+    episodes with a random initial speed (both recorded in ``meta.json``; a resumed run keeps
+    its recorded values).
     """
     import torch
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     out_dir = Path(out)
-    venv = SubprocVecEnv([_env_fn(seed + i) for i in range(n_envs)]) if n_envs > 1 else DummyVecEnv([_env_fn(seed)])
     resuming = resume and (out_dir / "meta.json").exists()
     prior = json.loads((out_dir / "meta.json").read_text()) if resuming else None
+    reward = dict(REWARD)
+    training_env = dict(TRAINING_ENV)
+    if prior is not None:
+        reward.update({"speed_error_scale_mps": 20.0, **prior.get("reward", {})})
+        training_env.update({"start_speed_prob": 0.0, **prior.get("training_env", {})})
+    else:
+        if speed_scale_mps is not None:
+            reward["speed_error_scale_mps"] = float(speed_scale_mps)
+        if start_speed_prob is not None:
+            training_env["start_speed_prob"] = float(start_speed_prob)
+    venv = (SubprocVecEnv([_env_fn(seed + i, reward, training_env) for i in range(n_envs)]) if n_envs > 1
+            else DummyVecEnv([_env_fn(seed, reward, training_env)]))
     fine_tune = init_from is not None or bool(prior and prior.get("init_from"))
     model = build_model(venv, seed, learning_rate=FINE_TUNE["learning_rate"] if fine_tune else None)
-    meta: dict[str, Any] = {"seed": seed, "timesteps": 0, "ppo": PPO_KWARGS, "reward": REWARD, "obs_shape": list(OBS_SHAPE),
-                            "curve": [], "wall_s": 0.0, "n_envs": n_envs, "training_env": TRAINING_ENV}
+    meta: dict[str, Any] = {"seed": seed, "timesteps": 0, "ppo": PPO_KWARGS, "reward": reward, "obs_shape": list(OBS_SHAPE),
+                            "curve": [], "wall_s": 0.0, "n_envs": n_envs, "training_env": training_env}
     if prior is not None:
         meta = prior
         lr_now = FINE_TUNE["learning_rate"] if fine_tune else PPO_KWARGS["learning_rate"]
