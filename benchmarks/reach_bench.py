@@ -9,6 +9,10 @@ and two measures:
   median and maximum;
 * (x, y) area ratio: area of the set's (x, y) projection / area of the samples' convex hull.
 
+With input splitting the merged zonotope is reported, and beside it (``union_of_pieces``) the
+union of the split runs' sets (``Flowpipe.piece_sets``), a sound non-convex enclosure: its
+area may fall below the samples' convex hull.
+
 The baseline is a plain interval (box) propagation of the same Euler map, in the same run.
 Time is the median of repeated runs. Prints JSON (and writes it with ``--json PATH``).
 
@@ -103,6 +107,26 @@ def box_propagation(init: Interval, u: Interval, periods: int, substeps: int, dt
     return Interval(lo, hi)
 
 
+def union_measures(pieces: list[Any], S: np.ndarray, rng: np.random.Generator) -> dict[str, float]:
+    """The same measures for the union of the split runs' sets (``Flowpipe.piece_sets``): the
+    support of a union is the largest support; its (x, y) area is the area of the union of
+    the projections. The union is not convex, so its area may be below the samples' hull."""
+    from shapely.ops import unary_union
+
+    ext = S.max(axis=0) - S.min(axis=0)
+    ext = np.where(ext > 0, ext, 1.0)
+    D = rng.normal(size=(N_DIRS, 4))
+    D /= np.linalg.norm(D, axis=1, keepdims=True)
+    W = D / ext
+    set_w = np.max([Z.support_many(W) for Z in pieces], axis=0) + np.max([Z.support_many(-W) for Z in pieces], axis=0)
+    proj = S @ W.T
+    ratio = set_w / (proj.max(axis=0) - proj.min(axis=0))
+    hull = ConvexHull(S[:, :2])
+    area = unary_union([Z.to_polygon((0, 1)) for Z in pieces]).area
+    return {"directional_ratio_median": float(np.median(ratio)), "directional_ratio_max": float(np.max(ratio)),
+            "area_ratio": float(area / hull.volume)}
+
+
 def measures(Z: Any, S: np.ndarray, rng: np.random.Generator) -> dict[str, float]:
     ext = S.max(axis=0) - S.min(axis=0)
     ext = np.where(ext > 0, ext, 1.0)
@@ -131,6 +155,9 @@ CASES: dict[str, dict[str, Any]] = {
            "targets": {"directional_ratio_max": 2.0, "area_ratio": 1.5}},
     "C": {"u": ([0.0, 0.0], [5.0, math.pi / 6]), "periods": 1, "splits": (2, 20),
           "targets": {"directional_ratio_max": 2.0, "area_ratio": 1.3}},
+    # B with the steering split in 3 per period (81 runs): the merged zonotope and the union
+    "B-split": {"u": ([0.0, 0.0], [2.0, 0.05]), "periods": 4, "splits": (1, 3),
+                "targets": {"directional_ratio_max": 1.5, "area_ratio": 1.25}},
 }
 
 
@@ -160,6 +187,14 @@ def run_case(name: str, spec: dict[str, Any], repeats: int) -> dict[str, Any]:
     ours = measures(fp.final_set, S, rng)
     rng = np.random.default_rng(1)
     base = measures(box, S, rng)
+    union = None
+    if fp.piece_sets is not None:
+        union = union_measures(fp.piece_sets[-1], S, np.random.default_rng(1))
+        inside = np.zeros(len(S), dtype=bool)
+        for Z in fp.piece_sets[-1]:
+            inside |= Z.contains_points(S)
+        union["escapes"] = int((~inside).sum())
+        union["targets_met"] = {k: union[k] <= v for k, v in spec["targets"].items() if k in union}
     ours["time_ms"] = 1e3 * float(np.median(times))
     base["time_ms"] = 1e3 * float(np.median(btimes))
     targets = spec["targets"]
@@ -177,6 +212,7 @@ def run_case(name: str, spec: dict[str, Any], repeats: int) -> dict[str, Any]:
         "box_escapes_final_set": box_escapes,
         "zonotope": ours,
         "box_baseline": base,
+        "union_of_pieces": union,
         "targets": targets,
         "targets_met": met,
         "beats_box": {
@@ -190,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None, help="also write the JSON here")
     ap.add_argument("--repeats", type=int, default=30)
-    ap.add_argument("--cases", default="A,B,B8,C")
+    ap.add_argument("--cases", default="A,B,B8,C,B-split")
     args = ap.parse_args(argv)
     results = [run_case(c, CASES[c], args.repeats) for c in args.cases.split(",")]
     out = {

@@ -102,6 +102,9 @@ class Flowpipe:
         times_s: the time of each step set, shape ``(periods * substeps + 1,)``.
         policy_period_s, substeps, integration, params: the problem it solves.
         pieces: how many input-split runs were merged into each set (1 without splitting).
+        piece_sets: with input splitting, the step sets of every run before the merge
+            (``piece_sets[j]`` the sets of sub-step ``j``, one per run): their union is a
+            (non-convex) enclosure at least as tight as the merged ``step_sets[j]``.
     """
 
     step_sets: list[Zonotope]
@@ -111,6 +114,7 @@ class Flowpipe:
     integration: str
     params: BicycleParams
     pieces: int = 1
+    piece_sets: list[list[Zonotope]] | None = field(default=None, repr=False, compare=False)
     _interval_builder: Callable[[], list[Zonotope]] | None = field(default=None, repr=False, compare=False)
     _interval_cache: list[list[Zonotope]] = field(default_factory=list, repr=False, compare=False)
 
@@ -869,4 +873,5 @@ def reach_bicycle(
         params=prm,
         _interval_builder=build,
         pieces=len(runs),
+        piece_sets=None if len(runs) == 1 else [[Zonotope._trusted(*s[j]) for s in all_steps] for j in range(len(times))],
     )

@@ -75,6 +75,29 @@ def test_split_inputs_full_actuator_box() -> None:
     assert esc["step"] == 0 and esc["interval"] == 0, esc
 
 
+def test_union_of_split_pieces_contains_highway_env_trajectories() -> None:
+    """``Flowpipe.piece_sets``: every trajectory (inputs anywhere in the full box, switching
+    between pieces from period to period) lies in some piece at every sub-step."""
+    from .oracle import run_highway_env
+
+    init = Interval.from_center_radius([0, 0, 0, 20.0], [0.5, 0.2, 0.02, 0.5])
+    u = Interval([-2.0, -0.05], [2.0, 0.05])
+    fp = reach_bicycle(init, u, 2, params=PARAMS, input_splits=(1, 3))
+    assert fp.pieces == 9 and fp.piece_sets is not None and len(fp.piece_sets) == len(fp.step_sets)
+    X0, U = sample_cases(init, u, 2, N_TRAJ)
+    traj = run_highway_env(X0, U, fp.substeps, fp.dt_s, fp.params)
+    for j in range(traj.shape[1]):
+        inside = np.zeros(traj.shape[0], dtype=bool)
+        for Z in fp.piece_sets[j]:
+            inside |= Z.contains_points(traj[:, j], tol=1e-9)
+        assert inside.all(), (j, int((~inside).sum()))
+    # the union is tighter than the merged set: every piece lies in the merged set's hull
+    h = fp.final_set.interval_hull()
+    for Z in fp.piece_sets[-1]:
+        zh = Z.interval_hull()
+        assert np.all(zh.lower >= h.lower - 1e-9) and np.all(zh.upper <= h.upper + 1e-9)
+
+
 def test_closed_loop_correlated_input() -> None:
     """A state-feedback input set sharing generators with the state set (steering toward y=0)."""
     init = Interval.from_center_radius([0, 1.0, 0, 20.0], [0.5, 0.5, 0.02, 0.5])
