@@ -229,23 +229,37 @@ class OrcaDrive:
         return -1.0 if blocker is not None else speed
 
     def _lane_outlook(self, world: WorldState, lane: int) -> tuple[float, VehicleState | None]:
-        """(expected speed ahead in ``lane``, the vehicle beside the ego there or None)."""
+        """(expected speed ahead in ``lane``, the vehicle that keeps the ego out of it now or
+        None). For a lane other than the ego's, that is a vehicle beside the ego, a leader
+        closer than the RSS following gap at the ego's speed, or a follower closer than its
+        RSS gap behind the ego (the ego may enter only where both gaps hold)."""
         c = self.config
         ego = world.ego
         yc = lane * c.lane_width_m
         best = c.v_target_mps
         blocker = None
+        other_lane = lane != self._lane_of(ego.y_m)
+        b_ego = -c.actuators.accel_min_mps2
+        b_other = -c.assumptions.accel_min_mps2
+        rho = c.period_s
         for o in world.others:
             if abs(o.y_m - yc) > c.lane_width_m / 2:
                 continue
             dx = o.x_m - ego.x_m
+            gap = abs(dx) - 0.5 * (c.length_m + o.length_m)
+            if other_lane:
+                if abs(dx) < c.length_m + 3.0:
+                    blocker = o
+                    continue
+                if dx >= 0:
+                    need = ego.speed_mps * rho + ego.speed_mps**2 / (2 * b_ego) - o.speed_mps**2 / (2 * b_other)
+                else:
+                    need = o.speed_mps * rho + o.speed_mps**2 / (2 * b_ego) - ego.speed_mps**2 / (2 * b_ego)
+                if gap < max(need, 0.0) + c.clearance_m and (blocker is None or abs(dx) < abs(blocker.x_m - ego.x_m)):
+                    blocker = o
             if dx < -c.length_m - 3.0:
                 continue
-            if abs(dx) < c.length_m + 3.0 and lane != self._lane_of(ego.y_m):
-                blocker = o
-                continue
             if dx >= 0:
-                gap = dx - 0.5 * (c.length_m + o.length_m)
                 slack = max(0.0, gap - o.speed_mps * 1.0 - 5.0)
                 best = min(best, o.speed_mps + slack / 4.0)
         return best, blocker
@@ -394,12 +408,13 @@ class OrcaDrive:
         """Alg. 1 lines 13-18: sample ``V_A`` (speed x heading grid); score
         ``W_orca * sum_i min(d_i, 1) - W_current * |v - v_current|`` over the ORCA lines, the
         road lines and the stopping lines kept hard (a sample that violates one is taken only
-        if all do, the least-violating first)."""
+        if all do, the least-violating first; a stopping line bounds the speed, so that no
+        sample meets it by turning)."""
         c = self.config
         ego = world.ego
         v_lo, v_hi = self._speed_range(ego.speed_mps)
         h_lo, h_hi = self._heading_range(ego.heading_rad, ego.speed_mps)
-        road = own[-2:] + list(stops or [])
+        road = own[-2:]
         sp = np.linspace(v_lo, v_hi, c.fallback_samples)
         hs = np.linspace(h_lo, h_hi, c.fallback_samples)
         V = (sp[:, None, None] * np.stack([np.cos(hs), np.sin(hs)], axis=-1)[None, :, :]).reshape(-1, 2)
@@ -413,6 +428,11 @@ class OrcaDrive:
         d_orca = dist(orca)
         d_road = dist(road)
         road_violation = np.maximum(-d_road, 0.0).sum(axis=1)
+        if stops:
+            # a stopping line v_x <= v_safe, hard, on the *speed*: a sample may not satisfy it
+            # by turning (lowering v_x by heading sideways), only by slowing down
+            v_safe = np.array([-ln.violation(np.zeros(2)) for ln in stops])
+            road_violation = road_violation + np.maximum(np.hypot(V[:, 0], V[:, 1])[:, None] - v_safe[None, :], 0.0).sum(axis=1)
         vc = ego.velocity
         score = c.w_orca * np.minimum(d_orca, 1.0).sum(axis=1) - c.w_current * np.hypot(*(V - vc).T)
         score = score - 1e6 * road_violation

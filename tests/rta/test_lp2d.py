@@ -122,7 +122,8 @@ def test_fallback_is_the_argmax_of_the_papers_score() -> None:
     for sp in np.linspace(v_lo, v_hi, c.fallback_samples):
         for h in np.linspace(h_lo, h_hi, c.fallback_samples):
             v = sp * np.array([math.cos(h), math.sin(h)])
-            road_bad = sum(max(ln.violation(v), 0.0) for ln in own[-2:] + dec.stop_lines)
+            road_bad = sum(max(ln.violation(v), 0.0) for ln in own[-2:])
+            road_bad += sum(max(float(np.hypot(*v)) + ln.violation(np.zeros(2)), 0.0) for ln in dec.stop_lines)
             score = c.w_orca * sum(min(-ln.violation(v), 1.0) for ln in dec.orca_lines) - c.w_current * float(np.hypot(*(v - ego.velocity))) - 1e6 * road_bad
             if score > best_score + 1e-12:
                 best, best_score = v, score
