@@ -108,3 +108,12 @@ def test_target_lane_preferred_over_a_free_lane_until_reached() -> None:
     assert orca.preferred_lane(world) == 1
     orca._reached_target = True
     assert orca.preferred_lane(world) == 2
+
+
+def test_vehicles_behind_get_orca_half_planes() -> None:
+    """ORCA-Drive reads the full world state: a faster vehicle closing from behind in the ego's
+    lane gets its velocity-obstacle half-plane, and the half-plane excludes standing still."""
+    w = WorldState(VehicleState(0, 4, 0, 10.0), (VehicleState(-9.0, 4.0, 0, 20.0),))
+    lines = OrcaDrive().orca_lines(w)
+    assert len(lines) == 1
+    assert lines[0].violation(np.array([0.0, 0.0])) > 0  # braking to a stop is not permitted by it
