@@ -221,19 +221,20 @@ def _write_md(out: Path, report: dict[str, Any]) -> None:
     lines = [f"# Table I — {meta['episodes']} episodes per row and density, scenario {meta['scenario']}, "
              f"Simplex horizon k = {meta['horizon_periods']}", "",
              "Each cell: ours (the paper's). Distances centre-to-centre as the paper; the footprint gap, the "
-             "ego-caused share of collisions, the BC active ratio, switches and decision times beside.", ""]
+             "ego-caused share of collisions, the mean speed of the other vehicles (the traffic's pace; — where the row "
+             "was run before it was recorded), the BC active ratio, switches and decision times beside.", ""]
     for d in meta["densities"]:
         lines += [f"## Density = {d:g} (vehicle/lane)", "",
                   "| | Target Lane Rate | Collision Rate [ego-caused] | Avg_Speed (m/s) | Min_Dis (m) | Avg_Min_Dis (m) "
-                  "| Min gap (m) | BC active | Switches/ep | Decision ms median / p99 | Episodes (failed) |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "| Min gap (m) | Traffic speed (m/s) | BC active | Switches/ep | Decision ms median / p99 | Episodes (failed) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for row in report["rows"]:
             if row["density"] != d:
                 continue
             m, p = row["metrics"], row["paper"]
             if row["not_built"]:
                 paper = " / ".join(_fmt(p[i], pct) for i, (_, pct) in enumerate(_COLS)) if p else ""
-                lines.append(f"| **{row['row']}** | not built ({paper} in the paper) | | | | | | | | | |")
+                lines.append(f"| **{row['row']}** | not built ({paper} in the paper) | | | | | | | | | | |")
                 continue
             cells = []
             for i, (k, pct) in enumerate(_COLS):
@@ -243,14 +244,15 @@ def _write_md(out: Path, report: dict[str, Any]) -> None:
                 cells.append(f"{ours} ({_fmt(p[i], pct)})" if p else ours)
             dec = f"{_fmt(m.get('decision_ms_median'))} / {_fmt(m.get('decision_ms_p99'))}"
             lines.append(f"| **{row['row']}** | " + " | ".join(cells) + f" | {_fmt(m.get('min_gap_m'))} | "
-                         f"{_fmt(m.get('bc_active_ratio'), True)} | {_fmt(m.get('switches_per_episode'))} | {dec} | "
+                         f"{_fmt(m.get('traffic_speed_mps'))} | {_fmt(m.get('bc_active_ratio'), True)} | {_fmt(m.get('switches_per_episode'))} | {dec} | "
                          f"{m.get('episodes', 0)} ({m.get('failed_episodes', 0)}) |")
         lines.append("")
     (out / "table1.md").write_text("\n".join(lines) + "\n")
 
 
 def _write_csv(out: Path, report: dict[str, Any]) -> None:
-    keys = ["target_lane_rate", "collision_rate", "ego_caused_collision_rate", "avg_speed_mps", "min_distance_m",
+    keys = ["target_lane_rate", "collision_rate", "ego_caused_collision_rate", "avg_speed_mps", "traffic_speed_mps",
+            "min_distance_m",
             "avg_min_distance_m", "min_gap_m", "avg_min_gap_m", "bc_active_ratio", "switches_per_episode",
             "decision_ms_median", "decision_ms_p99", "episodes", "failed_episodes"]
     with (out / "table1.csv").open("w", newline="") as f:

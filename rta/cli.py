@@ -141,7 +141,8 @@ def _train(args: argparse.Namespace) -> int:
 
     meta = train_ppo(args.timesteps, args.seed, args.out, resume=args.resume, n_envs=args.envs,
                      checkpoint_every=args.checkpoint_every, init_from=args.init_from,
-                     speed_scale_mps=args.speed_scale, start_speed_prob=args.start_speed_prob)
+                     speed_scale_mps=args.speed_scale, start_speed_prob=args.start_speed_prob,
+                     alive_bonus=args.alive_bonus)
     last = meta["curve"][-1] if meta["curve"] else {}
     print(json.dumps({"timesteps": meta["timesteps"], "wall_s": meta["wall_s"], "last": last}, indent=2))
     return 0
@@ -351,6 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--checkpoint-every", type=int, default=10_000)
     tr.add_argument("--init-from", default=None, help="ppo: start from this checkpoint's policy weights (fine-tuning)")
     tr.add_argument("--speed-scale", type=float, default=None, help="ppo: s of the speed term -0.2|v-20|/s (default 20)")
+    tr.add_argument("--alive-bonus", type=float, default=None,
+                    help="ppo: reward added to every step without a collision (default 0)")
     tr.add_argument("--start-speed-prob", type=float, default=None,
                     help="ppo: share of episodes whose ego starts at a random speed in [10, 20] m/s (default 0)")
     tr.set_defaults(func=_train)

@@ -12,7 +12,10 @@ Per episode (:class:`EpisodeRecord`), on the Table II scenario (``rta.make_env``
 * ``min_distance_m`` / ``avg_min_distance_m``: the centre-to-centre distance to the nearest
   other vehicle (as the paper), its minimum over the episode and its mean over the steps;
   ``min_gap_m`` / ``avg_min_gap_m``: the same for the footprint gap;
-* ``decision_ms``: the controller's time per decision (median and 99th percentile).
+* ``decision_ms``: the controller's time per decision (median and 99th percentile);
+* ``traffic_speed_mps``: the mean speed of the other vehicles on the road, averaged over the
+  steps — the pace of the traffic the ego drives in (IDM vehicles with a desired speed of
+  15 m/s, slowed by each other), context for ``avg_speed_mps``.
 
 Aggregates (:func:`aggregate`): rates over episodes, and the means over episodes of the
 per-episode figures (the paper averages its 50 runs). No episode is dropped: one that raised
@@ -49,6 +52,7 @@ class EpisodeRecord:
     reached_target_lane: bool = False
     target_lane_step: int | None = None
     avg_speed_mps: float = float("nan")
+    traffic_speed_mps: float = float("nan")
     min_distance_m: float = float("nan")
     avg_min_distance_m: float = float("nan")
     min_gap_m: float = float("nan")
@@ -124,7 +128,7 @@ def run_episode(
         cfg = env.unwrapped.config
         target = cfg.get("target_lane", 1)
         lane_w = 4.0
-        speeds, dists, gaps, dec_ms, env_ms = [], [], [], [], []
+        speeds, dists, gaps, dec_ms, env_ms, traffic = [], [], [], [], [], []
         world = WorldState.from_env(env)
         for k in range(max_steps):
             t0 = time.perf_counter()
@@ -142,6 +146,8 @@ def run_episode(
             new_world = WorldState.from_env(env)
             ego = new_world.ego
             speeds.append(ego.speed_mps)
+            if new_world.others:
+                traffic.append(float(np.mean([o.speed_mps for o in new_world.others])))
             d, g = _nearest(new_world)
             dists.append(d)
             gaps.append(g)
@@ -160,6 +166,7 @@ def run_episode(
             if terminated or truncated:
                 break
         rec.avg_speed_mps = float(np.mean(speeds)) if speeds else float("nan")
+        rec.traffic_speed_mps = float(np.mean(traffic)) if traffic else float("nan")
         fin = [x for x in dists if math.isfinite(x)]
         fing = [x for x in gaps if math.isfinite(x)]
         rec.min_distance_m = float(min(fin)) if fin else float("nan")
@@ -199,6 +206,7 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
         "collision_rate": sum(r.collided for r in ok) / n,
         "ego_caused_collision_rate": sum(r.collided and r.ego_caused for r in ok) / n,
         "avg_speed_mps": mean("avg_speed_mps"),
+        "traffic_speed_mps": mean("traffic_speed_mps"),
         "min_distance_m": mean("min_distance_m"),
         "avg_min_distance_m": mean("avg_min_distance_m"),
         "min_gap_m": mean("min_gap_m"),

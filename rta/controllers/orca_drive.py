@@ -15,8 +15,8 @@ Every prediction period (Δt = 0.5 s), from the *full* world state (rear vehicle
    ``±5 Δt`` within the speed range, heading change bounded by the steering limit and by a
    heading bound) as half-planes, and the road edges as half-planes (line 10); plus the RSS
    stopping line ``v_x <= v_safe`` of every leader in the ego's lane and in the lane it is
-   merging into (braking at the actuator bound after one period stops behind that leader
-   braking at the assumptions' bound);
+   merging into (braking at the actuator bound after this period stops behind that leader
+   braking at the assumptions' bound, with the distances of highway-env's Euler sub-steps);
 5. the velocity nearest the preferred one (V_target along the road, toward the preferred
    lane's centre; below the speed of a vehicle that blocks the target lane beside the ego, to
    merge behind it) under all those hard constraints: the incremental 2-D LP of :mod:`lp2d` (lines
@@ -57,6 +57,7 @@ class OrcaDriveConfig:
 
     tau_s: float = 2.0
     period_s: float = 0.5
+    substeps: int = 5  # simulation sub-steps per period (highway-env: 10 Hz / 2 Hz)
     speed_min_mps: float = 0.0
     speed_max_mps: float = 20.0
     v_target_mps: float = 20.0
@@ -371,15 +372,27 @@ class OrcaDrive:
         return out
 
     def _stopping_line(self, ego: VehicleState, o: VehicleState) -> lp2d.Line:
-        """RSS: the largest forward speed from which braking at ``-accel_min`` (after one
-        period) stops behind a leader braking at the assumptions' bound: ``v_x <= v_safe``."""
+        """RSS: the largest speed ``v_safe`` to reach at the end of this period from which
+        braking at ``-accel_min`` stops behind a leader braking at the assumptions' bound:
+        ``v_x <= v_safe``.
+
+        Distances are those of highway-env's explicit Euler step (sub-step ``h``, position
+        advanced before speed): over the period, from the current speed ``v0`` to ``v1``,
+        ``v0 (Δt + h)/2 + v1 (Δt - h)/2``; braking from ``v1`` to a stop, at most
+        ``v1²/(2b) + v1 h``. ``v_safe`` is the largest ``v1`` whose sum fits the room (the gap
+        less the clearance, plus the leader's stopping distance); 0 if none does. Charging only
+        ``v1 Δt`` for the period (as a first version did) let the ego ride the line while
+        braking and end up short of room: a crashed vehicle standing in its lane was hit.
+        """
         c = self.config
         b = -c.actuators.accel_min_mps2
         bl = -c.assumptions.accel_min_mps2
         gap = (o.x_m - o.length_m / 2) - (ego.x_m + ego.length_m / 2) - c.clearance_m
         room = gap + max(o.speed_mps, 0.0) ** 2 / (2 * bl)
-        rho = c.period_s
-        v_safe = -b * rho + math.sqrt(max((b * rho) ** 2 + 2 * b * max(room, 0.0), 0.0))
+        rho, h = c.period_s, c.period_s / c.substeps
+        rest = room - max(ego.speed_mps, 0.0) * (rho + h) / 2
+        c1 = (rho + h) / 2
+        v_safe = b * (-c1 + math.sqrt(c1 * c1 + 2 * rest / b)) if rest > 0 else 0.0
         return lp2d.Line.from_halfplane([1.0, 0.0], v_safe)
 
     def _own_lines(self, world: WorldState) -> tuple[list[lp2d.Line], float]:

@@ -46,7 +46,7 @@ from rta.world import WorldState
 __all__ = ["TableIIRewardWrapper", "make_training_env", "train_ppo", "PPO_KWARGS", "REWARD"]
 
 REWARD = {"r1_target_lane": 2.0, "r2_collision": -5.0, "lambda1_speed_error": -0.2, "lambda2_heading": 0.2,
-          "r5_border": -2.0, "v_target_mps": 20.0, "speed_error_scale_mps": 20.0}
+          "r5_border": -2.0, "v_target_mps": 20.0, "speed_error_scale_mps": 20.0, "alive_bonus": 0.0}
 
 #: Training-environment randomisation (the evaluation scenario is never changed).
 TRAINING_ENV = {"start_speed_prob": 0.0, "start_speed_range_mps": (10.0, 20.0)}
@@ -90,6 +90,7 @@ class TableIIRewardWrapper(gym.Wrapper):
         self.densities = densities
         self.fast = fast
         self._arrived = False
+        self._speeds: list[float] = []
         self._rng = np.random.default_rng()
 
     def _base(self) -> Any:
@@ -112,6 +113,7 @@ class TableIIRewardWrapper(gym.Wrapper):
         if self.start_speed_prob > 0.0 and self._rng.random() < self.start_speed_prob:
             self._base().vehicle.speed = float(self._rng.uniform(*self.start_speed_range_mps))
         self._arrived = False
+        self._speeds = []
         return observe(self._world(), self._base().config.get("target_lane", 1)), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -128,12 +130,18 @@ class TableIIRewardWrapper(gym.Wrapper):
             r += R["r2_collision"]
         r += R["lambda1_speed_error"] * abs(ego.speed_mps - R["v_target_mps"]) / R["speed_error_scale_mps"]
         r += R["lambda2_heading"] * math.cos(ego.heading_rad)
+        if not ego.crashed:
+            r += R.get("alive_bonus", 0.0)
         ys = ego.corners()[:, 1]
         lanes = self._base().config["lanes_count"]
         if ys.min() < -2.0 or ys.max() > 4.0 * lanes - 2.0:
             r += R["r5_border"]
         info = dict(info)
         info["reached_target_lane"] = self._arrived
+        self._speeds.append(float(ego.speed_mps))
+        if terminated or truncated:
+            info["episode_stats"] = {"mean_speed_mps": float(np.mean(self._speeds)), "crashed": bool(ego.crashed),
+                                     "reached_target_lane": self._arrived}
         return observe(w, target), float(r), bool(terminated), bool(truncated), info
 
 
@@ -200,6 +208,7 @@ def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int,
             self.bar = tqdm(total=remaining, desc=desc, unit="step", disable=not progress)
             self.last_ckpt = start_steps
             self.rewards: list[float] = []
+            self.stats: list[dict] = []
 
         def _on_step(self) -> bool:
             self.bar.update(self.training_env.num_envs)
@@ -207,6 +216,9 @@ def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int,
                 ep = info.get("episode")
                 if ep is not None:
                     self.rewards.append(float(ep["r"]))
+                st = info.get("episode_stats")
+                if st is not None:
+                    self.stats.append(st)
             if self.num_timesteps - self.last_ckpt >= checkpoint_every:
                 self._save()
             return True
@@ -214,8 +226,14 @@ def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int,
         def _save(self) -> None:
             self.last_ckpt = self.num_timesteps
             if self.rewards:
-                meta["curve"].append({"timesteps": int(self.num_timesteps), "mean_episode_reward": float(np.mean(self.rewards[-50:])),
-                                      "episodes": len(self.rewards)})
+                point = {"timesteps": int(self.num_timesteps), "mean_episode_reward": float(np.mean(self.rewards[-50:])),
+                         "episodes": len(self.rewards)}
+                if self.stats:
+                    last = self.stats[-50:]
+                    point["mean_speed_mps"] = float(np.mean([st["mean_speed_mps"] for st in last]))
+                    point["collision_share"] = float(np.mean([st["crashed"] for st in last]))
+                    point["target_lane_share"] = float(np.mean([st["reached_target_lane"] for st in last]))
+                meta["curve"].append(point)
             meta["timesteps"] = int(self.num_timesteps)
             meta["wall_s"] = wall0 + time.perf_counter() - t_start
             save()
@@ -229,13 +247,14 @@ def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int,
 
 def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = False, n_envs: int = 2,
               checkpoint_every: int = 10_000, progress: bool = True, init_from: str | Path | None = None,
-              speed_scale_mps: float | None = None, start_speed_prob: float | None = None) -> dict[str, Any]:
+              speed_scale_mps: float | None = None, start_speed_prob: float | None = None,
+              alive_bonus: float | None = None) -> dict[str, Any]:
     """Train (or resume) the attention PPO; checkpoints every ``checkpoint_every`` steps.
 
     ``init_from``: a checkpoint folder whose policy weights (not its optimizer state) start a
     new run — fine-tuning under this module's reward; its timesteps are not counted in ``out``.
-    ``speed_scale_mps`` and ``start_speed_prob`` override the reward's ``s`` and the share of
-    episodes with a random initial speed (both recorded in ``meta.json``; a resumed run keeps
+    ``speed_scale_mps``, ``alive_bonus`` and ``start_speed_prob`` override the reward's ``s``,
+    its per-step survival bonus and the share of episodes with a random initial speed (recorded in ``meta.json``; a resumed run keeps
     its recorded values).
     """
     import torch
@@ -247,11 +266,15 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
     reward = dict(REWARD)
     training_env = dict(TRAINING_ENV)
     if prior is not None:
-        reward.update({"speed_error_scale_mps": 20.0, **prior.get("reward", {})})
+        reward.update({"speed_error_scale_mps": 20.0, "alive_bonus": 0.0, **prior.get("reward", {})})
         training_env.update({"start_speed_prob": 0.0, **prior.get("training_env", {})})
     else:
         if speed_scale_mps is not None:
             reward["speed_error_scale_mps"] = float(speed_scale_mps)
+        if alive_bonus is not None:
+            if not (math.isfinite(alive_bonus) and alive_bonus >= 0.0):
+                raise ValueError(f"alive_bonus: expected a finite value >= 0, got {alive_bonus!r}")
+            reward["alive_bonus"] = float(alive_bonus)
         if start_speed_prob is not None:
             training_env["start_speed_prob"] = float(start_speed_prob)
     venv = (SubprocVecEnv([_env_fn(seed + i, reward, training_env) for i in range(n_envs)]) if n_envs > 1
