@@ -129,17 +129,15 @@ def test_stops_before_a_roadblock_in_highway_env(v0: float, spare_m: float, lane
     it (``v0²/2b + v0 h`` plus footprints and clearance): ORCA-Drive must stop without a
     collision (the RSS stopping lines, charged with the Euler distances of a whole period)."""
     from rta.highway import env_from_world
-    from rta.controllers.base import ActuatorLimits as AL
 
     b, h = 5.0, 0.1
     gap = v0 * v0 / (2 * b) + v0 * h + CTL.config.clearance_m + spare_m
     x_block = 5.0 + gap
     block = tuple(VehicleState(x_block, y, 0.0, 0.0, crashed=True) for y in (0.0, 4.0, 8.0))
     env = env_from_world(WorldState(VehicleState(0.0, lane_y, 0.0, v0), block))
-    lim = AL()
     for _ in range(40):
         w = WorldState.from_env(env)
-        env.step(lim.to_action(*CTL.command(w)))
+        env.step(LIM.to_action(*CTL.command(w)))
         assert not env.unwrapped.vehicle.crashed, f"hit the roadblock: v0={v0:.2f}, gap={gap:.2f}"
         if env.unwrapped.vehicle.speed < 0.05:
             break
