@@ -4,7 +4,10 @@ conditional on it (see docs/assumptions.md).
 Defaults come from highway-env's IDM/MOBIL vehicles: ``IDMVehicle.act`` clips the
 acceleration to ``±ACC_MAX = ±6 m/s²``; speeds stay in ``[0, 40]`` m/s (``Vehicle.MAX_SPEED``;
 no reversing); lane keeping by ``steering_control`` keeps the centre near the lane centre,
-and a lane change is visible in the heading.
+and a lane change is visible in the heading. ``steering_control`` clips the heading reference
+to the lane heading ``± pi/4`` and the heading moves toward that reference without overshoot,
+so ``|heading| <= pi/4`` on a straight road: the lane-change heading bound (a slow vehicle
+changing lanes reaches it; 0.5 rad, the bound before, was exceeded — 0.68 rad measured).
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ class Assumptions:
     speed_min_mps: float = 0.0
     speed_max_mps: float = 40.0
     heading_max_rad: float = 0.2
-    lane_change_heading_max_rad: float = 0.5
+    lane_change_heading_max_rad: float = math.pi / 4
     lane_tolerance_m: float = 0.6
     lane_change_heading_threshold_rad: float = 0.03
     position_error_m: float = 0.0

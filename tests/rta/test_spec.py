@@ -130,3 +130,27 @@ def test_cut_in_is_judged_at_the_entry_then_the_follower_is_responsible() -> Non
     lo, hi = ego_occupancy_hulls(fp.step_sets)
     lanes1 = [j for j in range(len(fp.step_sets)) if hi[j, 1] > 2.0]
     assert v.violation.step == lanes1[0]
+
+
+def test_lane_change_heading_bound_holds_for_highway_env_vehicles() -> None:
+    """The assumption against highway-env itself: IDM/MOBIL vehicles changing two lanes at
+    speeds from 1 to 20 m/s keep ``|heading| <= lane_change_heading_max_rad``; at 8 m/s and below
+    they reach pi/4, past 0.5 rad (the bound before), so a tighter default would be unsound."""
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    from rta.highway import make_env
+    from rta.spec import Assumptions
+
+    bound = Assumptions().lane_change_heading_max_rad
+    worst = 0.0
+    for v0 in (1.0, 2.0, 4.0, 8.0, 14.0, 20.0):
+        env = make_env(1.0, seed=0, vehicles_count=0, safe_initial_state=False)
+        road = env.unwrapped.road
+        v = IDMVehicle(road, road.network.get_lane(("0", "1", 2)).position(300.0, 0.0), 0.0, v0, target_speed=v0)
+        road.vehicles.append(v)
+        v.target_lane_index = ("0", "1", 0)
+        for _ in range(150):
+            v.act()
+            v.step(0.1)
+            worst = max(worst, abs(v.heading))
+    assert 0.5 < worst <= bound + 1e-9
