@@ -14,7 +14,10 @@ Reward (Table II; where the paper is ambiguous, the choice is written here):
   collision (episodes of about 16 steps after 36k steps); ``s = 5`` did not change its speed in
   106k steps (lr 1e-4, then 3e-4);
 * ``lambda2 * r4`` with ``lambda2 = 0.2`` and ``r4 = cos(heading)``;
-* ``r5 = -2`` for every step in which the footprint crosses an outer road border.
+* ``r5 = -2`` for every step in which the footprint crosses an outer road border;
+* ``alive_bonus`` (0 by default; ``--alive-bonus``) for every step without a collision. A
+  fine-tune with ``s = 4`` and a bonus of 0.5 (no step negative) made the policy hold 20 m/s on
+  a free road but not faster in traffic (106k steps; ``docs/training.md``).
 
 Training environment: the Table II scenario with the simulation cost cut where that does not
 change what the policy learns — 12 other vehicles instead of 24, no collision checks between
