@@ -71,6 +71,20 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "        w_c, w_G = _with_fresh(w0, 0.0 * (J @ s_G), w_rem, syms)",
         ["tests/rta/test_attention_ppo.py"],
     ),
+    (
+        "ORCA-Drive stopping line: this period's travel not charged",
+        "rta/controllers/orca_drive.py",
+        "        rest = room - max(ego.speed_mps, 0.0) * (rho + h) / 2\n",
+        "        rest = room\n",
+        ["tests/rta/test_orca_drive.py"],
+    ),
+    (
+        "lane-change heading bound 0.5 rad",
+        "rta/spec/assumptions.py",
+        "    lane_change_heading_max_rad: float = math.pi / 4\n",
+        "    lane_change_heading_max_rad: float = 0.5\n",
+        ["tests/rta/test_spec.py"],
+    ),
 ]
 
 
