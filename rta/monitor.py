@@ -248,8 +248,13 @@ class RuntimeMonitor:
         pe = max(ws.position_error_m, A.position_error_m)
         se = max(ws.speed_error_mps, A.speed_error_mps)
         out = []
+        # lanes the ego may overlap unseen before t_s (a superset of SafetySpec.blind_lanes
+        # over the horizon): every lane within one lane width of its footprint now
+        e = ws.ego_set.interval_hull()
+        half = 0.5 * math.hypot(ws.nominal.ego.length_m, ws.nominal.ego.width_m) + self.spec.lane_width_m
+        blind = frozenset(self.spec._lanes_covered(float(e.lower[1]) - half, float(e.upper[1]) + half))
         for o, box in zip(ws.nominal.others, ws.other_sets, strict=True):
-            band, changing = self.spec.y_band(o, A)
+            band, changing = self.spec.y_band(o, A, blind)
             b = A.bounds_for(band, changing, o.length_m, o.width_m)
             heading = float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
             lo, hi = other_vehicle_reach_bounds([o.x_m, o.y_m, heading, o.speed_mps], b, [t_s], position_error_m=pe, speed_error_mps=se)

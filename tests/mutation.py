@@ -85,6 +85,13 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "    lane_change_heading_max_rad: float = 0.5\n",
         ["tests/rta/test_spec.py"],
     ),
+    (
+        "blind lanes ignored",
+        "rta/spec/safety.py",
+        "            band, changing = self.y_band(o, A, blind if front0 > ego_rear0 else frozenset())",
+        "            band, changing = self.y_band(o, A, frozenset())",
+        ["tests/rta/test_spec.py"],
+    ),
 ]
 
 

@@ -37,6 +37,12 @@ class Assumptions:
             lanes, toward the side its heading points to; its band then spans both lanes.
         position_error_m, heading_error_rad, speed_error_mps: measurement error bounds on
             every vehicle's state (the world set's half-widths).
+        lane_visibility_margin_m: a lane-keeping vehicle takes the ego into account when it
+            decides to change into a lane only if the ego's centre is within half a lane
+            width plus this margin of that lane's centre (highway-env's MOBIL:
+            ``Road.neighbour_vehicles`` uses ``on_lane(..., margin=1)``). While the ego's
+            footprint overlaps a lane from farther away, every lane-keeping vehicle next to
+            that lane may change into it (``SafetySpec.y_band``'s ``blind_lanes``).
     """
 
     accel_min_mps2: float = -6.0
@@ -50,6 +56,7 @@ class Assumptions:
     position_error_m: float = 0.0
     heading_error_rad: float = 0.0
     speed_error_mps: float = 0.0
+    lane_visibility_margin_m: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -67,7 +74,8 @@ class Assumptions:
         for name in ("heading_max_rad", "lane_change_heading_max_rad"):
             if not 0 <= getattr(self, name) < math.pi / 2:
                 raise InvalidInputError(f"Assumptions: expected 0 <= {name} < pi/2, got {getattr(self, name)}")
-        for name in ("lane_tolerance_m", "position_error_m", "heading_error_rad", "speed_error_mps"):
+        for name in ("lane_tolerance_m", "position_error_m", "heading_error_rad", "speed_error_mps",
+                     "lane_visibility_margin_m"):
             if getattr(self, name) < 0:
                 raise InvalidInputError(f"Assumptions: expected {name} >= 0, got {getattr(self, name)}")
 

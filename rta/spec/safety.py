@@ -5,7 +5,9 @@ The ego is responsible (after responsibility-sensitive safety) for:
 * **R1 road**: its footprint stays on the road (between the outer lane edges);
 * **R2 ahead and beside**: it keeps ``clearance_m`` from the predicted occupancy of every
   vehicle whose front is not behind the ego's rear at the decision time (leaders and vehicles
-  beside it), predicted under :class:`~rta.spec.assumptions.Assumptions`;
+  beside it), predicted under :class:`~rta.spec.assumptions.Assumptions` — including, for a
+  lane-keeping vehicle next to a lane the ego may overlap unseen (:meth:`SafetySpec.blind_lanes`),
+  a change into that lane;
 * **R3 cut-in**: when it enters a lane it did not occupy at the decision time, it has at
   least the follower's safe distance from every vehicle behind it in that lane at the entry
   (``v_f rho_f + v_f^2 / (2 b_f) - v_e^2 / (2 b_e)``, RSS with the follower's reaction time
@@ -149,8 +151,15 @@ class SafetySpec:
             follower_brake_mps2=self.follower_brake_mps2, leader_brake_mps2=self.ego_brake_mps2,
         )
 
-    def y_band(self, other: VehicleState, assumptions: Assumptions) -> tuple[tuple[float, float], bool]:
-        """The band of ``other``'s centre over the horizon, and whether it is changing lanes."""
+    def y_band(self, other: VehicleState, assumptions: Assumptions,
+               blind_lanes: frozenset[int] | set[int] = frozenset()) -> tuple[tuple[float, float], bool]:
+        """The band of ``other``'s centre over the horizon, and whether it may be changing
+        lanes (its heading bound is then the lane-change one).
+
+        ``blind_lanes``: lanes the ego's footprint may overlap while its centre is too far
+        from them for a deciding vehicle to take it into account (:meth:`blind_lanes`); a
+        lane-keeping vehicle next to one may change into it, so its band covers that lane.
+        """
         lane = self.lane_of(other.y_m)
         c = self.lane_center(lane)
         tol = assumptions.lane_tolerance_m + assumptions.position_error_m
@@ -162,9 +171,30 @@ class SafetySpec:
             tgt = self.lane_of(c + math.copysign(self.lane_width_m, direction))
             ct = self.lane_center(tgt)
             lo, hi = min(lo, ct - tol), max(hi, ct + tol)
+        else:
+            for b in blind_lanes:
+                if abs(b - lane) == 1:
+                    cb = self.lane_center(b)
+                    lo, hi = min(lo, cb - tol), max(hi, cb + tol)
+                    changing = True
         lo = min(lo, other.y_m - assumptions.position_error_m)
         hi = max(hi, other.y_m + assumptions.position_error_m)
         return (lo, hi), changing
+
+    def blind_lanes(self, H_lo: np.ndarray, H_hi: np.ndarray, C_lo: np.ndarray, C_hi: np.ndarray,
+                    assumptions: Assumptions) -> frozenset[int]:
+        """Lanes the ego's occupancy overlaps (rows of ``H_lo``/``H_hi``, the occupancy hulls'
+        bounds, y in column 1) at a sub-step where its centre (``C_lo``/``C_hi``, the centre's
+        bounds) may lie farther than ``lane_width/2 + lane_visibility_margin_m`` from that
+        lane's centre: other vehicles deciding a lane change do not see the ego there."""
+        far = self.lane_width_m / 2 + assumptions.lane_visibility_margin_m
+        out: set[int] = set()
+        for j in range(H_lo.shape[0]):
+            for lane in self._lanes_covered(float(H_lo[j, 1]), float(H_hi[j, 1])):
+                cl = self.lane_center(lane)
+                if max(abs(float(C_lo[j, 1]) - cl), abs(float(C_hi[j, 1]) - cl)) > far:
+                    out.add(lane)
+        return frozenset(out)
 
     # ------------------------------------------------------------------ point checks
     def explain(self, world: WorldState) -> Verdict:
@@ -258,9 +288,14 @@ class SafetySpec:
         n = 0
         pe = max(world_set.position_error_m, A.position_error_m)
         se = max(world_set.speed_error_mps, A.speed_error_mps)
+        C = np.array([[Z.center[0], Z.center[1]] for Z in step_sets])
+        Cr = np.array([np.abs(Z.generators[:2]).sum(axis=1) for Z in step_sets])
+        blind = self.blind_lanes(H_lo, H_hi, C - Cr, C + Cr, A)
         for i, (o, box) in enumerate(zip(world.others, world_set.other_sets, strict=True)):
-            band, changing = self.y_band(o, A)
             front0 = float(box.upper[0]) + o.length_m / 2
+            # a vehicle behind the ego is responsible for its distance in whatever lane it
+            # changes into (it has the ego ahead of it): the blind-lane extension is for R2
+            band, changing = self.y_band(o, A, blind if front0 > ego_rear0 else frozenset())
             if front0 > ego_rear0:
                 # R2: ahead or beside. Skipped when its footprint cannot come within the
                 # clearance of the ego's occupancy in x over the horizon (speeds >= 0, at most

@@ -154,3 +154,43 @@ def test_lane_change_heading_bound_holds_for_highway_env_vehicles() -> None:
             v.step(0.1)
             worst = max(worst, abs(v.heading))
     assert 0.5 < worst <= bound + 1e-9
+
+
+def test_blind_lane_vehicle_two_lanes_over_may_change_into_it() -> None:
+    """The ego standing with its centre at y = 0.6 m (3.4 m from lane 1's centre) and its
+    nose poking into lane 1: a lane-keeping vehicle in lane 2 beside it does not see it
+    (MOBIL's lane check) and may change into lane 1, so standing there is not safe. With the
+    ego's centre 2.5 m from lane 1's (y = 1.5 m: visible) the same vehicle is trusted to stay."""
+    spec = SafetySpec()
+    other = VehicleState(1.0, 8.0, 0.0, 2.0)
+    for y, heading, expect_ok in ((0.6, 0.3, False), (1.5, 0.1, True)):
+        w = WorldState(VehicleState(0.0, y, heading, 0.0), (other,))
+        fp = flowpipe([0.0, y, heading, 0.0], 0.0, 0.0, periods=2)
+        v = spec.check(fp, WorldSet.around(w), Assumptions())
+        assert v.ok is expect_ok, (y, v)
+        if not expect_ok:
+            assert v.violation.kind == "clearance" and v.violation.vehicle == 0
+    # the same situation with a vehicle that sees the ego from anywhere
+    w = WorldState(VehicleState(0.0, 0.6, 0.3, 0.0), (other,))
+    fp = flowpipe([0.0, 0.6, 0.3, 0.0], 0.0, 0.0, periods=2)
+    assert spec.check(fp, WorldSet.around(w), Assumptions(lane_visibility_margin_m=10.0)).ok
+
+
+def test_highway_env_mobil_ignores_a_vehicle_more_than_3_m_off_the_lane_centre() -> None:
+    """What ``Assumptions.lane_visibility_margin_m`` (1 m) rests on: highway-env's
+    ``Road.neighbour_vehicles`` (MOBIL's and IDM's view of a lane) finds a vehicle whose
+    centre is 2.9 m from the lane centre and misses one 3.1 m away."""
+    from highway_env.vehicle.behavior import IDMVehicle
+    from highway_env.vehicle.kinematics import Vehicle
+
+    from rta.highway import make_env
+
+    for y, seen in ((4.0 - 2.9, True), (4.0 - 3.1, False)):
+        env = make_env(1.0, seed=0, vehicles_count=0, safe_initial_state=False)
+        road = env.unwrapped.road
+        road.vehicles.clear()
+        changer = IDMVehicle(road, [300.0, 8.0], 0.0, 5.0)
+        ego = Vehicle(road, [303.0, y], 0.15, 0.0)
+        road.vehicles += [changer, ego]
+        front, rear = road.neighbour_vehicles(changer, ("0", "1", 1))
+        assert (front is ego) is seen
