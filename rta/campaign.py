@@ -288,6 +288,16 @@ def _plots(out: Path, report: dict[str, Any]) -> None:
             ax.bar(np.arange(len(dens)) + i * w, vals, w, label=lab)
         ax.set_xticks(np.arange(len(dens)) + 0.4 - w / 2, [f"density {d:g}" for d in dens])
         ax.set_title(title + (" (%)" if pct else ""))
+        if key == "avg_speed_mps":
+            # the traffic's pace (mean speed of the other vehicles, over the rows that recorded it)
+            line = None
+            for j, d in enumerate(dens):
+                tr = [r["metrics"].get("traffic_speed_mps") for r in report["rows"] if r["density"] == d and not r["not_built"]]
+                tr = [t for t in tr if t is not None]
+                if tr:
+                    line = ax.hlines(float(np.mean(tr)), j - w / 2, j + 0.8 - w / 2, colors="black", linestyles="dashed")
+            if line is not None:
+                ax.legend([line], ["traffic speed (mean of the other vehicles)"], loc="lower right", fontsize=7)
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=min(len(names), 5), fontsize=8)
     fig.tight_layout(rect=(0, 0.12, 1, 1))
