@@ -47,8 +47,15 @@ def test_idm_mobil_drives_the_ego_inside_highway_env() -> None:
     from rta.controllers.idm_mobil import IdmMobil
     from rta.evaluation import run_episode
 
-    rec = run_episode(IdmMobil(), 1.0, 0, max_steps=6)
+    seen: list[float] = []
+    rec = run_episode(IdmMobil(), 1.0, 0, max_steps=6,
+                      step_hook=lambda k, w, cmd: seen.append(sum(o.speed_mps for o in w.others) / len(w.others)))
     assert rec.error is None and rec.steps == 6 and rec.avg_speed_mps > 10.0
+    # the traffic speed: the mean over the six steps of the other vehicles' mean speed after
+    # each step; the hook sees the world before each step, so seen[1:] are the first five
+    # of those and the sixth (what remains) is another mean speed of IDM vehicles at 15 m/s
+    assert 10.0 < rec.traffic_speed_mps <= 15.0 + 1e-9
+    assert 10.0 < 6 * rec.traffic_speed_mps - sum(seen[1:]) <= 15.0 + 1e-9
 
 
 def test_blocked_lane_scenario_puts_crashed_vehicles_in_the_ego_lane() -> None:
