@@ -252,7 +252,7 @@ class RuntimeMonitor:
         # over the horizon): every lane within one lane width of its footprint now
         e = ws.ego_set.interval_hull()
         half = 0.5 * math.hypot(ws.nominal.ego.length_m, ws.nominal.ego.width_m) + self.spec.lane_width_m
-        blind = frozenset(self.spec._lanes_covered(float(e.lower[1]) - half, float(e.upper[1]) + half))
+        blind = frozenset(self.spec.lanes_covered(float(e.lower[1]) - half, float(e.upper[1]) + half))
         for o, box in zip(ws.nominal.others, ws.other_sets, strict=True):
             band, changing = self.spec.y_band(o, A, blind)
             b = A.bounds_for(band, changing, o.length_m, o.width_m)

@@ -246,6 +246,10 @@ class SafetySpec:
                 return Verdict(False, Violation(0, 0.0, i, "clearance", gap, need), v.checked_vehicles)
         return v
 
+    def lanes_covered(self, y_lo: float, y_hi: float) -> set[int]:
+        """The lanes that the band ``[y_lo, y_hi]`` overlaps."""
+        return self._lanes_covered(y_lo, y_hi)
+
     def _lanes_covered(self, y_lo: float, y_hi: float) -> set[int]:
         w = self.lane_width_m
         lo = math.floor((y_lo + w / 2) / w)

@@ -185,7 +185,10 @@ def test_highway_env_mobil_ignores_a_vehicle_more_than_3_m_off_the_lane_centre()
 
     from rta.highway import make_env
 
-    for y, seen in ((4.0 - 2.9, True), (4.0 - 3.1, False)):
+    from rta.spec import Assumptions
+
+    far = SafetySpec().lane_width_m / 2 + Assumptions().lane_visibility_margin_m
+    for y, seen in ((4.0 - (far - 0.1), True), (4.0 - (far + 0.1), False)):
         env = make_env(1.0, seed=0, vehicles_count=0, safe_initial_state=False)
         road = env.unwrapped.road
         road.vehicles.clear()
