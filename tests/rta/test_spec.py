@@ -184,7 +184,6 @@ def test_highway_env_mobil_ignores_a_vehicle_more_than_3_m_off_the_lane_centre()
     from highway_env.vehicle.kinematics import Vehicle
 
     from rta.highway import make_env
-
     from rta.spec import Assumptions
 
     far = SafetySpec().lane_width_m / 2 + Assumptions().lane_visibility_margin_m
