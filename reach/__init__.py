@@ -5,7 +5,8 @@ The package sees numbers and sets, never an environment. Public API:
 * sets: :class:`Zonotope`, :class:`Interval` (a box is a zonotope);
 * the plant: :class:`BicycleParams`, :func:`simulate_bicycle` (highway-env's ``Vehicle.step``
   to the letter);
-* reachability: :func:`reach_bicycle` -> :class:`Flowpipe`;
+* reachability: :func:`reach_bicycle` -> :class:`Flowpipe` (zonotopes); :func:`reach_bicycle_taylor`
+  -> :class:`TaylorFlowpipe` (Taylor models: tighter where the heading spreads);
 * occupancy: :func:`ego_occupancy` (and its boxes, :func:`ego_occupancy_hulls`), :func:`other_vehicle_occupancy`, :func:`clearance`.
 """
 
@@ -13,6 +14,7 @@ from reach.bicycle import BicycleParams, bicycle_euler_step, bicycle_ode_rhs, si
 from reach.errors import (
     InvalidInputError,
     NonFiniteError,
+    SetTooLargeError,
     ShapeError,
     SimplexDriveError,
     SolverError,
@@ -28,8 +30,15 @@ from reach.occupancy import (
     other_vehicle_occupancy,
     other_vehicle_reach,
 )
-from reach.sets import Interval, Zonotope
-from reach.solve import INTEGRATIONS, CorrelatedInputSet, Flowpipe, reach_bicycle
+from reach.sets import Interval, SupportBound, TaylorModel, TaylorModelSet, Zonotope
+from reach.solve import (
+    INTEGRATIONS,
+    CorrelatedInputSet,
+    Flowpipe,
+    TaylorFlowpipe,
+    reach_bicycle,
+    reach_bicycle_taylor,
+)
 
 __version__ = "0.1.0"
 
@@ -43,6 +52,11 @@ __all__ = [
     "reach_bicycle",
     "Flowpipe",
     "CorrelatedInputSet",
+    "reach_bicycle_taylor",
+    "TaylorFlowpipe",
+    "TaylorModel",
+    "TaylorModelSet",
+    "SupportBound",
     "INTEGRATIONS",
     "ego_occupancy",
     "ego_occupancy_hulls",
@@ -58,4 +72,5 @@ __all__ = [
     "NonFiniteError",
     "UnknownOptionError",
     "SolverError",
+    "SetTooLargeError",
 ]

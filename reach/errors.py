@@ -16,6 +16,7 @@ __all__ = [
     "NonFiniteError",
     "UnknownOptionError",
     "SolverError",
+    "SetTooLargeError",
 ]
 
 
@@ -41,3 +42,8 @@ class UnknownOptionError(InvalidInputError):
 
 class SolverError(SimplexDriveError, RuntimeError):
     """A numerical solver (LP, QP) failed to return a usable answer."""
+
+
+class SetTooLargeError(InvalidInputError):
+    """A set leaves the domain a method covers (e.g. a speed set that reaches a saturation
+    limit, which the Taylor-model reachability does not model)."""

@@ -23,6 +23,28 @@ ROOT = Path(__file__).resolve().parent.parent
 # (name, file, original text, mutated text, the tests to run)
 MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
+        "Taylor-model sin/cos remainder dropped",
+        "reach/sets/taylor.py",
+        "_SERIES_REMAINDER_SCALE = 1.0\n",
+        "_SERIES_REMAINDER_SCALE = 0.0\n",
+        ["tests/reach/test_taylor.py::test_taylor_sets_contain_highway_env_trajectories",
+         "tests/reach/test_taylor.py::test_arithmetic_encloses_the_functions"],
+    ),
+    (
+        "Taylor-model product truncation not bounded",
+        "reach/sets/taylor.py",
+        "        trunc = max(0.0, total_abs - kept_abs) + _MARGIN * total_abs\n",
+        "        trunc = 0.0\n",
+        ["tests/reach/test_taylor.py"],
+    ),
+    (
+        "even power over an interval straddling 0 bounded away from 0",
+        "reach/sets/taylor.py",
+        "                plo = np.where((lower < 0) & (upper > 0), 0.0, plo)\n",
+        "                pass\n",
+        ["tests/reach/test_taylor.py"],
+    ),
+    (
         "next_mode never leaves AC",
         "rta/mode_manager.py",
         "    return TRANSITIONS[(mode, ok, bool(verdicts.in_phi_rec))]",
