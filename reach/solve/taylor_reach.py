@@ -16,6 +16,10 @@ products such as ``v * theta`` and ``v * theta**2`` stay exact polynomials in th
 instead of intervals over the set's hull: where the heading spreads (long horizons, wide
 steering boxes), the positions then bend as the vehicle's do.
 
+The motion between sub-steps (each run's segment between consecutive states, the meaning of
+``Flowpipe.interval_sets`` for euler) is bounded by :meth:`TaylorFlowpipe.interval_support_upper`
+and :meth:`TaylorFlowpipe.interval_outer_polygon`.
+
 Scope: the speed saturation of ``clip_actions`` is not modelled, so the speed set must stay
 inside ``[min_speed, max_speed]`` at every sub-step (otherwise :class:`SetTooLargeError` is
 raised: use :func:`reach.reach_bicycle`, which encloses both branches).
@@ -26,6 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -69,6 +74,23 @@ class TaylorFlowpipe:
     @property
     def dt_s(self) -> float:
         return self.policy_period_s / self.substeps
+
+    def interval_support_upper(self, j: int, direction: Any, **kw: Any) -> float:
+        """A sound upper bound on ``direction . s`` over the motion between sub-steps ``j`` and
+        ``j + 1`` (each run's segment between its two states, as ``Flowpipe.interval_sets``):
+        linear along the segment, so the larger of the two step sets' bounds."""
+        if not (isinstance(j, (int, np.integer)) and 0 <= j < len(self.step_sets) - 1):
+            raise InvalidInputError(f"TaylorFlowpipe.interval_support_upper: expected j in [0, {len(self.step_sets) - 2}], got {j!r}")
+        return max(self.step_sets[j].support_upper(direction, **kw).upper, self.step_sets[j + 1].support_upper(direction, **kw).upper)
+
+    def interval_outer_polygon(self, j: int, dims: tuple[int, int] = (0, 1), **kw: Any) -> Any:
+        """A convex polygon containing the motion between sub-steps ``j`` and ``j + 1`` on
+        ``dims``: the convex hull of the two step sets' outer polygons."""
+        if not (isinstance(j, (int, np.integer)) and 0 <= j < len(self.step_sets) - 1):
+            raise InvalidInputError(f"TaylorFlowpipe.interval_outer_polygon: expected j in [0, {len(self.step_sets) - 2}], got {j!r}")
+        a = self.step_sets[j].outer_polygon(dims, **kw)
+        b = self.step_sets[j + 1].outer_polygon(dims, **kw)
+        return a.union(b).convex_hull
 
     def realize(self, factors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The concrete run a factor point stands for: ``factors`` of shape ``(k, self.factors)``

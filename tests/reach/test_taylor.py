@@ -109,6 +109,13 @@ def test_taylor_sets_contain_highway_env_trajectories(case: dict) -> None:
     from shapely.geometry import MultiPoint
 
     assert poly.buffer(1e-7).contains(MultiPoint([tuple(p) for p in final[:, :2]]))
+    # the motion between two sub-steps: points on each run's segment
+    j = len(fp.step_sets) // 2 - 1
+    seg = np.vstack([traj[:, j] + f * (traj[:, j + 1] - traj[:, j]) for f in (0.25, 0.5, 0.75)])
+    d = rng.normal(size=4)
+    assert fp.interval_support_upper(j, d, max_boxes=50) >= float(np.max(seg @ d)) - 1e-9
+    ipoly = fp.interval_outer_polygon(j, directions=8, max_boxes=20)
+    assert ipoly.buffer(1e-7).contains(MultiPoint([tuple(p) for p in seg[:, :2]]))
 
 
 def test_canary_without_series_remainder_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -190,6 +197,8 @@ def test_bad_input_raises_typed_errors() -> None:
         fp.final_set.support_upper([1.0, 0.0])
     with pytest.raises(InvalidInputError, match="distinct dims"):
         fp.final_set.outer_polygon((0, 0))
+    with pytest.raises(InvalidInputError, match="expected j in"):
+        fp.interval_support_upper(5, [1, 0, 0, 0])
     with pytest.raises(ShapeError, match="factors of shape"):
         fp.realize(np.zeros((2, 3)))
     assert issubclass(SetTooLargeError, SimplexDriveError)
