@@ -219,3 +219,17 @@ def test_monomial_ranges_and_values(box: list[tuple[float, float]]) -> None:
     assert np.allclose(V, direct, rtol=1e-12, atol=1e-14)
     mlo, mhi = b.monomial_ranges(lo, hi)
     assert np.all(V >= mlo - 1e-12) and np.all(V <= mhi + 1e-12)
+
+
+def test_one_input_box_per_period_and_a_point_input() -> None:
+    """A sequence of boxes (one per period, one of them a point) against highway-env runs."""
+    init = Interval.from_center_radius([5.0, 4.0, 0.05, 12.0], [0.3, 0.1, 0.01, 0.4])
+    seq = [Interval([-3.0, 0.1], [-1.0, 0.2]), Interval([0.5, -0.05], [0.5, -0.05]), Interval([1.0, -0.3], [2.0, 0.0])]
+    fp = reach_bicycle_taylor(init, seq, 3, params=PARAMS)
+    F = _factor_samples(fp.factors, 4, 3, 400)
+    X0, U = fp.realize(F)
+    assert np.allclose(U[:, 1, :], [0.5, -0.05])
+    assert np.all((U[:, 0, 0] >= -3.0) & (U[:, 0, 0] <= -1.0) & (U[:, 2, 1] >= -0.3 - 1e-12) & (U[:, 2, 1] <= 1e-12))
+    traj = run_highway_env(X0, U, fp.substeps, fp.dt_s, PARAMS)
+    for j, S in enumerate(fp.step_sets):
+        assert S.encloses(F, traj[:, j]).all(), j
