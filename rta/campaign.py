@@ -36,6 +36,8 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("Simplex-Drive", "simplex/ppo"),
     ("IDM/MOBIL (highway-env)", "idm-mobil"),
     ("Simplex-Drive, AVO as AC", "simplex/avo"),
+    ("Attention PPO, speed-trained", "ppo-fast"),
+    ("Simplex-Drive, speed-trained PPO as AC", "simplex/ppo-fast"),
 )
 DUMMY_ROWS: tuple[tuple[str, str], ...] = (
     ("Simplex, dummy-slow AC", "simplex/dummy-slow"),

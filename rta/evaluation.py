@@ -294,16 +294,23 @@ def _ppo() -> Any:
     return AttentionPPO.load_default()
 
 
+def _ppo_fast() -> Any:
+    from rta.learning.controller import AttentionPPO
+
+    return AttentionPPO.load_fast()
+
+
 CONTROLLERS: dict[str, Callable[[], Any]] = {
     "orca-drive": _orca,
     "dummy-slow": _dummy_slow,
     "dummy-aggressive": _dummy_aggressive,
     "ppo": _ppo,
+    "ppo-fast": _ppo_fast,
     "idm-mobil": _idm_mobil,
     "avo": _avo,
     "dqn-idm": _dqn_idm,
 }
-ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo", "avo")
+ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo", "ppo-fast", "avo")
 
 
 def make_controller(name: str, horizon_periods: int = 4) -> Any:

@@ -13,9 +13,12 @@ from rta.controllers.base import ActuatorLimits
 from rta.learning.obs import OBS_SHAPE, observe
 from rta.world import WorldSet, WorldState
 
-__all__ = ["AttentionPPO", "DEFAULT_WEIGHTS"]
+__all__ = ["AttentionPPO", "DEFAULT_WEIGHTS", "FAST_WEIGHTS"]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "data" / "attention_ppo.pt"
+#: A second shipped policy, trained from scratch for speed (docs/training.md): it drives near
+#: 20 m/s and collides in most episodes — the reckless AC of the paper's Table I, for Simplex.
+FAST_WEIGHTS = Path(__file__).resolve().parent.parent / "data" / "attention_ppo_fast.pt"
 
 
 class AttentionPPO:
@@ -69,6 +72,14 @@ class AttentionPPO:
     def load_default(cls) -> AttentionPPO:
         """The weights shipped in the package (``rta/data/attention_ppo.pt``)."""
         return cls.load(DEFAULT_WEIGHTS)
+
+    @classmethod
+    def load_fast(cls) -> AttentionPPO:
+        """The speed-trained policy shipped beside the default (``rta/data/attention_ppo_fast.pt``),
+        named ``ppo-fast``."""
+        ctrl = cls.load(FAST_WEIGHTS)
+        ctrl.name = "ppo-fast"
+        return ctrl
 
     def normalized_action(self, world: WorldState) -> np.ndarray:
         import torch

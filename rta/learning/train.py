@@ -17,7 +17,9 @@ Reward (Table II; where the paper is ambiguous, the choice is written here):
 * ``r5 = -2`` for every step in which the footprint crosses an outer road border;
 * ``alive_bonus`` (0 by default; ``--alive-bonus``) for every step without a collision. A
   fine-tune with ``s = 4`` and a bonus of 0.5 (no step negative) made the policy hold 20 m/s on
-  a free road but not faster in traffic (106k steps; ``docs/training.md``).
+  a free road but not faster in traffic (106k steps; ``docs/training.md``). Trained from
+  scratch with ``s = 1`` and a bonus of 1.2 (400k steps) the policy drives near 20 m/s and
+  collides in most episodes: shipped as the second policy, ``ppo-fast``.
 
 Training environment: the Table II scenario with the simulation cost cut where that does not
 change what the policy learns — 12 other vehicles instead of 24, no collision checks between

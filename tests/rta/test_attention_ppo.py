@@ -171,3 +171,28 @@ def test_deept_is_tight_for_small_sets() -> None:
     assert (b.upper[1] - b.lower[1]) <= 1.5 * spread[1] + 1e-6
     dz = command_bounds(ppo, ws, "deepz")
     assert (b.upper - b.lower)[1] < 0.2 * (dz.upper - dz.lower)[1]
+
+
+@pytest.mark.parametrize("loader,name", [("load_default", "ppo"), ("load_fast", "ppo-fast")])
+def test_shipped_policies_load_and_are_bounded(loader: str, name: str) -> None:
+    """Both shipped policies load weights-only, drive inside the actuator box, and their DeepZ
+    command bound holds every sampled command of a small world set."""
+    from rta.highway import make_env
+    from rta.learning.bounds import command_bounds
+    from rta.world import WorldSet
+
+    ppo = getattr(AttentionPPO, loader)()
+    assert ppo.name == name and ppo.weights_path is not None and ppo.weights_path.exists()
+    w = WorldState.from_env(make_env(1.5, seed=5))
+    assert ppo.limits.box().contains_point(ppo.command(w), tol=1e-9)
+    ws = WorldSet.around(w, position_m=0.05, heading_rad=0.005, speed_mps=0.05)
+    box = command_bounds(ppo, ws, "deepz")
+    rng = np.random.default_rng(1)
+    assert all(box.contains_point(ppo.command(ws.sample(rng)), tol=1e-9) for _ in range(1000))
+
+
+def test_the_two_shipped_policies_differ() -> None:
+    from rta.highway import make_env
+
+    w = WorldState.from_env(make_env(1.5, seed=5))
+    assert not np.allclose(AttentionPPO.load_default().command(w), AttentionPPO.load_fast().command(w))
