@@ -38,6 +38,20 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/reach/test_taylor.py"],
     ),
     (
+        "support bound: Hessian variation over the sub-box dropped",
+        "reach/sets/taylor.py",
+        "                extra = 0.5 * float(wf @ dH @ wf)\n",
+        "                extra = 0.0\n",
+        ["tests/reach/test_taylor.py"],
+    ),
+    (
+        "support bound: concave-quadratic bound without its shift",
+        "reach/sets/taylor.py",
+        " + 0.5 * lam * float(wf @ wf)\n",
+        "\n",
+        ["tests/reach/test_taylor.py"],
+    ),
+    (
         "even power over an interval straddling 0 bounded away from 0",
         "reach/sets/taylor.py",
         "                plo = np.where((lower < 0) & (upper > 0), 0.0, plo)\n",

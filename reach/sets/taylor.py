@@ -65,6 +65,7 @@ class PolyBasis:
         self.exps = np.array(exps, dtype=np.int64).reshape(self.size, nvars)
         self.deg = self.exps.sum(axis=1)
         index = {e: i for i, e in enumerate(exps)}
+        self._index = index
         # products whose degree stays within the basis
         I, J, K = [], [], []
         first_of_degree = [int(np.searchsorted(self.deg, d)) for d in range(degree + 2)]
@@ -95,6 +96,13 @@ class PolyBasis:
             fe[i, :len(nz)] = self.exps[i, nz]
         self.factor_var, self.factor_exp = fv, fe
         self._fv = np.where(fv < 0, nvars, fv)  # padding -> the table's row of ones
+
+    def index_of(self, exponents: tuple[int, ...]) -> int:
+        """The position of the monomial with these exponents (one per factor)."""
+        e = tuple(int(x) for x in exponents)
+        if e not in self._index:
+            raise InvalidInputError(f"PolyBasis.index_of: expected {self.nvars} exponents of total degree <= {self.degree}, got {exponents!r}")
+        return self._index[e]
 
     def derivative_matrix(self, coeffs: np.ndarray) -> np.ndarray:
         """Shape ``(nvars, size)``: row ``v`` is the coefficient vector of ``d p / d xi_v``."""
@@ -355,6 +363,13 @@ class TaylorModelSet:
         factor with the widest derivative interval, until the gap to the best point value
         found is below ``tol`` times the set's width along ``direction`` or ``max_boxes``
         sub-boxes were bounded. The remainder interval is added.
+
+        Floating point: the polynomial's values, derivatives and interval enclosures are
+        computed in double precision with a relative margin (1e-9 of the coefficient
+        magnitudes); the concave-quadratic bound uses a floating-point eigenvalue (shifted by
+        1e-6 of the Hessian's magnitude) and linear solve (value widened by 1e-9). This is not
+        interval-verified linear algebra; the margins are far above the rounding errors of
+        these small (at most factors x factors) problems.
         """
         d = np.asarray(direction, dtype=float).reshape(-1)
         if d.shape != (self.dim,) or not np.all(np.isfinite(d)):
@@ -467,8 +482,7 @@ class TaylorModelSet:
 
     def _coarse_upper(self, direction: np.ndarray) -> float:
         """A coarse upper bound on ``max direction . p`` (polynomial part, from coefficient magnitudes)."""
-        c = np.asarray(direction, dtype=float) @ self._coeffs
-        return float(c[0] + np.sum(np.where(self.basis.even[1:], np.maximum(c[1:], 0.0), np.abs(c[1:]))))
+        return TaylorModel(self.basis, np.asarray(direction, dtype=float) @ self._coeffs).poly_bound()[1]
 
     def outer_polygon(self, dims: tuple[int, int] = (0, 1), *, directions: int = 64, tol: float = 1e-3,
                       max_boxes: int = 400) -> Any:

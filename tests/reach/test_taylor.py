@@ -233,3 +233,49 @@ def test_one_input_box_per_period_and_a_point_input() -> None:
     traj = run_highway_env(X0, U, fp.substeps, fp.dt_s, PARAMS)
     for j, S in enumerate(fp.step_sets):
         assert S.encloses(F, traj[:, j]).all(), j
+
+
+@pytest.mark.parametrize("max_boxes", [1, 3, 20])
+def test_support_upper_is_sound_when_stopped_early(max_boxes: int) -> None:
+    """Stopped after a few sub-boxes the bound must still hold: polynomials with strong cubic
+    terms (the second-order form alone would under-estimate them) and a convex bowl (its
+    maximum at a corner, where the concave-quadratic bound needs its shift), on a dense grid."""
+    b = basis(2, 3)
+    grid = np.stack(np.meshgrid(np.linspace(-1, 1, 81), np.linspace(-1, 1, 81)), axis=-1).reshape(-1, 2)
+    V = b.monomials_at(grid)
+    rng = np.random.default_rng(7)
+    cubic = b.deg == 3
+    special = np.zeros(b.size)
+    special[b.index_of((3, 0))] = 1.0
+    special[b.index_of((1, 0))] = -0.1  # x^3 - 0.1 x: flat at the centre, 0.9 at x = 1
+    bowl = np.zeros(b.size)
+    bowl[b.index_of((2, 0))], bowl[b.index_of((0, 2))], bowl[b.index_of((0, 1))] = 1.0, 0.5, -0.1
+    bowl[b.index_of((1, 1))] = 0.3  # convex: max 1.9 at (-1, -1), not the corner the centre's gradient points to
+    polys = [special, bowl] + [rng.normal(size=b.size) * np.where(cubic, 3.0, 0.3) for _ in range(6)]
+    for c in polys:
+        S = TaylorModelSet([TaylorModel(b, c)])
+        for d in (1.0, -1.0):
+            sb = S.support_upper([d], max_boxes=max_boxes)
+            assert sb.upper >= float(np.max(d * (V @ c))) - 1e-9
+
+
+def test_support_upper_of_convex_quadratics_after_one_box() -> None:
+    """A convex quadratic's maximum is at a vertex of the box (enumerated exactly); the bound
+    after a single sub-box must reach it (the concave-quadratic bound needs its shift here)."""
+    b = basis(4, 2)
+    V = np.array(list(itertools.product((-1.0, 1.0), repeat=4)))
+    M = b.monomials_at(V)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        A = rng.normal(size=(4, 4))
+        H = A @ A.T * 0.5
+        c = np.zeros(b.size)
+        for i in range(4):
+            c[b.index_of(tuple(int(k == i) for k in range(4)))] = 0.05 * rng.normal()
+            for j in range(i, 4):
+                e = [0] * 4
+                e[i] += 1
+                e[j] += 1
+                c[b.index_of(tuple(e))] = H[i, j] / 2 if i == j else H[i, j]
+        sb = TaylorModelSet([TaylorModel(b, c)]).support_upper([1.0], max_boxes=1)
+        assert sb.upper >= float(np.max(M @ c)) - 1e-9
