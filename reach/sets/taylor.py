@@ -16,8 +16,9 @@ projection (:meth:`TaylorModelSet.outer_polygon`) and a zonotope enclosure
 (:meth:`TaylorModelSet.to_zonotope`).
 
 Floating point: coefficients are computed in double precision and every operation widens its
-interval by a relative margin (``_MARGIN`` times the magnitudes involved), far above the
-rounding error of the few operations per coefficient.
+interval by a relative margin (``_MARGIN = 1e-12`` times the magnitudes involved: the operands'
+intervals and coefficient sums, each monomial lying in [-1, 1]), far above the rounding error
+of the few operations per coefficient.
 """
 
 from __future__ import annotations
@@ -153,6 +154,12 @@ def basis(nvars: int, degree: int) -> PolyBasis:
     return PolyBasis(nvars, degree)
 
 
+def _coeff_mass(t: TaylorModel) -> float:
+    """``sum |coeffs|``: every monomial lies in [-1, 1], so a rounding error of relative size
+    ``e`` in each coefficient moves the polynomial by at most ``e`` times this."""
+    return float(np.abs(t.coeffs).sum())
+
+
 def _widen(lo: float, hi: float, scale: float) -> tuple[float, float]:
     m = _MARGIN * scale + _ABS_MARGIN
     return lo - m, hi + m
@@ -201,11 +208,11 @@ class TaylorModel:
     # ---- arithmetic ---------------------------------------------------------------------
     def __add__(self, other: TaylorModel | float) -> TaylorModel:
         if isinstance(other, TaylorModel):
-            return TaylorModel(self.basis, self.coeffs + other.coeffs,
-                               *_widen(self.lo + other.lo, self.hi + other.hi, abs(self.lo) + abs(self.hi) + abs(other.lo) + abs(other.hi)))
+            scale = abs(self.lo) + abs(self.hi) + abs(other.lo) + abs(other.hi) + _coeff_mass(self) + _coeff_mass(other)
+            return TaylorModel(self.basis, self.coeffs + other.coeffs, *_widen(self.lo + other.lo, self.hi + other.hi, scale))
         c = self.coeffs.copy()
         c[0] += float(other)
-        return TaylorModel(self.basis, c, self.lo, self.hi)
+        return TaylorModel(self.basis, c, *_widen(self.lo, self.hi, abs(float(other)) + abs(float(self.coeffs[0]))))
 
     __radd__ = __add__
 
@@ -218,7 +225,7 @@ class TaylorModel:
     def scale(self, k: float) -> TaylorModel:
         k = float(k)
         lo, hi = (k * self.lo, k * self.hi) if k >= 0 else (k * self.hi, k * self.lo)
-        return TaylorModel(self.basis, k * self.coeffs, *_widen(lo, hi, abs(lo) + abs(hi)))
+        return TaylorModel(self.basis, k * self.coeffs, *_widen(lo, hi, abs(lo) + abs(hi) + abs(k) * _coeff_mass(self)))
 
     def __mul__(self, other: TaylorModel | float) -> TaylorModel:
         if not isinstance(other, TaylorModel):
