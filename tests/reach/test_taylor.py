@@ -186,7 +186,7 @@ def test_bad_input_raises_typed_errors() -> None:
         reach_bicycle_taylor(np.zeros(4), u, 1)  # type: ignore[arg-type]
     with pytest.raises(ShapeError, match="expected 3 input sets"):
         reach_bicycle_taylor(init, [u, u], 3)
-    with pytest.raises(InvalidInputError, match="degree"):
+    with pytest.raises(InvalidInputError, match="reach_bicycle_taylor: expected degree"):
         reach_bicycle_taylor(init, u, 1, degree=0)
     with pytest.raises(InvalidInputError, match="periods"):
         reach_bicycle_taylor(init, u, 0)
