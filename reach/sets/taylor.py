@@ -248,32 +248,45 @@ class TaylorModel:
 
     __rmul__ = __mul__
 
-    def _series(self, derivs: list[float], bound_next: float) -> TaylorModel:
-        """``sum_n derivs[n] h^n / n! + [-1, 1] * bound_next * r^(d+1) / (d+1)!`` with ``h = self - c0``."""
+    def _series(self, derivs: list[list[float]]) -> list[TaylorModel]:
+        """For each list ``f`` of derivatives at ``c0 = p(0)``: ``sum_n f[n] h^n / n!`` plus the
+        Lagrange remainder ``[-1, 1] r^(d+1) / (d+1)!`` (valid for sin and cos, whose derivatives
+        are bounded by 1), with ``h = self - c0`` and ``r`` a bound of ``|h|``. The powers of
+        ``h`` are computed once for all the lists."""
         d = self.basis.degree
         c0 = float(self.coeffs[0])
         h = self - c0
         hlo, hhi = h.bound()
         r = max(abs(hlo), abs(hhi))
-        out = TaylorModel.constant(self.basis, derivs[0])
-        power: TaylorModel | None = None
-        for n in range(1, d + 1):
-            power = h if power is None else power * h
-            out = out + power.scale(derivs[n] / math.factorial(n))
-        rem = _SERIES_REMAINDER_SCALE * bound_next * r ** (d + 1) / math.factorial(d + 1)
-        return TaylorModel(self.basis, out.coeffs, *_widen(out.lo - rem, out.hi + rem, rem + abs(out.lo) + abs(out.hi)))
+        powers = [h]
+        for _ in range(2, d + 1):
+            powers.append(powers[-1] * h)
+        rem = _SERIES_REMAINDER_SCALE * r ** (d + 1) / math.factorial(d + 1)
+        out = []
+        for f in derivs:
+            t = TaylorModel.constant(self.basis, f[0])
+            for n in range(1, d + 1):
+                t = t + powers[n - 1].scale(f[n] / math.factorial(n))
+            out.append(TaylorModel(self.basis, t.coeffs, *_widen(t.lo - rem, t.hi + rem, rem + abs(t.lo) + abs(t.hi))))
+        return out
+
+    def _derivs_sin_cos(self) -> tuple[list[float], list[float]]:
+        c0 = float(self.coeffs[0])
+        d = self.basis.degree
+        sin_seq = [math.sin(c0), math.cos(c0), -math.sin(c0), -math.cos(c0)]
+        cos_seq = [math.cos(c0), -math.sin(c0), -math.cos(c0), math.sin(c0)]
+        return [sin_seq[n % 4] for n in range(d + 1)], [cos_seq[n % 4] for n in range(d + 1)]
 
     def cos(self) -> TaylorModel:
-        c0 = float(self.coeffs[0])
-        d = self.basis.degree
-        seq = [math.cos(c0), -math.sin(c0), -math.cos(c0), math.sin(c0)]
-        return self._series([seq[n % 4] for n in range(d + 1)], 1.0)
+        return self._series([self._derivs_sin_cos()[1]])[0]
 
     def sin(self) -> TaylorModel:
-        c0 = float(self.coeffs[0])
-        d = self.basis.degree
-        seq = [math.sin(c0), math.cos(c0), -math.sin(c0), -math.cos(c0)]
-        return self._series([seq[n % 4] for n in range(d + 1)], 1.0)
+        return self._series([self._derivs_sin_cos()[0]])[0]
+
+    def sin_cos(self) -> tuple[TaylorModel, TaylorModel]:
+        """``(sin, cos)`` sharing the powers of ``h`` (the same models as :meth:`sin`, :meth:`cos`)."""
+        s, c = self._series(list(self._derivs_sin_cos()))
+        return s, c
 
 
 @dataclass(frozen=True)
@@ -400,10 +413,10 @@ class TaylorModelSet:
 
         def bound_box(lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, tuple[float, np.ndarray]]:
             lo, hi = lo.copy(), hi.copy()
+            mlo, mhi = b.monomial_ranges(lo, hi)
+            glo = Dp @ mlo + Dn @ mhi
+            ghi = Dp @ mhi + Dn @ mlo
             for _ in range(4):
-                mlo, mhi = b.monomial_ranges(lo, hi)
-                glo = Dp @ mlo + Dn @ mhi
-                ghi = Dp @ mhi + Dn @ mlo
                 free = hi > lo
                 up = free & (glo >= 0.0)
                 down = free & (ghi <= 0.0)

@@ -191,9 +191,9 @@ def reach_bicycle_taylor(
                     f"{where}: the speed set [{vlo:.3f}, {vhi:.3f}] m/s at sub-step {step} leaves the unsaturated range "
                     f"[{p.min_speed_mps}, {p.max_speed_mps}] m/s; the Taylor-model method does not model the saturation "
                     f"(use reach_bicycle)")
-            th = psi + beta
-            x = x + (v * th.cos()).scale(dt)
-            y = y + (v * th.sin()).scale(dt)
+            sin_th, cos_th = (psi + beta).sin_cos()
+            x = x + (v * cos_th).scale(dt)
+            y = y + (v * sin_th).scale(dt)
             psi = psi + (v * sin_b).scale(dt / half_l)
             v = v + acc.scale(dt)
             state = [x, y, psi, v]
