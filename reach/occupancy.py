@@ -12,6 +12,7 @@ Every function returns an over-approximation of the true occupancy (stated per f
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -32,6 +33,8 @@ __all__ = [
     "other_vehicle_reach_bounds",
     "other_vehicle_occupancy",
     "other_vehicle_occupancy_bounds",
+    "other_vehicle_footprint_pad",
+    "motion_direction_max_rad",
     "Clearance",
     "clearance",
 ]
@@ -116,12 +119,26 @@ class OtherVehicleBounds:
     """The declared model of another vehicle's motion on a straight road along +x.
 
     Attributes:
-        accel_min_mps2, accel_max_mps2: longitudinal acceleration bounds (min <= 0 <= max).
-        speed_min_mps, speed_max_mps: speed bounds, ``0 <= min <= max`` (no reversing).
+        accel_min_mps2, accel_max_mps2: longitudinal acceleration bounds (min <= 0 <= max)
+            while the vehicle is not crashed.
+        speed_min_mps, speed_max_mps: speed bounds, ``0 <= min <= max`` of the kinematic
+            bound (a vehicle moving backwards is covered by ``x_lower_alt_m`` of
+            :func:`other_vehicle_reach_bounds`: the chain bound of the vehicles ahead).
         heading_max_rad: ``|heading| <= heading_max`` at all times (< pi/2).
         lateral_speed_max_mps: ``|dy/dt| <= this`` (``inf``: only the heading bound).
         y_min_m, y_max_m: the centre stays in this band (the road), or ``None``.
         length_m, width_m: the footprint.
+        slip_max_rad: the largest slip angle ``|beta|`` (highway-env moves a vehicle along
+            ``heading + beta``, ``beta = arctan(tan(delta) / 2)``; 0: along the heading).
+        heading_gain_per_s, lateral_gain_per_s, heading_ref_max_rad, lateral_offset_max_m:
+            highway-env's ``steering_control`` (``KP_HEADING``, ``KP_LATERAL``, the
+            ``pi/4`` clip of the heading reference, and the largest lateral offset from the
+            lane it steers to): they bound the slip by speed
+            (:func:`motion_direction_max_rad`).
+        crashed: highway-env's crashed vehicle (``a = -v``, steering 0): it moves at most
+            ``v0 * min(t, 1 s)`` forward and never reverses (``x_lower_alt_m`` still applies).
+        impact_push_max_m: how far a collision among other vehicles may push this one
+            forward beyond its kinematic bound (half the overlap, highway-env's ``impact``).
     """
 
     accel_min_mps2: float = -6.0
@@ -134,6 +151,13 @@ class OtherVehicleBounds:
     y_max_m: float | None = None
     length_m: float = 5.0
     width_m: float = 2.0
+    slip_max_rad: float = 0.0
+    heading_gain_per_s: float = 5.0
+    lateral_gain_per_s: float = 1.0 / 0.6
+    heading_ref_max_rad: float = math.pi / 4
+    lateral_offset_max_m: float = math.inf
+    crashed: bool = False
+    impact_push_max_m: float = 0.0
 
     def __post_init__(self) -> None:
         w = "OtherVehicleBounds"
@@ -155,6 +179,84 @@ class OtherVehicleBounds:
             raise InvalidInputError(f"{w}: expected y_min <= y_max, both or neither, got {self.y_min_m}, {self.y_max_m}")
         if self.length_m <= 0 or self.width_m <= 0:
             raise InvalidInputError(f"{w}: expected a positive footprint, got {self.length_m} x {self.width_m}")
+        if not 0.0 <= self.slip_max_rad < math.pi / 2:
+            raise InvalidInputError(f"{w}: expected 0 <= slip_max < pi/2, got {self.slip_max_rad}")
+        for name in ("heading_gain_per_s", "lateral_gain_per_s", "heading_ref_max_rad", "lateral_offset_max_m",
+                     "impact_push_max_m"):
+            if not getattr(self, name) >= 0.0:
+                raise InvalidInputError(f"{w}: expected {name} >= 0, got {getattr(self, name)}")
+
+
+_SPEED_GRID = np.linspace(0.0, 60.0, 1201)  # 0.05 m/s
+
+
+def _overshoot_rad(c: float, slip_max: float) -> float:
+    """``max_{e >= 0} min(slip_max, arcsin(min(1, c e))) - e`` (how far the direction of
+    motion ``psi + beta`` passes the heading reference), on a grid with a Lipschitz margin.
+    Over-approximation."""
+    if slip_max <= 0.0:
+        return 0.0
+    e = np.linspace(0.0, slip_max, 2001)
+    f = np.minimum(slip_max, np.arcsin(np.minimum(1.0, c * e))) - e
+    # derivative of arcsin(c e) while below slip_max: c / sqrt(1 - (c e)^2) <= c / cos(slip_max)
+    lip = c / math.cos(slip_max) + 1.0
+    return float(f.max() + 0.5 * lip * (e[1] - e[0]))
+
+
+@functools.lru_cache(maxsize=64)
+def _direction_table(heading_max: float, slip_max: float, k_h: float, k_lat: float, ref_max: float,
+                     offset_max: float, length_m: float) -> np.ndarray:
+    """``motion_direction_max_rad`` on ``_SPEED_GRID`` (non-increasing in the speed)."""
+    out = np.empty_like(_SPEED_GRID)
+    for i, v in enumerate(_SPEED_GRID):
+        if slip_max <= 0.0:
+            out[i] = heading_max
+            continue
+        if v <= 0.0 or not math.isfinite(offset_max):
+            ref = ref_max
+        else:
+            ref = min(ref_max, math.asin(min(1.0, k_lat * offset_max / v)))
+        c = math.inf if v <= 0.0 else 0.5 * length_m * k_h / v
+        over = slip_max if not math.isfinite(c) else _overshoot_rad(c, slip_max)
+        out[i] = min(heading_max + slip_max, max(heading_max, ref + over))
+    # the grid point's value holds for every speed above it (up to the next grid point):
+    # make it non-increasing from the left (the value at v covers [v, v + 0.05))
+    return np.minimum(np.maximum.accumulate(out[::-1])[::-1], math.pi / 2)
+
+
+def motion_direction_max_rad(speed_mps: Any, bounds: OtherVehicleBounds) -> np.ndarray:
+    """A bound on ``|heading + beta|``, the direction in which highway-env moves the vehicle,
+    at each speed: ``min(h + slip_max, max(h, psi_ref(v) + overshoot(v)))`` with
+    ``psi_ref(v) = min(ref_max, arcsin(k_lat * offset_max / v))`` and the overshoot of the
+    slip ``beta = arcsin(L k_h (psi_ref - psi) / (2 v))`` (clipped to ``slip_max``) over the
+    reference. Over-approximation (sound for every speed >= 0; the value of the grid point
+    below the speed is used, and the table is non-increasing)."""
+    b = bounds
+    tab = _direction_table(b.heading_max_rad, b.slip_max_rad, b.heading_gain_per_s, b.lateral_gain_per_s,
+                           b.heading_ref_max_rad, b.lateral_offset_max_m, b.length_m)
+    v = np.clip(np.asarray(speed_mps, dtype=float), 0.0, _SPEED_GRID[-1])
+    idx = np.clip(np.searchsorted(_SPEED_GRID, v, side="right") - 1, 0, len(_SPEED_GRID) - 1)
+    return tab[idx]
+
+
+def _x_lower_with_slip(v0: float, b: OtherVehicleBounds, t: np.ndarray) -> np.ndarray:
+    """A lower bound on the x displacement over [0, t] when the vehicle moves along a direction
+    within :func:`motion_direction_max_rad` of the road: ``int_0^t g(v_lo(tau)) dtau`` with
+    ``g(v) = v cos(theta_max(v))`` (non-decreasing in v) and ``v_lo`` the slowest speed
+    profile (``v0 + a_min tau``, at least ``speed_min``). A lower Riemann sum on a 0.01 s grid
+    (``v_lo`` is non-increasing, so the sub-interval's right end is its minimum). Sound."""
+    t = np.asarray(t, dtype=float)
+    t_end = float(t.max()) if t.size else 0.0
+    if t_end <= 0.0:
+        return np.zeros_like(t)
+    n = int(math.ceil(t_end / 0.01 - 1e-9))
+    tau = np.linspace(0.0, n * 0.01, n + 1)
+    vmin = min(b.speed_min_mps, v0)
+    v_lo = np.maximum(v0 + b.accel_min_mps2 * tau, vmin)
+    g = v_lo * np.cos(motion_direction_max_rad(v_lo, b))
+    D = np.concatenate([[0.0], np.cumsum(g[1:] * 0.01)])
+    idx = np.clip(np.floor(t / 0.01 + 1e-9).astype(int), 0, n)  # the grid time at or before t
+    return D[idx]
 
 
 def _travel_bounds(v0: float, b: OtherVehicleBounds, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -181,10 +283,15 @@ def _travel_bounds(v0: float, b: OtherVehicleBounds, t: np.ndarray) -> tuple[np.
 
 
 def other_vehicle_reach_bounds(
-    state: Any, bounds: OtherVehicleBounds, times_s: Any, *, position_error_m: float = 0.0, speed_error_mps: float = 0.0
+    state: Any, bounds: OtherVehicleBounds, times_s: Any, *, position_error_m: float = 0.0, speed_error_mps: float = 0.0,
+    x_lower_alt_m: Any = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Arrays ``(lower, upper)``, shape ``(T, 2)``: boxes over (x_m, y_m) containing the
-    *centre* of another vehicle at each time (see :func:`other_vehicle_reach`)."""
+    *centre* of another vehicle at each time (see :func:`other_vehicle_reach`).
+
+    ``x_lower_alt_m`` (shape ``(T,)``, optional): another lower bound of the centre's x at each
+    time, taken when lower — the chain bound of a vehicle that may run into, or back away from,
+    the vehicles ahead of it (built by the caller from their bounds)."""
     where = "other_vehicle_reach"
     s = as_vector(state, where=where, name="state", dim=4)
     t = as_vector(times_s, where=where, name="times_s")
@@ -194,24 +301,57 @@ def other_vehicle_reach_bounds(
         raise InvalidInputError(f"{where}: expected bounds an OtherVehicleBounds, got {type(bounds).__name__}")
     pe = check_positive_float(position_error_m, where=where, name="position_error_m", allow_zero=True)
     ve = check_positive_float(speed_error_mps, where=where, name="speed_error_mps", allow_zero=True)
-    h = min(max(bounds.heading_max_rad, abs(float(s[2]))), math.pi / 2)
-    lo_f, hi_f = _travel_bounds(max(float(s[3]) - ve, 0.0), bounds, t)
-    lo_s, hi_s = _travel_bounds(max(float(s[3]) + ve, 0.0), bounds, t)
-    s_lo = np.minimum(lo_f, lo_s)
-    s_hi = np.maximum(hi_f, hi_s)
-    dy = np.maximum(s_hi, 0.0) * math.sin(h)
-    if math.isfinite(bounds.lateral_speed_max_mps):
-        dy = np.minimum(dy, bounds.lateral_speed_max_mps * t)
     lower = np.empty((t.shape[0], 2))
     upper = np.empty((t.shape[0], 2))
-    lower[:, 0] = s[0] + np.minimum(s_lo * math.cos(h), s_lo) - pe
-    upper[:, 0] = s[0] + s_hi + pe
-    lower[:, 1] = s[1] - dy - pe
-    upper[:, 1] = s[1] + dy + pe
+    if bounds.crashed:
+        # a = -v from the measured speed: the speed decays to 0 (x0.9 per 0.1 s sub-step) without
+        # changing sign, the heading is constant (steering 0): the path length lies between 0 and
+        # v0 * min(t, 1 s) in the direction of the speed's sign
+        v_hi = float(s[3]) + ve
+        v_lo = float(s[3]) - ve
+        fwd = max(v_hi, 0.0) * np.minimum(t, 1.0)
+        back = min(v_lo, 0.0) * np.minimum(t, 1.0)
+        c, sn = math.cos(float(s[2])), math.sin(float(s[2]))
+        lower[:, 0] = s[0] + np.minimum(fwd * c, back * c) - pe
+        upper[:, 0] = s[0] + np.maximum(fwd * c, back * c) + pe + bounds.impact_push_max_m
+        lower[:, 1] = s[1] + np.minimum(fwd * sn, back * sn) - pe
+        upper[:, 1] = s[1] + np.maximum(fwd * sn, back * sn) + pe
+    else:
+        h = min(max(bounds.heading_max_rad, abs(float(s[2]))), math.pi / 2)
+        v_f, v_s = max(float(s[3]) - ve, 0.0), max(float(s[3]) + ve, 0.0)
+        lo_f, hi_f = _travel_bounds(v_f, bounds, t)
+        lo_s, hi_s = _travel_bounds(v_s, bounds, t)
+        s_hi = np.maximum(hi_f, hi_s)
+        if bounds.slip_max_rad > 0.0:
+            hb = bounds if h == bounds.heading_max_rad else _replace_heading(bounds, h)
+            x_lo = np.minimum(_x_lower_with_slip(v_f, hb, t), _x_lower_with_slip(v_s, hb, t))
+            theta = float(motion_direction_max_rad(0.0, hb))
+        else:
+            s_lo = np.minimum(lo_f, lo_s)
+            x_lo = np.minimum(s_lo * math.cos(h), s_lo)
+            theta = h
+        dy = np.maximum(s_hi, 0.0) * math.sin(min(theta, math.pi / 2))
+        if math.isfinite(bounds.lateral_speed_max_mps):
+            dy = np.minimum(dy, bounds.lateral_speed_max_mps * t)
+        lower[:, 0] = s[0] + x_lo - pe
+        upper[:, 0] = s[0] + s_hi + pe + bounds.impact_push_max_m
+        lower[:, 1] = s[1] - dy - pe
+        upper[:, 1] = s[1] + dy + pe
+    if x_lower_alt_m is not None:
+        alt = np.asarray(x_lower_alt_m, dtype=float).reshape(-1)
+        if alt.shape[0] != t.shape[0]:
+            raise ShapeError(f"{where}: expected x_lower_alt_m of length {t.shape[0]}, got {alt.shape[0]}")
+        lower[:, 0] = np.minimum(lower[:, 0], alt)
     if bounds.y_min_m is not None and bounds.y_max_m is not None:
         lower[:, 1] = np.maximum(lower[:, 1], min(bounds.y_min_m, s[1] - pe))
         upper[:, 1] = np.minimum(upper[:, 1], max(bounds.y_max_m, s[1] + pe))
     return lower, upper
+
+
+def _replace_heading(b: OtherVehicleBounds, h: float) -> OtherVehicleBounds:
+    import dataclasses
+
+    return dataclasses.replace(b, heading_max_rad=min(h, math.pi / 2 - 1e-9))
 
 
 def other_vehicle_reach(
@@ -243,10 +383,14 @@ def other_vehicle_occupancy_bounds(
     over_intervals: bool = False,
     position_error_m: float = 0.0,
     speed_error_mps: float = 0.0,
+    x_lower_alt_m: Any = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Arrays ``(lower, upper)`` of :func:`other_vehicle_occupancy` (no objects built)."""
-    lo, hi = other_vehicle_reach_bounds(state, bounds, times_s, position_error_m=position_error_m, speed_error_mps=speed_error_mps)
-    h = min(max(bounds.heading_max_rad, abs(float(np.asarray(state, dtype=float)[2]))), math.pi / 2 - 1e-12)
+    lo, hi = other_vehicle_reach_bounds(state, bounds, times_s, position_error_m=position_error_m,
+                                        speed_error_mps=speed_error_mps, x_lower_alt_m=x_lower_alt_m)
+    psi0 = abs(float(np.asarray(state, dtype=float)[2]))
+    h = psi0 if bounds.crashed else max(bounds.heading_max_rad, psi0)
+    h = min(h, math.pi / 2 - 1e-12)
     hx, hy = _rect_half_extents(bounds.length_m, bounds.width_m, h)
     pad = np.array([hx, hy])
     lo = lo - pad
@@ -254,6 +398,15 @@ def other_vehicle_occupancy_bounds(
     if over_intervals:
         return np.minimum(lo[:-1], lo[1:]), np.maximum(hi[:-1], hi[1:])
     return lo, hi
+
+
+def other_vehicle_footprint_pad(bounds: OtherVehicleBounds, heading_rad: float) -> tuple[float, float]:
+    """Half-extents (x, y) of the footprint rotated by any heading the bounds allow (a
+    crashed vehicle keeps its heading): what :func:`other_vehicle_occupancy_bounds` adds to
+    the centre boxes. Over-approximation."""
+    psi0 = abs(float(heading_rad))
+    h = psi0 if bounds.crashed else max(bounds.heading_max_rad, psi0)
+    return _rect_half_extents(bounds.length_m, bounds.width_m, min(h, math.pi / 2 - 1e-12))
 
 
 def other_vehicle_occupancy(

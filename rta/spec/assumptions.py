@@ -37,6 +37,18 @@ class Assumptions:
             lanes, toward the side its heading points to; its band then spans both lanes.
         position_error_m, heading_error_rad, speed_error_mps: measurement error bounds on
             every vehicle's state (the world set's half-widths).
+        slip_max_rad: the largest slip angle ``beta = arctan(tan(delta) / 2)`` of a vehicle
+            (highway-env moves it along ``heading + beta``; its steering clip ``pi/3`` gives
+            0.714 rad); with ``heading_gain_per_s``, ``lateral_gain_per_s`` and
+            ``heading_ref_max_rad`` (``steering_control``'s ``KP_HEADING``, ``KP_LATERAL`` and
+            reference clip) it bounds the direction of motion by speed.
+        reverse_speed_max_mps: how fast a vehicle may move backwards (IDM reverses when it
+            stands closer to its leader than its jam distance: -2.84 m/s measured).
+        chain_gap_max_m: a vehicle's centre stays at most this far behind the lowest position
+            reached so far by any vehicle ahead of it in its band — how it runs into a
+            standing vehicle, or backs away from one (12.15 m measured over reversing chains).
+        impact_push_max_m: how far a collision among other vehicles pushes one forward beyond
+            its kinematic bound (highway-env's ``impact``, half the overlap).
         lane_visibility_margin_m: a lane-keeping vehicle takes the ego into account when it
             decides to change into a lane only if the ego's centre is within half a lane
             width plus this margin of that lane's centre (highway-env's MOBIL:
@@ -57,6 +69,13 @@ class Assumptions:
     heading_error_rad: float = 0.0
     speed_error_mps: float = 0.0
     lane_visibility_margin_m: float = 1.0
+    slip_max_rad: float = math.atan(math.tan(math.pi / 3) / 2)
+    heading_gain_per_s: float = 5.0
+    lateral_gain_per_s: float = 1.0 / 0.6
+    heading_ref_max_rad: float = math.pi / 4
+    reverse_speed_max_mps: float = 3.0
+    chain_gap_max_m: float = 13.0
+    impact_push_max_m: float = 0.5
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -74,8 +93,11 @@ class Assumptions:
         for name in ("heading_max_rad", "lane_change_heading_max_rad"):
             if not 0 <= getattr(self, name) < math.pi / 2:
                 raise InvalidInputError(f"Assumptions: expected 0 <= {name} < pi/2, got {getattr(self, name)}")
+        if not 0 <= self.slip_max_rad < math.pi / 2:
+            raise InvalidInputError(f"Assumptions: expected 0 <= slip_max_rad < pi/2, got {self.slip_max_rad}")
         for name in ("lane_tolerance_m", "position_error_m", "heading_error_rad", "speed_error_mps",
-                     "lane_visibility_margin_m"):
+                     "lane_visibility_margin_m", "heading_gain_per_s", "lateral_gain_per_s", "heading_ref_max_rad",
+                     "reverse_speed_max_mps", "chain_gap_max_m", "impact_push_max_m"):
             if getattr(self, name) < 0:
                 raise InvalidInputError(f"Assumptions: expected {name} >= 0, got {getattr(self, name)}")
 
@@ -89,10 +111,23 @@ class Assumptions:
             )
         return cls(**d)
 
-    def bounds_for(self, y_band: tuple[float, float] | None, changing_lanes: bool, length_m: float, width_m: float) -> OtherVehicleBounds:
-        """The reach-level bounds for one vehicle with centre band ``y_band``."""
+    def bounds_for(self, y_band: tuple[float, float] | None, changing_lanes: bool, length_m: float, width_m: float,
+                   *, crashed: bool = False, lane_width_m: float = 4.0) -> OtherVehicleBounds:
+        """The reach-level bounds for one vehicle with centre band ``y_band``: the heading
+        bound of a lane-keeping or a lane-changing vehicle, the slip of highway-env's
+        ``steering_control`` (the largest lateral offset it steers against: the lane
+        tolerance, or a lane width more while changing), the impact push, and the crashed
+        model (``a = -v``) for a vehicle that is crashed now."""
         h = self.lane_change_heading_max_rad if changing_lanes else self.heading_max_rad
+        offset = self.lane_tolerance_m + self.position_error_m + (lane_width_m if changing_lanes else 0.0)
         return OtherVehicleBounds(
+            slip_max_rad=self.slip_max_rad,
+            heading_gain_per_s=self.heading_gain_per_s,
+            lateral_gain_per_s=self.lateral_gain_per_s,
+            heading_ref_max_rad=self.heading_ref_max_rad,
+            lateral_offset_max_m=offset,
+            crashed=crashed,
+            impact_push_max_m=self.impact_push_max_m,
             accel_min_mps2=self.accel_min_mps2,
             accel_max_mps2=self.accel_max_mps2,
             speed_min_mps=self.speed_min_mps,

@@ -31,8 +31,9 @@ import numpy as np
 
 from reach import Flowpipe, Interval, clearance, ego_occupancy
 from reach.errors import InvalidInputError, UnknownOptionError
-from reach.occupancy import ego_occupancy_hulls, other_vehicle_occupancy_bounds
+from reach.occupancy import ego_occupancy_hulls
 from rta.spec.assumptions import Assumptions
+from rta.spec.prediction import predict_others
 from rta.world import VehicleState, WorldSet, WorldState
 
 __all__ = ["SafetySpec", "Verdict", "Violation"]
@@ -164,13 +165,23 @@ class SafetySpec:
         c = self.lane_center(lane)
         tol = assumptions.lane_tolerance_m + assumptions.position_error_m
         off = other.y_m - c
-        changing = abs(other.heading_rad) > assumptions.lane_change_heading_threshold_rad or abs(off) > assumptions.lane_tolerance_m
+        thr = assumptions.lane_change_heading_threshold_rad
+        changing = abs(other.heading_rad) > thr or abs(off) > assumptions.lane_tolerance_m
         lo, hi = c - tol, c + tol
-        if changing:
-            direction = other.heading_rad if abs(other.heading_rad) > assumptions.lane_change_heading_threshold_rad else off
-            tgt = self.lane_of(c + math.copysign(self.lane_width_m, direction))
-            ct = self.lane_center(tgt)
-            lo, hi = min(lo, ct - tol), max(hi, ct + tol)
+        if other.crashed:
+            changing = False  # a crashed vehicle keeps its heading: its band is where it is
+        elif changing:
+            # MOBIL may abort a change (back to the lane it came from) or, past the midline,
+            # decide again at once: the band keeps both lanes that bracket the centre and the
+            # lane the heading points to
+            lanes = {lane}
+            if abs(off) > assumptions.lane_tolerance_m:
+                lanes.add(self.lane_of(c + math.copysign(self.lane_width_m, off)))
+            if abs(other.heading_rad) > thr:
+                lanes.add(self.lane_of(c + math.copysign(self.lane_width_m, other.heading_rad)))
+            for ln in lanes:
+                ct = self.lane_center(ln)
+                lo, hi = min(lo, ct - tol), max(hi, ct + tol)
         else:
             for b in blind_lanes:
                 if abs(b - lane) == 1:
@@ -257,12 +268,15 @@ class SafetySpec:
         return {i for i in range(lo, hi + 1) if 0 <= i < self.lanes}
 
     # ------------------------------------------------------------------ set check
-    def check(self, ego_flowpipe: Flowpipe, world_set: WorldSet | WorldState, assumptions: Assumptions | None = None) -> Verdict:
+    def check(self, ego_flowpipe: Flowpipe, world_set: WorldSet | WorldState, assumptions: Assumptions | None = None,
+              *, cache: dict[Any, Any] | None = None) -> Verdict:
         """Whether every ego set of ``ego_flowpipe`` stays in phi_safe at every sub-step,
         against the other vehicles' occupancies predicted from ``world_set`` under
         ``assumptions``. Sound under the assumptions: a ``True`` verdict means no run of the
         flowpipe's model violates R1-R3 at a sub-step. Returns the earliest violation
-        (sub-step, vehicle, kind) otherwise.
+        (sub-step, vehicle, kind) otherwise. ``cache``: a dict kept for one decision, in which
+        the other vehicles' prediction (:func:`rta.spec.prediction.predict_others`) is shared
+        between the checks on the same world set.
         """
         if not isinstance(ego_flowpipe, Flowpipe):
             raise InvalidInputError(f"SafetySpec.check: expected a reach.Flowpipe, got {type(ego_flowpipe).__name__}")
@@ -290,29 +304,27 @@ class SafetySpec:
         ego_rear0 = float(world_set.ego_set.lower[0]) - ego.length_m / 2
         ego_lanes0 = self._lanes_covered(float(H_lo[0, 1]), float(H_hi[0, 1]))
         n = 0
-        pe = max(world_set.position_error_m, A.position_error_m)
         se = max(world_set.speed_error_mps, A.speed_error_mps)
+        pe = max(world_set.position_error_m, A.position_error_m)
         C = np.array([[Z.center[0], Z.center[1]] for Z in step_sets])
         Cr = np.array([np.abs(Z.generators[:2]).sum(axis=1) for Z in step_sets])
         blind = self.blind_lanes(H_lo, H_hi, C - Cr, C + Cr, A)
-        for i, (o, box) in enumerate(zip(world.others, world_set.other_sets, strict=True)):
-            front0 = float(box.upper[0]) + o.length_m / 2
-            # a vehicle behind the ego is responsible for its distance in whatever lane it
-            # changes into (it has the ego ahead of it): the blind-lane extension is for R2
-            band, changing = self.y_band(o, A, blind if front0 > ego_rear0 else frozenset())
-            if front0 > ego_rear0:
-                # R2: ahead or beside. Skipped when its footprint cannot come within the
-                # clearance of the ego's occupancy in x over the horizon (speeds >= 0, at most
-                # speed_max: a sound scalar bound), or, after the exact boxes, never does.
-                half = 0.5 * (o.length_m + o.width_m)
-                x_min = o.x_m - pe - half
-                x_max = o.x_m + pe + max(A.speed_max_mps, o.speed_mps + se) * float(times[-1]) + half
-                if x_min - all_hi[0] > self.clearance_m or all_lo[0] - x_max > self.clearance_m:
-                    continue
-                b = A.bounds_for(band, changing, o.length_m, o.width_m)
-                heading = float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
-                o_lo, o_hi = other_vehicle_occupancy_bounds([o.x_m, o.y_m, heading, o.speed_mps], b, times,
-                                                            position_error_m=pe, speed_error_mps=se)
+        # a vehicle behind the ego is responsible for its distance in whatever lane it
+        # changes into (it has the ego ahead of it): the blind-lane extension is for R2
+        front = np.array([float(box.upper[0]) + o.length_m / 2 > ego_rear0
+                          for o, box in zip(world.others, world_set.other_sets, strict=True)], dtype=bool)
+        key = (id(world_set), len(times), blind, A)
+        pred = cache.get(key) if cache is not None else None
+        if pred is None:
+            pred = predict_others(world_set, self, A, times, blind_lanes=blind, blind_mask=front)
+            if cache is not None:
+                cache[key] = pred
+        for i, o in enumerate(world.others):
+            band = pred.bands[i]
+            if front[i]:
+                # R2: ahead or beside. Skipped when its occupancy never comes within the
+                # clearance of the ego's occupancy in x over the horizon
+                o_lo, o_hi = pred.occ_lo[i], pred.occ_hi[i]
                 if o_lo[:, 0].min() - all_hi[0] > self.clearance_m or all_lo[0] - o_hi[:, 0].max() > self.clearance_m:
                     continue
                 n += 1
