@@ -39,6 +39,8 @@ from reach.errors import InvalidInputError
 from rta.controllers.base import ActuatorLimits
 from rta.mode_manager import Mode, Verdicts, next_mode
 from rta.spec import Assumptions, SafetySpec, Verdict
+from rta.spec import premises
+from rta.spec.prediction import predict_others
 from rta.world import WorldSet, WorldState
 
 __all__ = ["BrakeInLane", "RuntimeMonitor", "Decision"]
@@ -117,6 +119,9 @@ class Decision:
         checks: the spec verdicts by name.
         decision_ms: wall time of the decision.
         world: the world state decided on (for replay).
+        assumption_violations: the other vehicles' observed states that the model did not
+            predict at the previous decision (:mod:`rta.spec.premises`): while any is
+            reported, the run is outside the guarantee.
     """
 
     mode: Mode
@@ -130,6 +135,7 @@ class Decision:
     checks: dict[str, Verdict] = field(default_factory=dict, repr=False)
     decision_ms: float = 0.0
     world: WorldState | None = field(default=None, repr=False)
+    assumption_violations: tuple[premises.PremiseViolation, ...] = ()
 
 
 class RuntimeMonitor:
@@ -170,11 +176,22 @@ class RuntimeMonitor:
         self.mode = Mode.BC
         self.history: list[Decision] = []
         self._certified = False  # R(s_t, BK, ∞) ⊆ phi_safe established by the last decision
+        self._expected: premises.Expectation | None = None
+        self._cache: dict[Any, Any] = {}
+
+    def check_initial(self, world: WorldState) -> tuple[Verdict, tuple[premises.PremiseViolation, ...]]:
+        """Theorem 1's condition (1) for a start (``SafetySpec.initial_state_ok``) and the
+        premises the start itself violates (:func:`rta.spec.premises.check_start`). Never raises
+        on a valid world state; a start outside phi_safe or the premises is reported."""
+        if not isinstance(world, WorldState):
+            raise InvalidInputError(f"RuntimeMonitor.check_initial: expected a WorldState, got {type(world).__name__}")
+        return self.spec.initial_state_ok(world), premises.check_start(world)
 
     def reset(self) -> None:
         self.mode = Mode.BC
         self.history = []
         self._certified = False
+        self._expected = None
         if hasattr(self.baseline, "reset"):
             self.baseline.reset()
         if hasattr(self.advanced, "reset"):
@@ -211,7 +228,7 @@ class RuntimeMonitor:
 
     def recoverable(self, ws: WorldSet, first: tuple[float, float] | None) -> tuple[bool, Verdict, Flowpipe]:
         fp = self.recovery_flowpipe(ws, first)
-        v = self.spec.check(fp, ws, self.assumptions)
+        v = self.spec.check(fp, ws, self.assumptions, cache=self._cache)
         if v.ok and not self._stopped(fp):
             return False, Verdict(False, None, v.checked_vehicles), fp
         return v.ok, v, fp
@@ -242,26 +259,19 @@ class RuntimeMonitor:
         within the assumption's bound, speed within the acceleration and speed bounds).
         An AC whose ``command_set`` does not read the world declares
         ``command_set_ignores_world = True`` and is spared this computation."""
-        from reach.occupancy import other_vehicle_reach_bounds
-
         A = self.assumptions
-        pe = max(ws.position_error_m, A.position_error_m)
-        se = max(ws.speed_error_mps, A.speed_error_mps)
-        out = []
         # lanes the ego may overlap unseen before t_s (a superset of SafetySpec.blind_lanes
         # over the horizon): every lane within one lane width of its footprint now
         e = ws.ego_set.interval_hull()
         half = 0.5 * math.hypot(ws.nominal.ego.length_m, ws.nominal.ego.width_m) + self.spec.lane_width_m
         blind = frozenset(self.spec.lanes_covered(float(e.lower[1]) - half, float(e.upper[1]) + half))
-        for o, box in zip(ws.nominal.others, ws.other_sets, strict=True):
-            band, changing = self.spec.y_band(o, A, blind)
-            b = A.bounds_for(band, changing, o.length_m, o.width_m)
-            heading = float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
-            lo, hi = other_vehicle_reach_bounds([o.x_m, o.y_m, heading, o.speed_mps], b, [t_s], position_error_m=pe, speed_error_mps=se)
-            h = max(b.heading_max_rad, abs(o.heading_rad)) + A.heading_error_rad
-            v_lo = max(min(A.speed_min_mps, float(box.lower[3])), float(box.lower[3]) + A.accel_min_mps2 * t_s, 0.0)
-            v_hi = max(min(max(A.speed_max_mps, float(box.upper[3])), float(box.upper[3]) + A.accel_max_mps2 * t_s), v_lo)
-            out.append(Interval([lo[0, 0], lo[0, 1], -h, v_lo], [hi[0, 0], hi[0, 1], h, v_hi]))
+        pred = predict_others(ws, self.spec, A, np.array([t_s]), blind_lanes=blind)
+        out = []
+        for i, o in enumerate(ws.nominal.others):
+            b = pred.bounds[i]
+            h = (abs(o.heading_rad) if o.crashed else max(b.heading_max_rad, abs(o.heading_rad))) + A.heading_error_rad
+            out.append(Interval([pred.centre_lo[i, 0, 0], pred.centre_lo[i, 0, 1], -h, pred.speed_lo[i, 0]],
+                                [pred.centre_hi[i, 0, 0], pred.centre_hi[i, 0, 1], h, pred.speed_hi[i, 0]]))
         return tuple(out)
 
     # ------------------------------------------------------------------ the AC
@@ -303,7 +313,7 @@ class RuntimeMonitor:
             msg = f"AC command_set failed: {type(exc).__name__}: {exc}"
             return False, msg, msg
         flowpipes["ac_horizon"] = fp_h
-        vh = self.spec.check(fp_h, ws, self.assumptions)
+        vh = self.spec.check(fp_h, ws, self.assumptions, cache=self._cache)
         checks["ac_horizon"] = vh
         if not vh.ok:
             return False, f"R(s, AC, {self.k}Δt) leaves phi_safe: {vh.describe()}", None
@@ -338,6 +348,14 @@ class RuntimeMonitor:
             return "AC reach safe and recoverable"
         return f"AC proposal not recoverable: {vr.describe() if vr.violation else 'backup does not stop within its horizon'}"
 
+    def _no_reverse(self, ws: WorldSet, cmd: tuple[float, float]) -> tuple[float, float]:
+        """The ego never reverses: a braking command harder than what stops it within the
+        period (``a >= -v_min / Δt``, the lowest speed of its state set) is limited to the stop.
+        highway-env's speed clip lets ``a < 0`` at a standstill move the ego backwards."""
+        v_min = max(float(ws.ego_set.lower[3]), 0.0)
+        a_floor = -v_min / self.backup.period_s
+        return (max(cmd[0], a_floor), cmd[1]) if cmd[0] < a_floor else cmd
+
     # ------------------------------------------------------------------ the decision
     def decide(self, world: WorldState) -> Decision:
         """One decision (Eq. (1) with Definition 1's phi_rec)."""
@@ -345,12 +363,16 @@ class RuntimeMonitor:
         if not isinstance(world, WorldState):
             raise InvalidInputError(f"RuntimeMonitor.decide: expected a WorldState, got {type(world).__name__}")
         ws = self.world_set(world)
+        self._cache = {}  # one prediction of the other vehicles per world set and horizon
+        violations = premises.check(self._expected, world, self.spec)
         flowpipes: dict[str, Flowpipe] = {}
         checks: dict[str, Verdict] = {}
         proposal, fault = self.propose(world)
+        raw_proposal = proposal
         ac_ok = False
         reason_ac = fault or ""
         if fault is None and proposal is not None:
+            proposal = self._no_reverse(ws, proposal)  # what is checked is what is applied
             if self.k == 1:
                 ac_ok, reason_ac = self._check_ac_one_period(ws, proposal, flowpipes, checks)
             else:
@@ -380,6 +402,7 @@ class RuntimeMonitor:
                 bc_cmd = tuple(float(x) for x in self.baseline.command(world))
                 if not (len(bc_cmd) == 2 and all(math.isfinite(x) for x in bc_cmd) and self.limits.contains(*bc_cmd)):
                     raise ValueError(f"BC returned {bc_cmd!r}")
+                bc_cmd = self._no_reverse(ws, (bc_cmd[0], bc_cmd[1]))
                 ok_o, vo, fp_o = self.recoverable(ws, (bc_cmd[0], bc_cmd[1]))
                 flowpipes["bc_recovery"] = fp_o
                 checks["bc_recovery"] = vo
@@ -402,8 +425,10 @@ class RuntimeMonitor:
         else:
             self._certified = self._certified or self._backup_certified_now(ws, flowpipes, checks)
         self.mode = mode
+        self._expected = premises.expect(ws, self.spec, self.assumptions, self.backup.period_s)
+        self._cache = {}
         dec = Decision(mode=mode, command=(float(cmd[0]), float(cmd[1])), source=source, reason=reason,
-                       verdicts=verdicts, ac_proposal=proposal, ac_fault=fault, flowpipes=flowpipes, checks=checks,
-                       decision_ms=1e3 * (time.perf_counter() - t0), world=world)
+                       verdicts=verdicts, ac_proposal=raw_proposal, ac_fault=fault, flowpipes=flowpipes, checks=checks,
+                       decision_ms=1e3 * (time.perf_counter() - t0), world=world, assumption_violations=violations)
         self.history.append(dec)
         return dec

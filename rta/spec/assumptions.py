@@ -43,10 +43,10 @@ class Assumptions:
             ``heading_ref_max_rad`` (``steering_control``'s ``KP_HEADING``, ``KP_LATERAL`` and
             reference clip) it bounds the direction of motion by speed.
         reverse_speed_max_mps: how fast a vehicle may move backwards (IDM reverses when it
-            stands closer to its leader than its jam distance: -2.84 m/s measured).
+            stands closer to its leader than its jam distance: -3.35 m/s measured in a queue).
         chain_gap_max_m: a vehicle's centre stays at most this far behind the lowest position
             reached so far by any vehicle ahead of it in its band — how it runs into a
-            standing vehicle, or backs away from one (12.15 m measured over reversing chains).
+            standing vehicle, or backs away from one (11.50 m measured, below its kinematic bound).
         impact_push_max_m: how far a collision among other vehicles pushes one forward beyond
             its kinematic bound (highway-env's ``impact``, half the overlap).
         lane_visibility_margin_m: a lane-keeping vehicle takes the ego into account when it
@@ -73,9 +73,9 @@ class Assumptions:
     heading_gain_per_s: float = 5.0
     lateral_gain_per_s: float = 1.0 / 0.6
     heading_ref_max_rad: float = math.pi / 4
-    reverse_speed_max_mps: float = 3.0
-    chain_gap_max_m: float = 13.0
-    impact_push_max_m: float = 0.5
+    reverse_speed_max_mps: float = 3.6
+    chain_gap_max_m: float = 12.5
+    impact_push_max_m: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

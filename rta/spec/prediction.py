@@ -15,6 +15,8 @@ One prediction serves every spec check of a decision, the monitor's world boxes 
   lowest position any vehicle ahead in its band has reached so far, less
   ``chain_gap_max_m`` (measured: 12.15 m over reversing chains). Vehicles are processed from
   the front, so the bound composes along the chain (sound by induction, given each link);
+* the **push**: a vehicle that runs into the one ahead pushes it at most to touching plus
+  ``impact_push_max_m`` beyond its own highest position so far (processed from the back);
 * speeds in ``[-reverse_speed_max, ...]`` for a vehicle with someone ahead in its band.
 
 Every bound is an over-approximation under the assumptions (docs/assumptions.md).
@@ -91,46 +93,53 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
     bnds: list[OtherVehicleBounds | None] = [None] * n
     for i, o in enumerate(world.others):
         blind = blind_lanes if (blind_mask is None or bool(blind_mask[i])) else frozenset()
-        band, ch = spec.y_band(o, A, blind)
-        bands[i], changing[i] = band, ch
-    # the chain: vehicles ahead first; a vehicle's lowest x so far, less the chain gap, bounds
-    # every vehicle behind it in an overlapping band
-    order = sorted(range(n), key=lambda i: -world.others[i].x_m)
+        bands[i], changing[i] = spec.y_band(o, A, blind)
+    x0 = np.array([o.x_m for o in world.others])
     lane_lo = np.array([bands[i][0] - world.others[i].width_m / 2 for i in range(n)])
     lane_hi = np.array([bands[i][1] + world.others[i].width_m / 2 for i in range(n)])
-    x0 = np.array([o.x_m for o in world.others])
-    low_so_far = np.full((n, T), np.inf)
-    done = np.zeros(n, dtype=bool)
-    # the ego (it never reverses: the monitor limits its braking to a stop) is a vehicle ahead
-    # of those behind it, in any lane it may reach: they may back away from it
-    ego_x = float(world_set.ego_set.lower[0])
-    ego_low = np.full(T, ego_x - A.chain_gap_max_m)
-    for i in order:
-        o = world.others[i]
-        ahead = done & (x0 > o.x_m) & (lane_lo <= lane_hi[i]) & (lane_hi >= lane_lo[i])
-        alt = None
-        if ahead.any():
-            alt = low_so_far[ahead].min(axis=0) - A.chain_gap_max_m
-        if world.ego.x_m > o.x_m:
-            alt = ego_low if alt is None else np.minimum(alt, ego_low)
+    overlap = (lane_lo[:, None] <= lane_hi[None, :]) & (lane_hi[:, None] >= lane_lo[None, :])
+    has_ahead = np.zeros(n, dtype=bool)
+    for i, o in enumerate(world.others):
         b = A.bounds_for(bands[i], changing[i], o.length_m, o.width_m, crashed=o.crashed, lane_width_m=spec.lane_width_m)
         heading = o.heading_rad if o.crashed else float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
-        lo, hi = other_vehicle_reach_bounds([o.x_m, o.y_m, heading, o.speed_mps], b, t, position_error_m=pe,
-                                            speed_error_mps=se, x_lower_alt_m=alt)
-        c_lo[i], c_hi[i] = lo, hi
-        hx, hy = other_vehicle_footprint_pad(b, o.heading_rad)
-        o_lo[i] = lo - np.array([hx, hy])
-        o_hi[i] = hi + np.array([hx, hy])
-        low_so_far[i] = np.minimum.accumulate(lo[:, 0])
-        done[i] = True
+        c_lo[i], c_hi[i] = other_vehicle_reach_bounds([o.x_m, o.y_m, heading, o.speed_mps], b, t, position_error_m=pe,
+                                                      speed_error_mps=se)
         bnds[i] = b
+    # the chain, from the front: a vehicle's lowest x so far, less the chain gap, bounds every
+    # vehicle behind it in an overlapping band (it runs into it, or backs away from it). The
+    # ego (it never reverses: the monitor limits its braking to a stop) is ahead of those
+    # behind it in any lane.
+    ego_low = np.full(T, float(world_set.ego_set.lower[0]) - A.chain_gap_max_m)
+    for i in sorted(range(n), key=lambda k: -x0[k]):
+        ahead = (x0 > x0[i]) & overlap[i]
+        ahead[i] = False
+        alt = np.minimum.accumulate(c_lo[ahead, :, 0], axis=1).min(axis=0) - A.chain_gap_max_m if ahead.any() else None
+        if world.ego.x_m > x0[i]:
+            alt = ego_low if alt is None else np.minimum(alt, ego_low)
+        if alt is not None:
+            c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)
+            has_ahead[i] = True
+    # and from the back: a vehicle that runs into the one ahead pushes it (highway-env's impact)
+    # at most to touching plus the impact push beyond its own highest x so far
+    for i in sorted(range(n), key=lambda k: x0[k]):
+        behind = (x0 < x0[i]) & overlap[i]
+        behind[i] = False
+        if behind.any():
+            gap = 0.5 * (world.others[i].length_m + max(world.others[j].length_m for j in np.nonzero(behind)[0]))
+            push = np.maximum.accumulate(c_hi[behind, :, 0], axis=1).max(axis=0) + gap + A.impact_push_max_m
+            c_hi[i, :, 0] = np.maximum(c_hi[i, :, 0], push)
+    for i, o in enumerate(world.others):
+        b = bnds[i]
+        hx, hy = other_vehicle_footprint_pad(b, o.heading_rad)
+        o_lo[i] = c_lo[i] - np.array([hx, hy])
+        o_hi[i] = c_hi[i] + np.array([hx, hy])
         v0_lo, v0_hi = o.speed_mps - se, o.speed_mps + se
         if o.crashed:
             v_lo[i] = min(v0_lo, 0.0)
             v_hi[i] = max(v0_hi, 0.0)
         else:
             v_lo[i] = np.maximum(v0_lo + A.accel_min_mps2 * t, min(A.speed_min_mps, max(v0_lo, 0.0)))
-            if alt is not None:
+            if has_ahead[i]:
                 v_lo[i] = np.minimum(v_lo[i], -A.reverse_speed_max_mps)  # it may run into or back away
             v_hi[i] = np.maximum(np.minimum(max(A.speed_max_mps, v0_hi), v0_hi + A.accel_max_mps2 * t), v_lo[i])
     return OthersPrediction(times_s=t, centre_lo=c_lo, centre_hi=c_hi, occ_lo=o_lo, occ_hi=o_hi, speed_lo=v_lo,

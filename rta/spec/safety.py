@@ -169,7 +169,9 @@ class SafetySpec:
         changing = abs(other.heading_rad) > thr or abs(off) > assumptions.lane_tolerance_m
         lo, hi = c - tol, c + tol
         if other.crashed:
-            changing = False  # a crashed vehicle keeps its heading: its band is where it is
+            # a crashed vehicle keeps its heading and travels at most |v0| * 1 s (a = -v)
+            dy = (abs(other.speed_mps) + assumptions.speed_error_mps) * abs(math.sin(other.heading_rad))
+            return (other.y_m - dy - assumptions.position_error_m, other.y_m + dy + assumptions.position_error_m), False
         elif changing:
             # MOBIL may abort a change (back to the lane it came from) or, past the midline,
             # decide again at once: the band keeps both lanes that bracket the centre and the

@@ -1,0 +1,249 @@
+"""Conformance: the declared model of the other vehicles (``rta.Assumptions`` and the
+prediction built on it, ``rta.spec.prediction.predict_others``) against highway-env's *own*
+vehicles — IDMVehicle with MOBIL and crashed Vehicles, stepped by highway-env's road exactly
+as ``AbstractEnv._simulate`` does (``road.act(); road.step(0.1)``) — in generated situations:
+standing and crashed vehicles ahead, queues that reverse, lane changes at 1-20 m/s, changes
+aborted or decided again past the midline. One test per premise; each is killed when its
+bound is tightened by 10 % (``python -m tests.mutation``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+
+from reach.occupancy import motion_direction_max_rad
+from rta import Assumptions, SafetySpec
+from rta.highway import make_env
+from rta.highway.adapter import world_from_env
+from rta.spec.prediction import predict_others
+from rta.world import WorldSet
+
+highway_env = pytest.importorskip("highway_env")
+from highway_env.vehicle.behavior import IDMVehicle  # noqa: E402
+from highway_env.vehicle.kinematics import Vehicle  # noqa: E402
+
+A = Assumptions()
+SPEC = SafetySpec()
+DT = 0.1
+SLOW = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _road():
+    """An empty Table II road; the ego parked far behind (it takes no part)."""
+    env = make_env(1.0, seed=0, vehicles_count=0, safe_initial_state=False)
+    base = env.unwrapped
+    base.vehicle.position = np.array([-5000.0, 8.0])
+    base.vehicle.speed = 0.0
+    base.vehicle.on_state_update()
+    return env, base.road
+
+
+def _idm(road, x, y, v, target_speed=15.0, lane_change=False):
+    iv = IDMVehicle(road, [x, y], 0.0, v, target_speed=target_speed)
+    iv.enable_lane_change = lane_change
+    road.vehicles.append(iv)
+    return iv
+
+
+def _standing(road, x, y, crashed=True, speed=0.0):
+    v = Vehicle(road, [x, y], 0.0, speed)
+    v.crashed = crashed
+    road.vehicles.append(v)
+    return v
+
+
+def _simulate(env, road, seconds, hook=None):
+    """World states at every sub-step (index 0 = now)."""
+    worlds = [world_from_env(env)]
+    for k in range(int(round(seconds / DT))):
+        if hook is not None:
+            hook(k)
+        road.act()
+        road.step(DT)
+        worlds.append(world_from_env(env))
+    return worlds
+
+
+def _check_contained(worlds, horizon_s=2.0, every=5, vehicles=None, lateral=True):
+    """From every decision time (every 5 sub-steps), the prediction contains what highway-env
+    did over the horizon: centre box, speed range. Returns the largest use of the x lower bound."""
+    H = int(round(horizon_s / DT))
+    times = DT * np.arange(H + 1)
+    for k in range(0, len(worlds) - H, every):
+        w = worlds[k]
+        pred = predict_others(WorldSet.around(w), SPEC, A, times)
+        idx = range(len(w.others)) if vehicles is None else vehicles
+        for j in range(H + 1):
+            for i in idx:
+                o = worlds[k + j].others[i]
+                lo, hi = pred.centre_lo[i, j], pred.centre_hi[i, j]
+                where = f"decision at sub-step {k}, +{j} sub-steps, vehicle {i}"
+                assert lo[0] - 1e-9 <= o.x_m <= hi[0] + 1e-9, f"x {o.x_m} not in [{lo[0]}, {hi[0]}] ({where})"
+                if lateral:
+                    assert lo[1] - 1e-9 <= o.y_m <= hi[1] + 1e-9, f"y {o.y_m} not in [{lo[1]}, {hi[1]}] ({where})"
+                assert pred.speed_lo[i, j] - 1e-9 <= o.speed_mps <= pred.speed_hi[i, j] + 1e-9, (
+                    f"speed {o.speed_mps} not in [{pred.speed_lo[i, j]}, {pred.speed_hi[i, j]}] ({where})")
+
+
+def _kin_lo(x0, v0, t):
+    ts = v0 / -A.accel_min_mps2
+    return x0 + np.where(t <= ts, v0 * t + 0.5 * A.accel_min_mps2 * t * t, v0 * ts + 0.5 * A.accel_min_mps2 * ts * ts)
+
+
+# ---------------------------------------------------------------- premise: reversing (IDM)
+@pytest.mark.parametrize("gap_m", [5.05, 5.5, 7.0, 9.0, 15.0, 25.0])
+@pytest.mark.parametrize("speed_mps", [0.0, 5.0, 10.0, 15.0, 20.0])
+def test_idm_reversal_speed_and_chain_gap(gap_m: float, speed_mps: float) -> None:
+    """An IDM vehicle behind a standing, crashed one (centres ``gap_m`` apart): highway-env's IDM
+    backs up when it stands within its jam distance (MIN_SPEED is -40). Its speed stays above
+    ``-reverse_speed_max_mps``, and wherever it is below its kinematic bound (braking at
+    ``accel_min``, no reversal) its centre is within ``chain_gap_max_m`` of the lowest position
+    of the vehicle ahead. Worst measured: -2.82 m/s (gap 5.05 m at rest), 11.48 m."""
+    env, road = _road()
+    _standing(road, 200.0, 4.0)
+    _idm(road, 200.0 - gap_m, 4.0, speed_mps)
+    worlds = _simulate(env, road, 15.0)
+    x = np.array([w.others[1].x_m for w in worlds])
+    v = np.array([w.others[1].speed_mps for w in worlds])
+    t = DT * np.arange(len(worlds))
+    assert v.min() >= -A.reverse_speed_max_mps
+    below = x < _kin_lo(x[0], speed_mps, t) - 1e-9
+    if below.any():
+        assert (200.0 - x[below]).max() <= A.chain_gap_max_m
+    env.close()
+
+
+@given(st.lists(st.tuples(st.floats(5.05, 12.0), st.floats(0.0, 8.0)), min_size=2, max_size=4),
+       st.booleans())
+@example([(6.89, 4.45), (7.54, 0.0), (10.92, 4.95), (6.42, 0.0)], True)
+@example([(5.05, 0.0), (5.05, 0.0), (5.25, 0.0)], False)  # the fastest reversal found: -3.35 m/s
+@SLOW
+def test_reversing_queues_stay_in_the_prediction(cars: list[tuple[float, float]], crashed_head: bool) -> None:
+    """A queue of IDM vehicles behind a standing vehicle (crashed or not), each at a drawn gap
+    and speed: every vehicle's centre and speed stay in ``predict_others``' boxes from every
+    decision over 2 s (the chain bound, reversal and rear-end crashes included)."""
+    env, road = _road()
+    _standing(road, 200.0, 4.0, crashed=crashed_head)
+    x = 200.0
+    for gap, v in cars:
+        x -= gap
+        _idm(road, x, 4.0, v)
+    _check_contained(_simulate(env, road, 10.0))
+    env.close()
+
+
+# ---------------------------------------------------------------- premise: crashed vehicles
+@given(st.floats(-3.0, 20.0), st.floats(-0.3, 0.3))
+@example(20.0, 0.0)
+@SLOW
+def test_crashed_vehicles_stay_in_the_prediction(speed_mps: float, heading_rad: float) -> None:
+    """A crashed vehicle moving at ``speed_mps`` (highway-env: ``a = -v``, steering 0): it stays in
+    its predicted box (at most ``v0 * min(t, 1 s)`` along its heading) — far below the
+    ``accel_min`` braking bound at speed (-14.4 m/s² at 14.4 m/s)."""
+    env, road = _road()
+    v = _standing(road, 100.0, 4.0, crashed=True, speed=speed_mps)
+    v.heading = heading_rad
+    _check_contained(_simulate(env, road, 4.0))
+    env.close()
+
+
+@pytest.mark.parametrize("speed_mps", [8.0, 12.0, 15.0, 20.0])
+@pytest.mark.parametrize("gap_m", [12.0, 20.0, 30.0])
+def test_rear_end_crash_stays_in_the_prediction(speed_mps: float, gap_m: float) -> None:
+    """An IDM vehicle that cannot stop before a standing one (it brakes at 6 m/s²): it crashes
+    into it; both stay in the prediction from every decision in x and speed (the chain bound for
+    the one behind, the impact push for the one ahead). highway-env's impact is the minimum
+    translation vector, lateral once the overlap is deeper than the width: the measured lateral
+    shift (up to half a width, 1 m) is *not* in the model — a premise the runtime check
+    reports as "band" (docs/assumptions.md)."""
+    env, road = _road()
+    _standing(road, 100.0, 4.0, crashed=False)
+    _idm(road, 100.0 - gap_m, 4.0, speed_mps, target_speed=speed_mps)
+    worlds = _simulate(env, road, 6.0)
+    _check_contained(worlds, lateral=False)
+    assert max(abs(o.y_m - 4.0) for w in worlds for o in w.others) <= 1.0 + 1e-9
+    env.close()
+
+
+# ---------------------------------------------------------------- premise: slip
+@pytest.mark.parametrize("speed_mps", [1.0, 2.0, 3.0, 5.0, 8.0, 10.0, 12.5, 15.0, 20.0])
+def test_motion_direction_bound_holds_for_lane_changes(speed_mps: float) -> None:
+    """highway-env moves a vehicle along ``heading + beta``: over a lane change to each side, an
+    abort half-way and a new decision past the midline, ``|heading + beta|`` stays within
+    ``motion_direction_max_rad`` at the vehicle's speed (1.47 rad measured at 1 m/s)."""
+    b = A.bounds_for((0.0, 8.0), True, 5.0, 2.0)
+    for plan in ("left", "right", "abort", "again"):
+        env, road = _road()
+        y0 = 4.0
+        iv = _idm(road, 0.0, y0, speed_mps, target_speed=speed_mps)
+        iv.target_lane_index = ("0", "1", 2 if plan in ("left", "again") else 0)
+        worst = 0.0
+        for k in range(100):
+            if plan == "abort" and k == 6:
+                iv.target_lane_index = ("0", "1", 1)
+            if plan == "again" and iv.lane_index[2] == 2 and iv.target_lane_index[2] == 2 and k < 40:
+                iv.target_lane_index = ("0", "1", 1)  # decided again, back toward the middle
+            road.act()
+            beta = math.atan(math.tan(iv.action["steering"]) / 2)
+            direction = abs(iv.heading + beta)
+            bound = float(motion_direction_max_rad(max(iv.speed, 0.0), b))
+            assert direction <= bound + 1e-12, f"{plan} at {speed_mps} m/s, sub-step {k}: {direction} > {bound}"
+            worst = max(worst, direction)
+            road.step(DT)
+        env.close()
+
+
+@given(st.floats(1.0, 20.0), st.sampled_from([0, 2]), st.integers(0, 9), st.sampled_from(["keep", "abort", "again"]))
+@example(1.0, 2, 0, "keep")
+@example(4.0, 0, 3, "abort")
+@SLOW
+def test_lane_changes_stay_in_the_prediction(speed_mps: float, target: int, phase: int, plan: str) -> None:
+    """A lane change from the middle lane at 1-20 m/s, started at a drawn MOBIL phase, kept,
+    aborted when half-way (MOBIL's abort rule sets the target back) or decided again past the
+    midline: from every decision at which the vehicle is taken as changing lanes, its centre
+    stays in the predicted box (slip-aware x bound, the band of both bracketing lanes)."""
+    env, road = _road()
+    iv = _idm(road, 0.0, 4.0, speed_mps, target_speed=speed_mps)
+
+    def hook(k: int) -> None:
+        if k == phase:
+            iv.target_lane_index = ("0", "1", target)
+        if plan == "abort" and abs(iv.position[1] - 4.0) > 1.5 and iv.target_lane_index[2] == target:
+            iv.target_lane_index = ("0", "1", 1)
+        if plan == "again" and iv.lane_index[2] == target and iv.target_lane_index[2] == target:
+            iv.target_lane_index = ("0", "1", 1)
+
+    worlds = _simulate(env, road, 8.0, hook)
+    H = 10
+    times = DT * np.arange(H + 1)
+    for k in range(phase + 1, len(worlds) - H, 5):
+        w = worlds[k]
+        pred = predict_others(WorldSet.around(w), SPEC, A, times)
+        if not pred.changing[0]:
+            continue
+        for j in range(H + 1):
+            o = worlds[k + j].others[0]
+            assert pred.centre_lo[0, j, 0] - 1e-9 <= o.x_m <= pred.centre_hi[0, j, 0] + 1e-9, (k, j, o)
+            assert pred.centre_lo[0, j, 1] - 1e-9 <= o.y_m <= pred.centre_hi[0, j, 1] + 1e-9, (k, j, o)
+    env.close()
+
+
+# ---------------------------------------------------------------- premise: the ego
+def test_the_ego_never_reverses_under_the_shield() -> None:
+    """An AC that brakes at -5 m/s² forever: highway-env's speed clip would move the ego backwards
+    at a standstill (0.5 m/s); the monitor limits braking to the stop, so its speed stays >= 0."""
+    from rta import ConstantController, OrcaDrive
+    from rta.highway.shield import SimplexShield
+
+    env = make_env(1.0, seed=1)
+    sh = SimplexShield(env, baseline=OrcaDrive(), advanced=ConstantController("brake", -5.0), horizon_periods=1)
+    sh.reset(seed=1)
+    for _ in range(16):
+        sh.step(None)
+        assert env.unwrapped.vehicle.speed >= -1e-12
+    env.close()
