@@ -218,6 +218,13 @@ _COLS = (("target_lane_rate", True), ("collision_rate", True), ("avg_speed_mps",
          ("avg_min_distance_m", False))
 
 
+def _viol(m: dict[str, Any]) -> str:
+    """The premise column: — for rows run before the runtime premise check existed."""
+    if m.get("assumption_violations") is None:
+        return "—"
+    return f"{m['assumption_violations']} [{_fmt(m.get('outside_guarantee_rate'), True)}]"
+
+
 def _write_md(out: Path, report: dict[str, Any]) -> None:
     meta = report["campaign"]
     lines = [f"# Table I — {meta['episodes']} episodes per row and density, scenario {meta['scenario']}, "
@@ -228,15 +235,16 @@ def _write_md(out: Path, report: dict[str, Any]) -> None:
     for d in meta["densities"]:
         lines += [f"## Density = {d:g} (vehicle/lane)", "",
                   "| | Target Lane Rate | Collision Rate [ego-caused] | Avg_Speed (m/s) | Min_Dis (m) | Avg_Min_Dis (m) "
-                  "| Min gap (m) | Traffic speed (m/s) | BC active | Switches/ep | Decision ms median / p99 | Episodes (failed) |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "| Min gap (m) | Traffic speed (m/s) | BC active | Switches/ep | Decision ms median / p99 | Assumption violations "
+                  "[episodes outside the guarantee] | Episodes (failed) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for row in report["rows"]:
             if row["density"] != d:
                 continue
             m, p = row["metrics"], row["paper"]
             if row["not_built"]:
                 paper = " / ".join(_fmt(p[i], pct) for i, (_, pct) in enumerate(_COLS)) if p else ""
-                lines.append(f"| **{row['row']}** | not built ({paper} in the paper) | | | | | | | | | | |")
+                lines.append(f"| **{row['row']}** | not built ({paper} in the paper) | | | | | | | | | | | |")
                 continue
             cells = []
             for i, (k, pct) in enumerate(_COLS):
@@ -247,7 +255,7 @@ def _write_md(out: Path, report: dict[str, Any]) -> None:
             dec = f"{_fmt(m.get('decision_ms_median'))} / {_fmt(m.get('decision_ms_p99'))}"
             lines.append(f"| **{row['row']}** | " + " | ".join(cells) + f" | {_fmt(m.get('min_gap_m'))} | "
                          f"{_fmt(m.get('traffic_speed_mps'))} | {_fmt(m.get('bc_active_ratio'), True)} | {_fmt(m.get('switches_per_episode'))} | {dec} | "
-                         f"{m.get('episodes', 0)} ({m.get('failed_episodes', 0)}) |")
+                         f"{_viol(m)} | {m.get('episodes', 0)} ({m.get('failed_episodes', 0)}) |")
         lines.append("")
     (out / "table1.md").write_text("\n".join(lines) + "\n")
 
@@ -256,7 +264,8 @@ def _write_csv(out: Path, report: dict[str, Any]) -> None:
     keys = ["target_lane_rate", "collision_rate", "ego_caused_collision_rate", "avg_speed_mps", "traffic_speed_mps",
             "min_distance_m",
             "avg_min_distance_m", "min_gap_m", "avg_min_gap_m", "bc_active_ratio", "switches_per_episode",
-            "decision_ms_median", "decision_ms_p99", "episodes", "failed_episodes"]
+            "decision_ms_median", "decision_ms_p99", "assumption_violations", "outside_guarantee_rate", "episodes",
+            "failed_episodes"]
     with (out / "table1.csv").open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["row", "controller", "density", "not_built", *keys, "paper_target_lane_rate", "paper_collision_rate",

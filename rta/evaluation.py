@@ -13,6 +13,12 @@ Per episode (:class:`EpisodeRecord`), on the Table II scenario (``rta.make_env``
   other vehicle (as the paper), its minimum over the episode and its mean over the steps;
   ``min_gap_m`` / ``avg_min_gap_m``: the same for the footprint gap;
 * ``decision_ms``: the controller's time per decision (median and 99th percentile);
+* ``assumption_violations``: how many times an other vehicle's observed state left what the
+  declared model predicted for it one period before (``rta.spec.premises``, run for every
+  controller), plus the premises the start violates; ``outside_guarantee``: the episode had one,
+  or started outside ``SafetySpec.initial_state_ok`` — the guarantees do not cover it;
+* ``ego_caused`` also counts the ego moving backwards into anything, and not a vehicle that
+  moved backwards into the ego;
 * ``traffic_speed_mps``: the mean speed of the other vehicles on the road, averaged over the
   steps — the pace of the traffic the ego drives in (IDM vehicles with a desired speed of
   15 m/s, slowed by each other), context for ``avg_speed_mps``.
@@ -61,6 +67,9 @@ class EpisodeRecord:
     decision_ms_p99: float = float("nan")
     env_step_ms_median: float = float("nan")
     fallback_steps: int = 0
+    assumption_violations: int | None = None  # None: run before the runtime premise check existed
+    outside_guarantee: bool | None = None
+    initial_state_ok: bool = True
     bc_active_ratio: float | None = None
     switches: int | None = None
     error: str | None = None
@@ -96,6 +105,12 @@ def _ego_caused(before: WorldState, after_env: Any, threshold_rad: float = 0.03)
     o = before.others[i]
     behind = o.x_m + o.length_m / 2 <= ego.x_m - ego.length_m / 2
     cutting_in = abs(o.heading_rad) > threshold_rad and math.copysign(1.0, o.heading_rad) == math.copysign(1.0, ego.y_m - o.y_m)
+    ego_after = float(base.vehicle.speed)
+    if ego.speed_mps < 0.0 or ego_after < 0.0:
+        return True, i  # the ego moving backwards is responsible for what is behind it
+    others_after = [v for v in base.road.vehicles if v is not base.vehicle]
+    if o.speed_mps < 0.0 or float(others_after[i].speed) < 0.0:
+        return False, i  # a vehicle moving backwards into the ego is responsible
     return (not behind and not cutting_in), i
 
 
@@ -130,6 +145,16 @@ def run_episode(
         lane_w = 4.0
         speeds, dists, gaps, dec_ms, env_ms, traffic = [], [], [], [], [], []
         world = WorldState.from_env(env)
+        from rta.spec import Assumptions, SafetySpec, premises
+        from rta.world import WorldSet
+
+        spec, assumptions = SafetySpec(lanes=int(cfg.get("lanes_count", 3))), Assumptions()
+        period_s = 1.0 / float(cfg.get("policy_frequency", 2))
+        rec.initial_state_ok = spec.initial_state_ok(world).ok
+        start_issues = premises.check_start(world)
+        viol_log: list[dict[str, Any]] = [{"step": 0, **v.to_dict()} for v in start_issues]
+        rec.assumption_violations = len(start_issues)
+        expected = premises.expect(WorldSet.around(world), spec, assumptions, period_s)
         for k in range(max_steps):
             t0 = time.perf_counter()
             if hasattr(controller, "decide"):
@@ -144,6 +169,12 @@ def run_episode(
             _, _, terminated, truncated, _ = env.step(action)
             env_ms.append(1e3 * (time.perf_counter() - t1))
             new_world = WorldState.from_env(env)
+            # the runtime premise check, for every controller: each other vehicle against what the
+            # declared model predicted one period ago
+            found = premises.check(expected, new_world, spec)
+            rec.assumption_violations = (rec.assumption_violations or 0) + len(found)
+            viol_log += [{"step": k + 1, **v.to_dict()} for v in found][: max(0, 50 - len(viol_log))]
+            expected = premises.expect(WorldSet.around(new_world), spec, assumptions, period_s)
             ego = new_world.ego
             speeds.append(ego.speed_mps)
             if new_world.others:
@@ -177,6 +208,8 @@ def run_episode(
         rec.decision_ms_p99 = float(np.percentile(dec_ms, 99))
         rec.env_step_ms_median = float(np.median(env_ms))
         rec.extra["decision_ms_all"] = [round(x, 4) for x in dec_ms]
+        rec.extra["assumption_violations"] = viol_log
+        rec.outside_guarantee = rec.assumption_violations > 0 or not rec.initial_state_ok
         if hasattr(controller, "summary"):
             summ = controller.summary()
             rec.bc_active_ratio = summ["bc_active_ratio"]
@@ -215,6 +248,11 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
         "decision_ms_p99": float(np.percentile(all_ms, 99)) if all_ms else None,
         "env_step_ms_median": mean("env_step_ms_median"),
         "fallback_step_share": (sum(r.fallback_steps for r in ok) / max(sum(r.steps for r in ok), 1)),
+        "assumption_violations": (None if any(r.assumption_violations is None for r in ok)
+                                  else int(sum(r.assumption_violations or 0 for r in ok))),
+        "outside_guarantee_rate": (None if any(r.outside_guarantee is None for r in ok)
+                                   else sum(bool(r.outside_guarantee) for r in ok) / n),
+        "initial_state_outside": int(sum(not r.initial_state_ok for r in ok)),
     }
     sw = [r.switches for r in ok if r.switches is not None]
     bc = [r.bc_active_ratio for r in ok if r.bc_active_ratio is not None]

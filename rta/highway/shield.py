@@ -70,14 +70,29 @@ class SimplexShield(gym.Wrapper):
             spec = SafetySpec(lanes=int(env.unwrapped.config.get("lanes_count", 3)))  # type: ignore[attr-defined]
         self.monitor = RuntimeMonitor(self.proposal, baseline, spec, assumptions, horizon_periods, params=params)
         self.last_decision: Decision | None = None
+        self.initial_report: dict[str, Any] | None = None
+        self._initial_pending = True
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict]:
         obs, info = self.env.reset(**kwargs)
         self.monitor.reset()
+        info = dict(info)
+        info["rta_initial"] = self._initial_report()
         return obs, info
+
+    def _initial_report(self) -> dict[str, Any]:
+        """Theorem 1's condition (1) for the current start, and the premises it violates:
+        reported (in ``info["rta_initial"]`` of ``reset``, or of the first ``step`` for an
+        environment that was never reset through the shield, e.g. ``env_from_world``), not raised."""
+        self._initial_pending = False
+        verdict, issues = self.monitor.check_initial(world_from_env(self.env))
+        self.initial_report = {"initial_state_ok": verdict.ok, "reason": verdict.describe(),
+                               "assumption_violations": [v.to_dict() for v in issues]}
+        return self.initial_report
 
     def step(self, proposed_action: Any = None) -> tuple[Any, Any, bool, bool, dict]:
         self.proposal.action = None if proposed_action is None else np.asarray(proposed_action, dtype=float)
+        initial = self._initial_report() if self._initial_pending else None
         world = world_from_env(self.env)
         dec = self.monitor.decide(world)
         self.last_decision = dec
@@ -85,5 +100,8 @@ class SimplexShield(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         info = dict(info)
         info["rta"] = {"mode": dec.mode.value, "applied_action": action.tolist(), "command": list(dec.command),
-                       "source": dec.source, "reason": dec.reason, "decision_ms": dec.decision_ms}
+                       "source": dec.source, "reason": dec.reason, "decision_ms": dec.decision_ms,
+                       "assumption_violations": [v.to_dict() for v in dec.assumption_violations]}
+        if initial is not None:
+            info["rta_initial"] = initial
         return obs, reward, terminated, truncated, info

@@ -2,8 +2,10 @@
 conditional on it (see docs/assumptions.md).
 
 Defaults come from highway-env's IDM/MOBIL vehicles: ``IDMVehicle.act`` clips the
-acceleration to ``±ACC_MAX = ±6 m/s²``; speeds stay in ``[0, 40]`` m/s (``Vehicle.MAX_SPEED``;
-no reversing); lane keeping by ``steering_control`` keeps the centre near the lane centre,
+acceleration to ``±ACC_MAX = ±6 m/s²``; speeds stay below 40 m/s (``Vehicle.MAX_SPEED``), and
+below 0 only for a vehicle backing away from one ahead (IDM reverses within its jam distance:
+the chain bound, ``chain_gap_max_m`` and ``reverse_speed_max_mps``); a crashed vehicle moves by
+``a = -v``; every vehicle moves along ``heading + beta`` (slip); lane keeping by ``steering_control`` keeps the centre near the lane centre,
 and a lane change is visible in the heading. ``steering_control`` clips the heading reference
 to the lane heading ``± pi/4`` and the heading moves toward that reference without overshoot,
 so ``|heading| <= pi/4`` on a straight road: the lane-change heading bound (a slow vehicle
@@ -28,7 +30,8 @@ class Assumptions:
 
     Attributes:
         accel_min_mps2, accel_max_mps2: longitudinal acceleration (IDM: ±6).
-        speed_min_mps, speed_max_mps: speed range (no reversing: min 0).
+        speed_min_mps, speed_max_mps: the kinematic speed range (min 0; moving backwards is
+            the chain bound's).
         heading_max_rad: |heading| of a lane-keeping vehicle over the horizon.
         lane_change_heading_max_rad: |heading| of a vehicle that is changing lanes.
         lane_tolerance_m: a lane-keeping vehicle's centre stays within this of its lane centre.

@@ -316,11 +316,12 @@ class SafetySpec:
         front = np.array([float(box.upper[0]) + o.length_m / 2 > ego_rear0
                           for o, box in zip(world.others, world_set.other_sets, strict=True)], dtype=bool)
         key = (id(world_set), len(times), blind, A)
-        pred = cache.get(key) if cache is not None else None
+        hit = cache.get(key) if cache is not None else None
+        pred = hit[1] if hit is not None and hit[0] is world_set else None  # an id may be reused
         if pred is None:
             pred = predict_others(world_set, self, A, times, blind_lanes=blind, blind_mask=front)
             if cache is not None:
-                cache[key] = pred
+                cache[key] = (world_set, pred)
         for i, o in enumerate(world.others):
             band = pred.bands[i]
             if front[i]:

@@ -247,3 +247,69 @@ def test_the_ego_never_reverses_under_the_shield() -> None:
         sh.step(None)
         assert env.unwrapped.vehicle.speed >= -1e-12
     env.close()
+
+
+# ---------------------------------------------------------------- the shield on these premises
+def _shield_episode(world, steps=24):
+    from rta import DUMMY_SLOW, OrcaDrive
+    from rta.highway.scenario import env_from_world
+    from rta.highway.shield import SimplexShield
+
+    env = env_from_world(world)
+    sh = SimplexShield(env, baseline=OrcaDrive(), advanced=DUMMY_SLOW, horizon_periods=1)
+    infos = []
+    for _ in range(steps):
+        infos.append(sh.step(None)[4])
+        assert not env.unwrapped.vehicle.crashed, infos[-1]["rta"]
+    others = [v for v in env.unwrapped.road.vehicles if v is not env.unwrapped.vehicle]
+    env.close()
+    return infos, others
+
+
+def test_reversing_leader_is_avoided() -> None:
+    """The reproduction of the reversing leader: the ego at 15 m/s, an IDM leader 30 m ahead at
+    15 m/s, crashed vehicles standing in all three lanes at 55 m. The leader stops 0.5 m short of
+    them at t = 2.5 s and reverses at up to -2.46 m/s; before the chain bound it hit the stopped
+    ego at t = 4.0 s. Under the shield the ego stays clear."""
+    from rta import VehicleState, WorldState
+
+    w = WorldState(VehicleState(0.0, 4.0, 0.0, 15.0), (
+        VehicleState(30.0, 4.0, 0.0, 15.0),
+        *(VehicleState(55.0, y, 0.0, 0.0, crashed=True) for y in (0.0, 4.0, 8.0))))
+    infos, others = _shield_episode(w)
+    assert min(i["rta_initial"]["initial_state_ok"] for i in infos[:1])
+    assert others[0].speed < -1.0 or others[0].position[0] < 49.0  # the leader did back up
+
+
+def test_leader_crashing_into_a_standing_vehicle_is_avoided() -> None:
+    """An IDM leader at 15 m/s that cannot stop before a standing vehicle 15 m ahead of it (it
+    needs 18.75 m at 6 m/s²; every lane is blocked): it crashes into it, decelerating at a = -v;
+    the ego, starting where it can stop, stays clear (the chain bound)."""
+    from rta import VehicleState, WorldState
+
+    w = WorldState(VehicleState(-25.0, 4.0, 0.0, 15.0), (
+        VehicleState(30.0, 4.0, 0.0, 15.0),
+        *(VehicleState(50.0, y, 0.0, 0.0, crashed=True) for y in (0.0, 4.0, 8.0))))
+    infos, others = _shield_episode(w)
+    assert others[0].crashed  # the leader did crash
+
+
+def test_a_start_that_violates_the_premises_is_reported() -> None:
+    """A world whose vehicle moves backwards, and a crashed vehicle inside another, at the start:
+    reported in the first info's ``rta_initial`` (the reversing one 14 m ahead is also inside the
+    RSS gap: the start is outside Theorem 1's condition (1)), not crashed on."""
+    from rta import VehicleState, WorldState
+    from rta.highway.scenario import env_from_world
+    from rta.highway.shield import SimplexShield
+    from rta import OrcaDrive
+
+    w = WorldState(VehicleState(0.0, 0.0, 0.0, 10.0), (
+        VehicleState(14.0, 0.0, 0.0, -1.0), VehicleState(80.0, 8.0, 0.0, 0.0, crashed=True),
+        VehicleState(82.0, 8.0, 0.0, 0.0)))
+    env = env_from_world(w)
+    sh = SimplexShield(env, baseline=OrcaDrive(), horizon_periods=1)
+    info = sh.step([0.0, 0.0])[4]
+    premises = {v["premise"] for v in info["rta_initial"]["assumption_violations"]}
+    assert premises == {"reversing", "crashed-inside"}
+    assert not info["rta_initial"]["initial_state_ok"]
+    env.close()
