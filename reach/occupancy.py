@@ -31,6 +31,7 @@ __all__ = [
     "OtherVehicleBounds",
     "other_vehicle_reach",
     "other_vehicle_reach_bounds",
+    "other_vehicles_reach_bounds",
     "other_vehicle_occupancy",
     "other_vehicle_occupancy_bounds",
     "other_vehicle_footprint_pad",
@@ -345,6 +346,105 @@ def other_vehicle_reach_bounds(
     if bounds.y_min_m is not None and bounds.y_max_m is not None:
         lower[:, 1] = np.maximum(lower[:, 1], min(bounds.y_min_m, s[1] - pe))
         upper[:, 1] = np.minimum(upper[:, 1], max(bounds.y_max_m, s[1] + pe))
+    return lower, upper
+
+
+def other_vehicles_reach_bounds(
+    states: Any, bounds: Sequence[OtherVehicleBounds], times_s: Any, *, position_error_m: float = 0.0,
+    speed_error_mps: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`other_vehicle_reach_bounds` for many vehicles at once: arrays ``(lower, upper)`` of
+    shape ``(n, T, 2)`` for ``states`` of shape ``(n, 4)``, one :class:`OtherVehicleBounds` per
+    vehicle. The same bounds, vectorised over the vehicles (a test checks them equal); crashed
+    vehicles go through the one-vehicle function."""
+    where = "other_vehicles_reach_bounds"
+    S = np.asarray(states, dtype=float).reshape(-1, 4)
+    n = S.shape[0]
+    if len(bounds) != n:
+        raise ShapeError(f"{where}: expected {n} bounds, got {len(bounds)}")
+    t = as_vector(times_s, where=where, name="times_s")
+    if np.any(t < 0) or np.any(np.diff(t) < 0):
+        raise InvalidInputError(f"{where}: expected increasing times >= 0, got {t.tolist()}")
+    pe = check_positive_float(position_error_m, where=where, name="position_error_m", allow_zero=True)
+    ve = check_positive_float(speed_error_mps, where=where, name="speed_error_mps", allow_zero=True)
+    T = t.shape[0]
+    lower = np.empty((n, T, 2))
+    upper = np.empty((n, T, 2))
+    live = [i for i in range(n) if not bounds[i].crashed]
+    for i in range(n):
+        if bounds[i].crashed:
+            lower[i], upper[i] = other_vehicle_reach_bounds(S[i], bounds[i], t, position_error_m=pe, speed_error_mps=ve)
+    if not live:
+        return lower, upper
+    L = np.array(live)
+    B = [bounds[i] for i in live]
+    a_lo = np.array([b.accel_min_mps2 for b in B])[:, None]
+    a_hi = np.array([b.accel_max_mps2 for b in B])[:, None]
+    s_min = np.array([b.speed_min_mps for b in B])[:, None]
+    s_max = np.array([b.speed_max_mps for b in B])[:, None]
+    h = np.minimum(np.maximum(np.array([b.heading_max_rad for b in B]), np.abs(S[L, 2])), math.pi / 2)
+    tt = t[None, :]
+
+    def travel(v0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        v0 = v0[:, None]
+        vmax, vmin = np.maximum(s_max, v0), np.minimum(s_min, v0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ts = np.where(a_hi > 0, (vmax - v0) / np.where(a_hi > 0, a_hi, 1.0), np.inf)
+            hi = np.where(tt <= ts, v0 * tt + 0.5 * a_hi * tt * tt,
+                          v0 * ts + 0.5 * a_hi * ts * ts + vmax * (tt - ts))
+            ts = np.where(a_lo < 0, (v0 - vmin) / np.where(a_lo < 0, -a_lo, 1.0), np.inf)
+            lo = np.where(tt <= ts, v0 * tt + 0.5 * a_lo * tt * tt,
+                          v0 * ts + 0.5 * a_lo * ts * ts + vmin * (tt - ts))
+        return lo, hi
+
+    v_f = np.maximum(S[L, 3] - ve, 0.0)
+    v_s = np.maximum(S[L, 3] + ve, 0.0)
+    lo_f, hi_f = travel(v_f)
+    lo_s, hi_s = travel(v_s)
+    s_hi = np.maximum(hi_f, hi_s)
+    x_lo = np.minimum(np.minimum(lo_f, lo_s) * np.cos(h)[:, None], np.minimum(lo_f, lo_s))
+    theta = h.copy()
+    slip = np.array([b.slip_max_rad > 0.0 for b in B])
+    if slip.any() and T:
+        t_end = float(t.max())
+        M = int(math.ceil(t_end / 0.01 - 1e-9))
+        tau = np.linspace(0.0, M * 0.01, M + 1)[None, :]
+        idx_t = np.clip(np.floor(t / 0.01 + 1e-9).astype(int), 0, M)
+        groups: dict[tuple[float, ...], list[int]] = {}
+        for k in np.nonzero(slip)[0].tolist():
+            b = B[k]
+            key = (float(min(h[k], math.pi / 2 - 1e-9)), b.slip_max_rad, b.heading_gain_per_s, b.lateral_gain_per_s,
+                   b.heading_ref_max_rad, b.lateral_offset_max_m, b.length_m)
+            groups.setdefault(key, []).append(k)
+        for key, ks in groups.items():
+            tab = _direction_table(*key)
+            K = np.array(ks)
+            vmin = np.minimum(s_min[K], np.minimum(v_f[K], v_s[K])[:, None])
+            out = np.full((len(ks), M + 1), np.inf)
+            for v0 in (v_f[K], v_s[K]):
+                vmin_k = np.minimum(s_min[K], v0[:, None])
+                v_lo = np.maximum(v0[:, None] + a_lo[K] * tau, vmin_k)
+                vi = np.clip(np.searchsorted(_SPEED_GRID, np.clip(v_lo, 0.0, _SPEED_GRID[-1]), side="right") - 1, 0,
+                             len(_SPEED_GRID) - 1)
+                g = v_lo * np.cos(tab[vi])
+                D = np.concatenate([np.zeros((len(ks), 1)), np.cumsum(g[:, 1:] * 0.01, axis=1)], axis=1)
+                out = np.minimum(out, D)
+            del vmin
+            x_lo[K] = out[:, idx_t]
+            theta[K] = tab[0]
+    dy = np.maximum(s_hi, 0.0) * np.sin(np.minimum(theta, math.pi / 2))[:, None]
+    lat = np.array([b.lateral_speed_max_mps for b in B])[:, None]
+    dy = np.where(np.isfinite(lat), np.minimum(dy, np.where(np.isfinite(lat), lat, 0.0) * tt), dy)
+    push = np.array([b.impact_push_max_m for b in B])[:, None]
+    lower[L, :, 0] = S[L, 0][:, None] + x_lo - pe
+    upper[L, :, 0] = S[L, 0][:, None] + s_hi + pe + push
+    lower[L, :, 1] = S[L, 1][:, None] - dy - pe
+    upper[L, :, 1] = S[L, 1][:, None] + dy + pe
+    for k, i in enumerate(live):
+        b = B[k]
+        if b.y_min_m is not None and b.y_max_m is not None:
+            lower[i, :, 1] = np.maximum(lower[i, :, 1], min(b.y_min_m, S[i, 1] - pe))
+            upper[i, :, 1] = np.minimum(upper[i, :, 1], max(b.y_max_m, S[i, 1] + pe))
     return lower, upper
 
 

@@ -425,7 +425,8 @@ class RuntimeMonitor:
         else:
             self._certified = self._certified or self._backup_certified_now(ws, flowpipes, checks)
         self.mode = mode
-        self._expected = premises.expect(ws, self.spec, self.assumptions, self.backup.period_s)
+        self._expected = premises.expect(ws, self.spec, self.assumptions, self.backup.period_s,
+                                         substeps=5, cache=self._cache)  # reach_bicycle's sub-steps
         self._cache = {}
         dec = Decision(mode=mode, command=(float(cmd[0]), float(cmd[1])), source=source, reason=reason,
                        verdicts=verdicts, ac_proposal=raw_proposal, ac_fault=fault, flowpipes=flowpipes, checks=checks,

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from reach.occupancy import OtherVehicleBounds, other_vehicle_footprint_pad, other_vehicle_reach_bounds
+from reach.occupancy import OtherVehicleBounds, other_vehicle_footprint_pad, other_vehicles_reach_bounds
 from rta.spec.assumptions import Assumptions
 from rta.world import WorldSet
 
@@ -90,7 +90,7 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
     v_hi = np.empty((n, T))
     bands: list[tuple[float, float]] = [(0.0, 0.0)] * n
     changing: list[bool] = [False] * n
-    bnds: list[OtherVehicleBounds | None] = [None] * n
+    bnds: list[OtherVehicleBounds] = []
     for i, o in enumerate(world.others):
         blind = blind_lanes if (blind_mask is None or bool(blind_mask[i])) else frozenset()
         bands[i], changing[i] = spec.y_band(o, A, blind)
@@ -99,12 +99,14 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
     lane_hi = np.array([bands[i][1] + world.others[i].width_m / 2 for i in range(n)])
     overlap = (lane_lo[:, None] <= lane_hi[None, :]) & (lane_hi[:, None] >= lane_lo[None, :])
     has_ahead = np.zeros(n, dtype=bool)
+    states = np.empty((n, 4))
     for i, o in enumerate(world.others):
         b = A.bounds_for(bands[i], changing[i], o.length_m, o.width_m, crashed=o.crashed, lane_width_m=spec.lane_width_m)
         heading = o.heading_rad if o.crashed else float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
-        c_lo[i], c_hi[i] = other_vehicle_reach_bounds([o.x_m, o.y_m, heading, o.speed_mps], b, t, position_error_m=pe,
-                                                      speed_error_mps=se)
-        bnds[i] = b
+        states[i] = (o.x_m, o.y_m, heading, o.speed_mps)
+        bnds.append(b)
+    if n:
+        c_lo[:], c_hi[:] = other_vehicles_reach_bounds(states, bnds, t, position_error_m=pe, speed_error_mps=se)
     # the chain, from the front: a vehicle's lowest x so far, less the chain gap, bounds every
     # vehicle behind it in an overlapping band (it runs into it, or backs away from it). The
     # ego (it never reverses: the monitor limits its braking to a stop) is ahead of those
@@ -144,4 +146,4 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
             v_hi[i] = np.maximum(np.minimum(max(A.speed_max_mps, v0_hi), v0_hi + A.accel_max_mps2 * t), v_lo[i])
     return OthersPrediction(times_s=t, centre_lo=c_lo, centre_hi=c_hi, occ_lo=o_lo, occ_hi=o_hi, speed_lo=v_lo,
                             speed_hi=v_hi, bands=tuple(bands), changing=tuple(changing),
-                            bounds=tuple(b for b in bnds if b is not None))
+                            bounds=tuple(bnds))

@@ -23,6 +23,7 @@ declared lane-change freedom of a lane-keeping vehicle); at the next decision
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -30,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rta.spec.assumptions import Assumptions
-from rta.spec.prediction import OthersPrediction, predict_others
+from rta.spec.prediction import OthersPrediction
 from rta.world import WorldSet, WorldState
 
 if TYPE_CHECKING:
@@ -79,12 +80,18 @@ class Expectation:
     n_others: int
 
 
-def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, period_s: float) -> Expectation:
-    """The declared model's prediction of every other vehicle at ``period_s`` after now."""
+def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, period_s: float, *, substeps: int = 5,
+           cache: dict[Any, Any] | None = None) -> Expectation:
+    """The declared model's prediction of every other vehicle at ``period_s`` after now
+    (``cache``: the decision's prediction cache of :meth:`SafetySpec.check`, reused)."""
     A = assumptions
     world = world_set.nominal
     ego = world.ego
-    pred = predict_others(world_set, spec, A, np.array([period_s]))
+    times = np.linspace(0.0, period_s, substeps + 1)
+    full = spec._predict(world_set, A, times, frozenset(), np.ones(len(world.others), dtype=bool), cache)
+    pred = dataclasses.replace(full, times_s=full.times_s[-1:], centre_lo=full.centre_lo[:, -1:],
+                               centre_hi=full.centre_hi[:, -1:], occ_lo=full.occ_lo[:, -1:], occ_hi=full.occ_hi[:, -1:],
+                               speed_lo=full.speed_lo[:, -1:], speed_hi=full.speed_hi[:, -1:])
     ego_lanes = frozenset(spec.lanes_covered(ego.y_m - ego.width_m / 2, ego.y_m + ego.width_m / 2))
     tol = A.lane_tolerance_m + A.position_error_m
     allowed = []

@@ -23,6 +23,7 @@ list.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, fields
 from typing import Any
@@ -270,6 +271,31 @@ class SafetySpec:
         return {i for i in range(lo, hi + 1) if 0 <= i < self.lanes}
 
     # ------------------------------------------------------------------ set check
+    _CACHE_SUBSTEPS = 80  # one prediction over 8 s of 0.1 s sub-steps serves every flowpipe of a decision
+
+    def _predict(self, world_set: WorldSet, A: Assumptions, times: np.ndarray, blind: frozenset[int],
+                 front: np.ndarray, cache: dict[Any, Any] | None) -> Any:
+        """The other vehicles' prediction at ``times``: from ``cache`` (one per world set, blind
+        set and sub-step) when the times are a prefix of its grid — a prediction at a time does
+        not depend on the horizon — else computed."""
+        if cache is None or times.shape[0] < 2:
+            return predict_others(world_set, self, A, times, blind_lanes=blind, blind_mask=front)
+        dt = float(times[1] - times[0])
+        key = (id(world_set), blind, A, round(dt, 12), float(times[0]))
+        hit = cache.get(key)
+        if hit is not None and hit[0] is world_set and hit[1].times_s.shape[0] >= times.shape[0] and \
+                np.allclose(hit[1].times_s[: times.shape[0]], times, rtol=0, atol=1e-9):
+            p = hit[1]
+        else:
+            grid = float(times[0]) + dt * np.arange(max(self._CACHE_SUBSTEPS, times.shape[0]) + 1)
+            if not np.allclose(grid[: times.shape[0]], times, rtol=0, atol=1e-9):
+                return predict_others(world_set, self, A, times, blind_lanes=blind, blind_mask=front)
+            p = predict_others(world_set, self, A, grid, blind_lanes=blind, blind_mask=front)
+            cache[key] = (world_set, p)
+        T = times.shape[0]
+        return dataclasses.replace(p, times_s=p.times_s[:T], centre_lo=p.centre_lo[:, :T], centre_hi=p.centre_hi[:, :T],
+                                   occ_lo=p.occ_lo[:, :T], occ_hi=p.occ_hi[:, :T], speed_lo=p.speed_lo[:, :T],
+                                   speed_hi=p.speed_hi[:, :T])
     def check(self, ego_flowpipe: Flowpipe, world_set: WorldSet | WorldState, assumptions: Assumptions | None = None,
               *, cache: dict[Any, Any] | None = None) -> Verdict:
         """Whether every ego set of ``ego_flowpipe`` stays in phi_safe at every sub-step,
@@ -315,13 +341,7 @@ class SafetySpec:
         # changes into (it has the ego ahead of it): the blind-lane extension is for R2
         front = np.array([float(box.upper[0]) + o.length_m / 2 > ego_rear0
                           for o, box in zip(world.others, world_set.other_sets, strict=True)], dtype=bool)
-        key = (id(world_set), len(times), blind, A)
-        hit = cache.get(key) if cache is not None else None
-        pred = hit[1] if hit is not None and hit[0] is world_set else None  # an id may be reused
-        if pred is None:
-            pred = predict_others(world_set, self, A, times, blind_lanes=blind, blind_mask=front)
-            if cache is not None:
-                cache[key] = (world_set, pred)
+        pred = self._predict(world_set, A, np.asarray(times, dtype=float), blind, front, cache)
         for i, o in enumerate(world.others):
             band = pred.bands[i]
             if front[i]:

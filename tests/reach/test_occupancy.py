@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Polygon
 
@@ -123,3 +123,26 @@ def test_clearance_exact_for_axis_aligned_boxes() -> None:
     res = clearance(Interval([0, 0], [1, 1]), Interval([3, 0], [4, 1]))
     assert res.disjoint and res.gap_lower_bound_m == pytest.approx(2.0)
     assert not clearance(Interval([0, 0], [1, 1]), Interval([0.5, 0.5], [2, 2])).disjoint
+
+
+@given(st.lists(st.tuples(st.floats(-50, 50), st.floats(-1, 9), st.floats(-0.7, 0.7), st.floats(0, 30),
+                          st.booleans(), st.booleans(), st.floats(0.0, 0.71)), min_size=1, max_size=6),
+       st.floats(0.0, 0.5), st.floats(0.0, 1.0))
+@settings(max_examples=30, deadline=None)
+def test_batch_reach_bounds_equal_the_one_vehicle_bounds(vs, pe: float, se: float) -> None:
+    """``other_vehicles_reach_bounds`` is ``other_vehicle_reach_bounds`` vectorised: the same boxes."""
+    from reach.occupancy import other_vehicle_reach_bounds, other_vehicles_reach_bounds
+
+    states, bounds = [], []
+    for x, y, psi, v, crashed, banded, slip in vs:
+        states.append([x, y, psi, v])
+        bounds.append(OtherVehicleBounds(heading_max_rad=0.2 if banded else math.pi / 4, slip_max_rad=slip,
+                                         crashed=crashed, lateral_offset_max_m=0.6 if banded else 4.6,
+                                         y_min_m=y - 1 if banded else None, y_max_m=y + 1 if banded else None,
+                                         impact_push_max_m=0.5))
+    times = 0.1 * np.arange(31)
+    lo, hi = other_vehicles_reach_bounds(states, bounds, times, position_error_m=pe, speed_error_mps=se)
+    for i, (s, b) in enumerate(zip(states, bounds, strict=True)):
+        l1, h1 = other_vehicle_reach_bounds(s, b, times, position_error_m=pe, speed_error_mps=se)
+        np.testing.assert_allclose(lo[i], l1, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(hi[i], h1, rtol=0, atol=1e-9)
