@@ -140,6 +140,9 @@ class OtherVehicleBounds:
             ``v0 * min(t, 1 s)`` forward and never reverses (``x_lower_alt_m`` still applies).
         impact_push_max_m: how far a collision among other vehicles may push this one
             forward beyond its kinematic bound (half the overlap, highway-env's ``impact``).
+        heading_from_steering: the direction of motion is bounded from the heading *now* and
+            ``steering_control``'s reference (``heading_max_rad`` then bounds only the footprint's
+            rotation): a lane-keeping vehicle may start a lane change at any time.
     """
 
     accel_min_mps2: float = -6.0
@@ -159,6 +162,7 @@ class OtherVehicleBounds:
     lateral_offset_max_m: float = math.inf
     crashed: bool = False
     impact_push_max_m: float = 0.0
+    heading_from_steering: bool = False
 
     def __post_init__(self) -> None:
         w = "OtherVehicleBounds"
@@ -206,8 +210,11 @@ def _overshoot_rad(c: float, slip_max: float) -> float:
 
 @functools.lru_cache(maxsize=64)
 def _direction_table(heading_max: float, slip_max: float, k_h: float, k_lat: float, ref_max: float,
-                     offset_max: float, length_m: float) -> np.ndarray:
-    """``motion_direction_max_rad`` on ``_SPEED_GRID`` (non-increasing in the speed)."""
+                     offset_max: float, length_m: float, from_steering: bool = False) -> np.ndarray:
+    """``motion_direction_max_rad`` on ``_SPEED_GRID`` (non-increasing in the speed).
+    ``from_steering``: ``heading_max`` is the heading *now*; the heading later is bounded by
+    ``max(heading now, psi_ref(v))`` (``steering_control`` moves it toward the reference without
+    overshoot, and the reference at the lowest speed so far is the largest)."""
     out = np.empty_like(_SPEED_GRID)
     for i, v in enumerate(_SPEED_GRID):
         if slip_max <= 0.0:
@@ -219,28 +226,42 @@ def _direction_table(heading_max: float, slip_max: float, k_h: float, k_lat: flo
             ref = min(ref_max, math.asin(min(1.0, k_lat * offset_max / v)))
         c = math.inf if v <= 0.0 else 0.5 * length_m * k_h / v
         over = slip_max if not math.isfinite(c) else _overshoot_rad(c, slip_max)
-        out[i] = min(heading_max + slip_max, max(heading_max, ref + over))
+        H = max(heading_max, ref) if from_steering else heading_max
+        out[i] = min(H + slip_max, max(H, ref + over))
     # the grid point's value holds for every speed above it (up to the next grid point):
     # make it non-increasing from the left (the value at v covers [v, v + 0.05))
     return np.minimum(np.maximum.accumulate(out[::-1])[::-1], math.pi / 2)
 
 
-def motion_direction_max_rad(speed_mps: Any, bounds: OtherVehicleBounds) -> np.ndarray:
+def motion_direction_max_rad(speed_mps: Any, bounds: OtherVehicleBounds, heading_now_rad: float | None = None) -> np.ndarray:
     """A bound on ``|heading + beta|``, the direction in which highway-env moves the vehicle,
     at each speed: ``min(h + slip_max, max(h, psi_ref(v) + overshoot(v)))`` with
     ``psi_ref(v) = min(ref_max, arcsin(k_lat * offset_max / v))`` and the overshoot of the
     slip ``beta = arcsin(L k_h (psi_ref - psi) / (2 v))`` (clipped to ``slip_max``) over the
     reference. Over-approximation (sound for every speed >= 0; the value of the grid point
-    below the speed is used, and the table is non-increasing)."""
+    below the speed is used, and the table is non-increasing). With
+    ``bounds.heading_from_steering`` and ``heading_now_rad``, ``h`` is ``max(|heading now|,
+    psi_ref(v))`` and ``v`` must be the lowest speed since now."""
     b = bounds
-    tab = _direction_table(b.heading_max_rad, b.slip_max_rad, b.heading_gain_per_s, b.lateral_gain_per_s,
-                           b.heading_ref_max_rad, b.lateral_offset_max_m, b.length_m)
+    tab = _direction_table(*_direction_key(b, b.heading_max_rad, None if heading_now_rad is None else abs(heading_now_rad)))
     v = np.clip(np.asarray(speed_mps, dtype=float), 0.0, _SPEED_GRID[-1])
     idx = np.clip(np.searchsorted(_SPEED_GRID, v, side="right") - 1, 0, len(_SPEED_GRID) - 1)
     return tab[idx]
 
 
-def _x_lower_with_slip(v0: float, b: OtherVehicleBounds, t: np.ndarray) -> np.ndarray:
+def _direction_key(b: OtherVehicleBounds, heading_bound: float, heading_now: float | None = None) -> tuple[Any, ...]:
+    """The arguments of :func:`_direction_table` for a vehicle: with ``heading_from_steering``,
+    the heading now rounded up to 0.01 rad (a sound key shared by nearby headings), else the
+    heading bound."""
+    if b.heading_from_steering and heading_now is not None:
+        h = min(math.ceil(heading_now / 0.01 - 1e-12) * 0.01, math.pi / 2 - 1e-9)
+        return (h, b.slip_max_rad, b.heading_gain_per_s, b.lateral_gain_per_s, b.heading_ref_max_rad,
+                b.lateral_offset_max_m, b.length_m, True)
+    return (float(min(heading_bound, math.pi / 2 - 1e-9)), b.slip_max_rad, b.heading_gain_per_s, b.lateral_gain_per_s,
+            b.heading_ref_max_rad, b.lateral_offset_max_m, b.length_m, False)
+
+
+def _x_lower_with_slip(v0: float, b: OtherVehicleBounds, t: np.ndarray, key: tuple[Any, ...] | None = None) -> np.ndarray:
     """A lower bound on the x displacement over [0, t] when the vehicle moves along a direction
     within :func:`motion_direction_max_rad` of the road: ``int_0^t g(v_lo(tau)) dtau`` with
     ``g(v) = v cos(theta_max(v))`` (non-decreasing in v) and ``v_lo`` the slowest speed
@@ -254,7 +275,10 @@ def _x_lower_with_slip(v0: float, b: OtherVehicleBounds, t: np.ndarray) -> np.nd
     tau = np.linspace(0.0, n * 0.01, n + 1)
     vmin = min(b.speed_min_mps, v0)
     v_lo = np.maximum(v0 + b.accel_min_mps2 * tau, vmin)
-    g = v_lo * np.cos(motion_direction_max_rad(v_lo, b))
+    tab = _direction_table(*(key if key is not None else _direction_key(b, b.heading_max_rad)))
+    vi = np.clip(np.searchsorted(_SPEED_GRID, np.clip(v_lo, 0.0, _SPEED_GRID[-1]), side="right") - 1, 0,
+                 len(_SPEED_GRID) - 1)
+    g = v_lo * np.cos(tab[vi])
     D = np.concatenate([[0.0], np.cumsum(g[1:] * 0.01)])
     idx = np.clip(np.floor(t / 0.01 + 1e-9).astype(int), 0, n)  # the grid time at or before t
     return D[idx]
@@ -324,9 +348,9 @@ def other_vehicle_reach_bounds(
         lo_s, hi_s = _travel_bounds(v_s, bounds, t)
         s_hi = np.maximum(hi_f, hi_s)
         if bounds.slip_max_rad > 0.0:
-            hb = bounds if h == bounds.heading_max_rad else _replace_heading(bounds, h)
-            x_lo = np.minimum(_x_lower_with_slip(v_f, hb, t), _x_lower_with_slip(v_s, hb, t))
-            theta = float(motion_direction_max_rad(0.0, hb))
+            key = _direction_key(bounds, h, abs(float(s[2])))
+            x_lo = np.minimum(_x_lower_with_slip(v_f, bounds, t, key), _x_lower_with_slip(v_s, bounds, t, key))
+            theta = float(_direction_table(*key)[0])
         else:
             s_lo = np.minimum(lo_f, lo_s)
             x_lo = np.minimum(s_lo * math.cos(h), s_lo)
@@ -413,8 +437,7 @@ def other_vehicles_reach_bounds(
         groups: dict[tuple[float, ...], list[int]] = {}
         for k in np.nonzero(slip)[0].tolist():
             b = B[k]
-            key = (float(min(h[k], math.pi / 2 - 1e-9)), b.slip_max_rad, b.heading_gain_per_s, b.lateral_gain_per_s,
-                   b.heading_ref_max_rad, b.lateral_offset_max_m, b.length_m)
+            key = _direction_key(b, float(h[k]), abs(float(S[L[k], 2])))
             groups.setdefault(key, []).append(k)
         for key, ks in groups.items():
             tab = _direction_table(*key)

@@ -38,8 +38,7 @@ from reach import BicycleParams, CorrelatedInputSet, Flowpipe, Interval, Zonotop
 from reach.errors import InvalidInputError
 from rta.controllers.base import ActuatorLimits
 from rta.mode_manager import Mode, Verdicts, next_mode
-from rta.spec import Assumptions, SafetySpec, Verdict
-from rta.spec import premises
+from rta.spec import Assumptions, SafetySpec, Verdict, premises
 from rta.spec.prediction import predict_others
 from rta.world import WorldSet, WorldState
 

@@ -111,11 +111,10 @@ class TableIIHighwayEnv(HighwayEnv):
             self.road.vehicles.append(v)
 
     def _make_initial_state_safe(self) -> None:
-        from rta.highway.adapter import world_from_env
-        from rta.spec import SafetySpec
-
         from rta.controllers import DUMMY_SLOW
+        from rta.highway.adapter import world_from_env
         from rta.monitor import RuntimeMonitor
+        from rta.spec import SafetySpec
 
         spec = SafetySpec(lanes=self.config["lanes_count"])
         monitor = RuntimeMonitor(DUMMY_SLOW, None, spec=spec)

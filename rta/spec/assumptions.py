@@ -122,7 +122,9 @@ class Assumptions:
         tolerance, or a lane width more while changing), the impact push, and the crashed
         model (``a = -v``) for a vehicle that is crashed now."""
         h = self.lane_change_heading_max_rad if changing_lanes else self.heading_max_rad
-        offset = self.lane_tolerance_m + self.position_error_m + (lane_width_m if changing_lanes else 0.0)
+        # the direction of motion: any vehicle may start a change (MOBIL) toward a lane centre a
+        # lane width away, and a changing one, past the midline, may decide again: 1.5 widths
+        offset = self.lane_tolerance_m + self.position_error_m + (1.5 if changing_lanes else 1.0) * lane_width_m
         return OtherVehicleBounds(
             slip_max_rad=self.slip_max_rad,
             heading_gain_per_s=self.heading_gain_per_s,
@@ -131,6 +133,7 @@ class Assumptions:
             lateral_offset_max_m=offset,
             crashed=crashed,
             impact_push_max_m=self.impact_push_max_m,
+            heading_from_steering=True,
             accel_min_mps2=self.accel_min_mps2,
             accel_max_mps2=self.accel_max_mps2,
             speed_min_mps=self.speed_min_mps,

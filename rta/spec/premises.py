@@ -11,12 +11,16 @@ declared lane-change freedom of a lane-keeping vehicle); at the next decision
 * ``"longitudinal"``: the centre's x outside the predicted range (acceleration, slip, chain,
   crash or reversal bounds);
 * ``"speed"``: the speed outside its predicted range;
+* ``"footprint"``: a corner of a vehicle still in its band outside its predicted occupancy (the
+  heading bound of a lane-keeping vehicle);
 * ``"band"``: the centre's y outside every lane the vehicle may be in: its band, and for a
   lane-keeping vehicle the adjacent lanes too (MOBIL may start a change at any time), except a
   lane the ego occupied, which only ``"cut-in"`` allows;
-* ``"cut-in"``: a lane-keeping vehicle entered a lane the ego occupied, ahead of the ego, where
-  MOBIL's criterion (the ego, as its new follower, need not brake harder than 2 m/s² by IDM)
-  does not hold;
+* ``"cut-in"``: a lane-keeping vehicle entered a lane the ego occupied and was seen in, directly ahead of the ego
+  (no vehicle between). MOBIL's criterion refuses that while the ego moves (highway-env's ego has
+  no desired speed, so IDM's free term for it is far below -2 m/s²); at a standstill the term is
+  +3 m/s² and MOBIL lets a vehicle in from 7.75 m ahead (centres) — measured in Table I traffic,
+  not in the model, reported here; ``amount`` is the distance ahead (m);
 * at the start (:func:`check_start`): ``"reversing"`` (a speed below 0) and
   ``"crashed-inside"`` (a crashed vehicle overlapping another).
 """
@@ -40,12 +44,6 @@ if TYPE_CHECKING:
 __all__ = ["PremiseViolation", "Expectation", "expect", "check", "check_start"]
 
 _TOL = 1e-6
-# highway-env's IDM and MOBIL constants (IDMVehicle), for the cut-in premise
-_IDM_ACC = 3.0
-_IDM_B = 5.0
-_IDM_D0 = 10.0
-_IDM_T = 1.5
-_MOBIL_MAX_BRAKING = 2.0
 
 
 @dataclass(frozen=True)
@@ -92,28 +90,27 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
     pred = dataclasses.replace(full, times_s=full.times_s[-1:], centre_lo=full.centre_lo[:, -1:],
                                centre_hi=full.centre_hi[:, -1:], occ_lo=full.occ_lo[:, -1:], occ_hi=full.occ_hi[:, -1:],
                                speed_lo=full.speed_lo[:, -1:], speed_hi=full.speed_hi[:, -1:])
-    ego_lanes = frozenset(spec.lanes_covered(ego.y_m - ego.width_m / 2, ego.y_m + ego.width_m / 2))
+    # the lanes the ego occupies and is seen in by a deciding vehicle (its centre within half a
+    # lane width plus the visibility margin: highway-env's neighbour_vehicles); into the others
+    # (blind lanes) a lane-keeping vehicle may change (SafetySpec.blind_lanes)
+    seen = spec.lane_width_m / 2 + A.lane_visibility_margin_m
+    ego_lanes = frozenset(ln for ln in spec.lanes_covered(ego.y_m - ego.width_m / 2, ego.y_m + ego.width_m / 2)
+                          if abs(ego.y_m - spec.lane_center(ln)) <= seen)
     tol = A.lane_tolerance_m + A.position_error_m
     allowed = []
     for i, o in enumerate(world.others):
         ivals = [pred.bands[i]]
-        if not pred.changing[i] and not o.crashed:
-            lane = spec.lane_of(o.y_m)
-            for ln in (lane - 1, lane + 1):
+        if not o.crashed:
+            # MOBIL may start a change at any time (a changing vehicle, once in its target lane,
+            # may decide again at once): it leaves its band toward a lane next to one of its
+            # band's lanes (into a lane the ego occupies only under MOBIL's criterion: "cut-in")
+            own = spec.lanes_covered(pred.bands[i][0], pred.bands[i][1])
+            for ln in sorted({m for k in own for m in (k - 1, k + 1)} - own):
                 if 0 <= ln < spec.lanes:
-                    # MOBIL may start a change at any time: it leaves its band toward that lane
-                    # (into a lane the ego occupies only under MOBIL's criterion: "cut-in")
                     ivals.append((min(pred.bands[i][0], spec.lane_center(ln) - tol),
                                   max(pred.bands[i][1], spec.lane_center(ln) + tol)))
         allowed.append(tuple(ivals))
     return Expectation(pred, tuple(allowed), ego_lanes, len(world.others))
-
-
-def _idm_braking_on_follower(v_f: float, v_l: float, d_m: float) -> float:
-    """IDM's acceleration of a follower at speed ``v_f`` (its desired speed, so only the
-    interaction term counts) behind a leader at ``v_l``, centres ``d_m`` apart."""
-    d_star = _IDM_D0 + v_f * _IDM_T + v_f * (v_f - v_l) / (2 * math.sqrt(_IDM_ACC * _IDM_B))
-    return -_IDM_ACC * (d_star / max(d_m, 1e-6)) ** 2
 
 
 def check(expected: Expectation | None, world: WorldState, spec: SafetySpec) -> tuple[PremiseViolation, ...]:
@@ -134,6 +131,15 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec) -> 
         if o.speed_mps < vl - _TOL or o.speed_mps > vh + _TOL:
             by = vl - o.speed_mps if o.speed_mps < vl else o.speed_mps - vh
             out.append(PremiseViolation(i, "speed", by, f"speed {o.speed_mps:.2f} m/s outside [{vl:.2f}, {vh:.2f}] m/s"))
+        # the footprint inside the predicted occupancy (a lane-keeping vehicle's heading bound)
+        in_band_now = p.bands[i][0] - _TOL <= o.y_m <= p.bands[i][1] + _TOL
+        if in_band_now:
+            cx, cy = o.corners()[:, 0], o.corners()[:, 1]
+            olo, ohi = p.occ_lo[i, 0], p.occ_hi[i, 0]
+            over = max(olo[1] - cy.min(), cy.max() - ohi[1], olo[0] - cx.min(), cx.max() - ohi[0])
+            if over > _TOL and not (o.x_m < lo[0] - _TOL or o.x_m > hi[0] + _TOL):
+                out.append(PremiseViolation(i, "footprint", over,
+                                            f"a corner {over:.2f} m outside the predicted occupancy (heading {o.heading_rad:.3f} rad)"))
         ivals = expected.y_allowed[i]
         if not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):
             by = min(min(abs(o.y_m - a), abs(o.y_m - b)) for a, b in ivals)
@@ -145,12 +151,14 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec) -> 
         # a lane-keeping vehicle that started a change: into a lane the ego occupied, ahead of
         # the ego, only under MOBIL's criterion
         lane = spec.lane_of(o.y_m)
-        if lane in expected.ego_lanes and o.x_m + o.length_m / 2 > ego.x_m - ego.length_m / 2:
-            a = _idm_braking_on_follower(max(ego.speed_mps, 0.0), o.speed_mps, o.x_m - ego.x_m)
-            if o.x_m <= ego.x_m or a < -_MOBIL_MAX_BRAKING - _TOL:
-                out.append(PremiseViolation(i, "cut-in", max(-_MOBIL_MAX_BRAKING - a, 0.0),
-                                            f"entered the ego's lane {lane} {o.x_m - ego.x_m:.1f} m ahead: IDM braking "
-                                            f"{a:.2f} m/s² imposed on the ego (MOBIL allows -2)"))
+        was_in = band[0] <= spec.lane_center(lane) <= band[1]  # still in a lane of its band: no entry
+        if not was_in and lane in expected.ego_lanes and o.x_m + o.length_m / 2 > ego.x_m - ego.length_m / 2:
+            between = [q for j, q in enumerate(world.others) if j != i and spec.lane_of(q.y_m) == lane
+                       and ego.x_m < q.x_m < o.x_m]
+            if not between:
+                out.append(PremiseViolation(i, "cut-in", o.x_m - ego.x_m,
+                                            f"entered the ego's lane {lane} directly ahead of it ({o.x_m - ego.x_m:.1f} m, "
+                                            f"ego at {ego.speed_mps:.2f} m/s): not in the model"))
     return tuple(out)
 
 

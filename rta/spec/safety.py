@@ -185,12 +185,13 @@ class SafetySpec:
             for ln in lanes:
                 ct = self.lane_center(ln)
                 lo, hi = min(lo, ct - tol), max(hi, ct + tol)
-        else:
-            for b in blind_lanes:
-                if abs(b - lane) == 1:
-                    cb = self.lane_center(b)
-                    lo, hi = min(lo, cb - tol), max(hi, cb + tol)
-                    changing = True
+        # a lane-keeping vehicle, or a changing one once in its target lane, may change into a
+        # blind lane next to it
+        for b in blind_lanes:
+            if abs(b - lane) == 1:
+                cb = self.lane_center(b)
+                lo, hi = min(lo, cb - tol), max(hi, cb + tol)
+                changing = True
         lo = min(lo, other.y_m - assumptions.position_error_m)
         hi = max(hi, other.y_m + assumptions.position_error_m)
         return (lo, hi), changing

@@ -175,7 +175,8 @@ def test_rear_end_crash_stays_in_the_prediction(speed_mps: float, gap_m: float) 
 def test_motion_direction_bound_holds_for_lane_changes(speed_mps: float) -> None:
     """highway-env moves a vehicle along ``heading + beta``: over a lane change to each side, an
     abort half-way and a new decision past the midline, ``|heading + beta|`` stays within
-    ``motion_direction_max_rad`` at the vehicle's speed (1.47 rad measured at 1 m/s)."""
+    ``motion_direction_max_rad`` from the heading at the start and the lowest speed so far
+    (1.47 rad measured at 1 m/s)."""
     b = A.bounds_for((0.0, 8.0), True, 5.0, 2.0)
     for plan in ("left", "right", "abort", "again"):
         env, road = _road()
@@ -183,6 +184,7 @@ def test_motion_direction_bound_holds_for_lane_changes(speed_mps: float) -> None
         iv = _idm(road, 0.0, y0, speed_mps, target_speed=speed_mps)
         iv.target_lane_index = ("0", "1", 2 if plan in ("left", "again") else 0)
         worst = 0.0
+        v_low = speed_mps
         for k in range(100):
             if plan == "abort" and k == 6:
                 iv.target_lane_index = ("0", "1", 1)
@@ -191,7 +193,8 @@ def test_motion_direction_bound_holds_for_lane_changes(speed_mps: float) -> None
             road.act()
             beta = math.atan(math.tan(iv.action["steering"]) / 2)
             direction = abs(iv.heading + beta)
-            bound = float(motion_direction_max_rad(max(iv.speed, 0.0), b))
+            v_low = min(v_low, max(iv.speed, 0.0))
+            bound = float(motion_direction_max_rad(v_low, b, heading_now_rad=0.0))
             assert direction <= bound + 1e-12, f"{plan} at {speed_mps} m/s, sub-step {k}: {direction} > {bound}"
             worst = max(worst, direction)
             road.step(DT)
@@ -298,10 +301,9 @@ def test_a_start_that_violates_the_premises_is_reported() -> None:
     """A world whose vehicle moves backwards, and a crashed vehicle inside another, at the start:
     reported in the first info's ``rta_initial`` (the reversing one 14 m ahead is also inside the
     RSS gap: the start is outside Theorem 1's condition (1)), not crashed on."""
-    from rta import VehicleState, WorldState
+    from rta import OrcaDrive, VehicleState, WorldState
     from rta.highway.scenario import env_from_world
     from rta.highway.shield import SimplexShield
-    from rta import OrcaDrive
 
     w = WorldState(VehicleState(0.0, 0.0, 0.0, 10.0), (
         VehicleState(14.0, 0.0, 0.0, -1.0), VehicleState(80.0, 8.0, 0.0, 0.0, crashed=True),

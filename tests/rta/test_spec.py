@@ -89,13 +89,14 @@ def test_check_cut_in_in_front_of_a_fast_follower() -> None:
 
 
 def test_check_uses_the_assumption_model_of_the_leader() -> None:
-    """A leader 1.4 m ahead at the ego's speed: clear if it keeps its speed, a violation if
+    """A leader 1.4 m ahead at the ego's speed: clear if it keeps its speed along the road (no
+    slip: a constant-speed leader that may start a lane change loses x progress), a violation if
     it may brake as the assumptions allow (6 m/s^2)."""
     w = WorldState(VehicleState(0, 0, 0, 20), (VehicleState(6.4, 0, 0, 20.0),))
     spec = SafetySpec(clearance_m=0.5)
     fp = flowpipe([0, 0, 0, 20], 0.0, 0.0, periods=1)
     assert spec.is_safe(w)
-    assert spec.check(fp, WorldSet.around(w), Assumptions(accel_min_mps2=0.0, accel_max_mps2=0.0)).ok
+    assert spec.check(fp, WorldSet.around(w), Assumptions(accel_min_mps2=0.0, accel_max_mps2=0.0, slip_max_rad=0.0)).ok
     v = spec.check(fp, WorldSet.around(w), Assumptions())
     assert not v.ok and v.violation.kind == "clearance" and v.violation.step > 0
 
