@@ -50,8 +50,10 @@ class Assumptions:
         chain_gap_max_m: a vehicle's centre stays at most this far behind the lowest position
             reached so far by any vehicle ahead of it in its band — how it runs into a
             standing vehicle, or backs away from one (11.50 m measured, below its kinematic bound).
-        impact_push_max_m: how far a collision among other vehicles pushes one forward beyond
-            its kinematic bound (highway-env's ``impact``, half the overlap).
+        impact_push_s: a vehicle that runs into the one ahead pushes it beyond touching by at
+            most this times its speed: highway-env's ``impact`` is half the overlap predicted
+            over one 0.1 s sub-step, at most half the relative displacement (derived; 0.068 m
+            measured at 8 m/s, against 0.4 m allowed).
         lane_visibility_margin_m: a lane-keeping vehicle takes the ego into account when it
             decides to change into a lane only if the ego's centre is within half a lane
             width plus this margin of that lane's centre (highway-env's MOBIL:
@@ -78,7 +80,7 @@ class Assumptions:
     heading_ref_max_rad: float = math.pi / 4
     reverse_speed_max_mps: float = 3.6
     chain_gap_max_m: float = 12.5
-    impact_push_max_m: float = 1.0
+    impact_push_s: float = 0.05
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -100,7 +102,7 @@ class Assumptions:
             raise InvalidInputError(f"Assumptions: expected 0 <= slip_max_rad < pi/2, got {self.slip_max_rad}")
         for name in ("lane_tolerance_m", "position_error_m", "heading_error_rad", "speed_error_mps",
                      "lane_visibility_margin_m", "heading_gain_per_s", "lateral_gain_per_s", "heading_ref_max_rad",
-                     "reverse_speed_max_mps", "chain_gap_max_m", "impact_push_max_m"):
+                     "reverse_speed_max_mps", "chain_gap_max_m", "impact_push_s"):
             if getattr(self, name) < 0:
                 raise InvalidInputError(f"Assumptions: expected {name} >= 0, got {getattr(self, name)}")
 
@@ -122,9 +124,10 @@ class Assumptions:
         tolerance, or a lane width more while changing), the impact push, and the crashed
         model (``a = -v``) for a vehicle that is crashed now."""
         h = self.lane_change_heading_max_rad if changing_lanes else self.heading_max_rad
-        # the direction of motion: any vehicle may start a change (MOBIL) toward a lane centre a
-        # lane width away, and a changing one, past the midline, may decide again: 1.5 widths
-        offset = self.lane_tolerance_m + self.position_error_m + (1.5 if changing_lanes else 1.0) * lane_width_m
+        # the direction of motion: a lane-keeping vehicle (within the tolerance of its lane) may
+        # start a change (MOBIL) toward a lane centre one lane width away; a changing one, once
+        # past the midline, may decide again: at most 1.5 lane widths
+        offset = self.position_error_m + (1.5 * lane_width_m if changing_lanes else lane_width_m + self.lane_tolerance_m)
         return OtherVehicleBounds(
             slip_max_rad=self.slip_max_rad,
             heading_gain_per_s=self.heading_gain_per_s,
@@ -132,8 +135,7 @@ class Assumptions:
             heading_ref_max_rad=self.heading_ref_max_rad,
             lateral_offset_max_m=offset,
             crashed=crashed,
-            impact_push_max_m=self.impact_push_max_m,
-            heading_from_steering=True,
+            heading_from_steering=True,  # the push is the chain's (rta.spec.prediction), once per link
             accel_min_mps2=self.accel_min_mps2,
             accel_max_mps2=self.accel_max_mps2,
             speed_min_mps=self.speed_min_mps,

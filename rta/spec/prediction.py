@@ -16,7 +16,8 @@ One prediction serves every spec check of a decision, the monitor's world boxes 
   ``chain_gap_max_m`` (measured: 12.15 m over reversing chains). Vehicles are processed from
   the front, so the bound composes along the chain (sound by induction, given each link);
 * the **push**: a vehicle that runs into the one ahead pushes it at most to touching plus
-  ``impact_push_max_m`` beyond its own highest position so far (processed from the back);
+  ``impact_push_s`` times its highest speed beyond its own highest position so far (processed
+  from the back; highway-env's impact is half the overlap predicted over one 0.1 s sub-step);
 * speeds in ``[-reverse_speed_max, ...]`` for a vehicle with someone ahead in its band.
 
 Every bound is an over-approximation under the assumptions (docs/assumptions.md).
@@ -121,6 +122,15 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
         if alt is not None:
             c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)
             has_ahead[i] = True
+    def _speed_hi(mask: np.ndarray) -> np.ndarray:
+        rows = []
+        for j in np.nonzero(mask)[0]:
+            q = world.others[j]
+            vh = q.speed_mps + se
+            rows.append(np.full(T, max(vh, 0.0)) if q.crashed
+                        else np.minimum(max(A.speed_max_mps, vh), vh + A.accel_max_mps2 * t))
+        return np.array(rows)
+
     # and from the back: a vehicle that runs into the one ahead pushes it (highway-env's impact)
     # at most to touching plus the impact push beyond its own highest x so far
     for i in sorted(range(n), key=lambda k: x0[k]):
@@ -128,7 +138,10 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
         behind[i] = False
         if behind.any():
             gap = 0.5 * (world.others[i].length_m + max(world.others[j].length_m for j in np.nonzero(behind)[0]))
-            push = np.maximum.accumulate(c_hi[behind, :, 0], axis=1).max(axis=0) + gap + A.impact_push_max_m
+            # the impact is half the overlap predicted over one sub-step: at most half the
+            # pusher's speed times the sub-step (impact_push_s), beyond touching
+            v_push = np.maximum.accumulate(np.maximum(_speed_hi(behind), 0.0), axis=1).max(axis=0)
+            push = np.maximum.accumulate(c_hi[behind, :, 0], axis=1).max(axis=0) + gap + A.impact_push_s * v_push
             c_hi[i, :, 0] = np.maximum(c_hi[i, :, 0], push)
     for i, o in enumerate(world.others):
         b = bnds[i]

@@ -122,6 +122,7 @@ def test_idm_reversal_speed_and_chain_gap(gap_m: float, speed_mps: float) -> Non
        st.booleans())
 @example([(6.89, 4.45), (7.54, 0.0), (10.92, 4.95), (6.42, 0.0)], True)
 @example([(5.05, 0.0), (5.05, 0.0), (5.25, 0.0)], False)  # the fastest reversal found: -3.35 m/s
+@example([(8.0, 8.0), (6.0, 8.0)], False)  # the largest push found: 0.057 m beyond touching
 @SLOW
 def test_reversing_queues_stay_in_the_prediction(cars: list[tuple[float, float]], crashed_head: bool) -> None:
     """A queue of IDM vehicles behind a standing vehicle (crashed or not), each at a drawn gap
@@ -197,6 +198,32 @@ def test_motion_direction_bound_holds_for_lane_changes(speed_mps: float) -> None
             bound = float(motion_direction_max_rad(v_low, b, heading_now_rad=0.0))
             assert direction <= bound + 1e-12, f"{plan} at {speed_mps} m/s, sub-step {k}: {direction} > {bound}"
             worst = max(worst, direction)
+            road.step(DT)
+        env.close()
+
+
+@pytest.mark.parametrize("speed_mps", [2.0, 8.0, 15.0])
+def test_steering_offset_premise(speed_mps: float) -> None:
+    """The lateral offset ``steering_control`` steers against (the direction bound's
+    ``lateral_offset_max_m``): a lane-keeping vehicle at the edge of its band (0.6 m off) that
+    starts a change away: 4.6 m, one lane width and the tolerance; a changing one that, just
+    past the midline, decides again for the next lane: up to 6 m, 1.5 lane widths."""
+    for y0, first, again in ((4.6, 0, False), (3.4, 2, False), (0.0, 1, True), (8.0, 1, True)):
+        env, road = _road()
+        iv = _idm(road, 0.0, y0, speed_mps, target_speed=speed_mps)
+        iv.target_lane_index = ("0", "1", first)
+        decided_again = False
+        for _ in range(80):
+            if again and not decided_again and iv.lane_index[2] == first:
+                iv.target_lane_index = ("0", "1", 2 if y0 == 0.0 else 0)
+                decided_again = True
+            w = world_from_env(env)
+            o = w.others[0]
+            _, changing = SPEC.y_band(o, A)
+            b = A.bounds_for((0.0, 8.0), changing, 5.0, 2.0)
+            offset = abs(o.y_m - 4.0 * iv.target_lane_index[2])
+            assert offset <= b.lateral_offset_max_m + 1e-9, (y0, first, speed_mps, offset, changing)
+            road.act()
             road.step(DT)
         env.close()
 
