@@ -7,9 +7,9 @@ own vehicles while ORCA-Drive drives the ego.
 Per policy step and other vehicle (the prediction of ``rta.spec.prediction`` one period before):
 
 * ``reverse_speed``: the lowest speed / ``-reverse_speed_max_mps``;
-* ``direction``: ``|heading + beta|`` / ``reach.motion_direction_max_rad`` (highway-env's steering
-  of the vehicle at that instant, from the heading at the previous decision and the lower of
-  the two speeds);
+* ``direction``: ``|heading + beta|`` at every sub-step, as ``Vehicle.step`` integrates it (recorded
+  by wrapping each vehicle's ``step``) / ``reach.motion_direction_max_rad`` from the heading at the
+  decision and the lowest speed since;
 * ``x_lower`` / ``x_upper``: how far into the predicted x range the observed centre came, as
   ``1 - slack / range`` (above 1: outside);
 * ``premise_check``: the runtime premise check's violations by premise (``rta.spec.premises``).
@@ -21,8 +21,10 @@ import argparse
 import json
 import math
 from collections import Counter
+from typing import Any
 
 import numpy as np
+from highway_env.vehicle.kinematics import Vehicle
 
 from reach.occupancy import motion_direction_max_rad
 from rta.controllers import ActuatorLimits, OrcaDrive
@@ -55,21 +57,42 @@ def main(argv: list[str] | None = None) -> int:
             env = make_env(d, seed=seed)
             bc = OrcaDrive()
             world = world_from_env(env)
+            # the direction of motion at every sub-step, as highway-env integrates it
+            # (Vehicle.step: position += v (cos, sin)(heading + beta), before the heading update)
+            motion: dict[int, list[tuple[float, float]]] = {}
+            base0 = env.unwrapped
+
+            def recorder(vehicle: Vehicle, rec: dict[int, list[tuple[float, float]]] = motion) -> Any:
+                orig = vehicle.step  # the bound method (IDMVehicle.step advances its timer)
+
+                def step(dt: float) -> None:
+                    beta = math.atan(0.5 * math.tan(float(vehicle.action.get("steering", 0.0))))
+                    rec.setdefault(id(vehicle), []).append((abs(float(vehicle.heading) + beta), float(vehicle.speed)))
+                    orig(dt)
+                return step
+
+            for v in base0.road.vehicles:
+                if v is not base0.vehicle:
+                    v.step = recorder(v)
             for k in range(args.steps):
                 ws = WorldSet.around(world)
                 pred = predict_others(ws, spec, A, np.array([0.0, 0.5]))
                 expected = premises.expect(ws, spec, A, 0.5)
                 base = env.unwrapped
                 others = [v for v in base.road.vehicles if v is not base.vehicle]
-                for i, v in enumerate(others):
-                    beta = math.atan(math.tan(float(v.action.get("steering", 0.0))) / 2) if hasattr(v, "action") else 0.0
-                    b = pred.bounds[i]
-                    bound = float(motion_direction_max_rad(max(min(float(v.speed), world.others[i].speed_mps), 0.0), b,
-                                                           heading_now_rad=world.others[i].heading_rad))
-                    r = abs(float(v.heading) + beta) / bound if bound > 0 else 0.0
-                    if r > use["direction"]:
-                        use["direction"], where["direction"] = r, (d, seed, k, i)
+                motion.clear()
                 _, _, term, trunc, _ = env.step(lim.to_action(*bc.command(world)))
+                for i, v in enumerate(others):
+                    if world.others[i].crashed:
+                        continue
+                    v_low = world.others[i].speed_mps
+                    for direction, speed in motion.get(id(v), []):
+                        v_low = min(v_low, speed)
+                        bound = float(motion_direction_max_rad(max(v_low, 0.0), pred.bounds[i],
+                                                               heading_now_rad=world.others[i].heading_rad))
+                        r = direction / bound if bound > 0 else 0.0
+                        if r > use["direction"]:
+                            use["direction"], where["direction"] = r, (d, seed, k, i)
                 new = world_from_env(env)
                 decisions += 1
                 for v in premises.check(expected, new, spec):

@@ -1,6 +1,6 @@
 """Write docs/results.md and docs/verification.md from the generated campaign and reports.
 
-    python benchmarks/docs_from_runs.py [--table1 docs/table1] [--verification docs/verification]
+    python benchmarks/docs_from_runs.py [--table1 docs/table1_v2] [--previous docs/table1] [--verification docs/verification]
 
 Nothing in those two files is typed by hand: the tables are the campaign's ``table1.md`` and
 the verification runs' ``report.md`` / ``recoverable_*.json``, with the commands that produced
@@ -16,7 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def results_md(t1: Path) -> str:
+def results_md(t1: Path, previous: Path | None = None) -> str:
     meta = json.loads((t1 / "campaign.json").read_text())
     rel = t1.relative_to(ROOT / "docs")
     cmd = (f"simplex-drive table1 --episodes {meta['episodes']} --densities {','.join(f'{d:g}' for d in meta['densities'])} "
@@ -37,6 +37,13 @@ def results_md(t1: Path) -> str:
              "Metrics are defined once in `rta/evaluation.py` and in [`evaluation.md`](evaluation.md).", "",
              body.strip(), "",
              f"![bars]({rel}/table1_bars.png)", "", f"![minimum gap]({rel}/min_gap.png)", ""]
+    if previous is not None and (previous / "table1.md").exists():
+        prel = previous.relative_to(ROOT / "docs")
+        lines += ["## The earlier campaign", "",
+                  f"[`{prel}/table1.md`]({prel}/table1.md) has every row of Table I run with the model of the other "
+                  "vehicles *before* the conformance changes (docs/assumptions.md: no reversal, no chain bound, no "
+                  "slip, no crashed-vehicle model) and the layout rule before it certified the backup — so its seeds "
+                  "start from different layouts. The rows not in the table above are there only.", ""]
     return "\n".join(lines) + "\n"
 
 
@@ -101,12 +108,15 @@ def verification_md(v: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--table1", default=str(ROOT / "docs" / "table1"))
+    ap.add_argument("--table1", default=str(ROOT / "docs" / "table1_v2"))
+    ap.add_argument("--previous", default=str(ROOT / "docs" / "table1"),
+                    help="an earlier campaign to point to (its rows are not merged)")
     ap.add_argument("--verification", default=str(ROOT / "docs" / "verification"))
     args = ap.parse_args(argv)
     t1, v = Path(args.table1).resolve(), Path(args.verification).resolve()
+    prev = Path(args.previous).resolve() if args.previous else None
     if (t1 / "table1.md").exists():
-        (ROOT / "docs" / "results.md").write_text(results_md(t1))
+        (ROOT / "docs" / "results.md").write_text(results_md(t1, prev if prev != t1 else None))
         print("wrote docs/results.md")
     if v.exists():
         (ROOT / "docs" / "verification.md").write_text(verification_md(v))

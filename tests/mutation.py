@@ -172,6 +172,13 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/rta/test_conformance.py::test_lane_changes_stay_in_the_prediction"],
     ),
     (
+        "runtime premise check: the band never reported",
+        "rta/spec/premises.py",
+        "        if not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):\n",
+        "        if False:\n",
+        ["tests/rta/test_premises.py"],
+    ),
+    (
         "the ego may reverse (braking not limited to the stop)",
         "rta/monitor.py",
         "        return (max(cmd[0], a_floor), cmd[1]) if cmd[0] < a_floor else cmd\n",

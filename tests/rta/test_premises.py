@@ -1,0 +1,68 @@
+"""The runtime premise check (rta.spec.premises): each premise reported when the observed state
+leaves its prediction, nothing reported when it stays inside."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from rta import Assumptions, SafetySpec, VehicleState, WorldSet, WorldState
+from rta.spec import premises
+
+SPEC, A = SafetySpec(), Assumptions()
+
+
+def _expect(world: WorldState) -> premises.Expectation:
+    return premises.expect(WorldSet.around(world), SPEC, A, 0.5)
+
+
+def _moved(world: WorldState, i: int, **kw: float) -> WorldState:
+    others = list(world.others)
+    others[i] = dataclasses.replace(others[i], **kw)
+    return WorldState(world.ego, tuple(others), world.time_s + 0.5)
+
+
+BASE = WorldState(VehicleState(0.0, 0.0, 0.0, 15.0), (VehicleState(40.0, 0.0, 0.0, 15.0), VehicleState(30.0, 8.0, 0.0, 15.0)))
+
+
+AFTER = _moved(_moved(BASE, 0, x_m=47.5), 1, x_m=37.5)  # both kept 15 m/s for 0.5 s
+
+
+def test_a_consistent_step_reports_nothing() -> None:
+    assert premises.check(_expect(BASE), AFTER, SPEC) == ()
+
+
+def test_each_premise_is_reported() -> None:
+    e = _expect(BASE)
+    back = premises.check(e, _moved(AFTER, 0, x_m=40.0 - 2.0, speed_mps=-1.0), SPEC)  # no one ahead: no reversal
+    assert {v.premise for v in back} == {"longitudinal", "speed"} and all(v.vehicle == 0 for v in back)
+    fast = premises.check(e, _moved(AFTER, 0, speed_mps=25.0), SPEC)
+    assert [v.premise for v in fast] == ["speed"] and abs(fast[0].amount - (25.0 - 18.0)) < 1e-9
+    jump = premises.check(e, _moved(AFTER, 1, y_m=-1.5), SPEC)  # two lanes in 0.5 s
+    assert [v.premise for v in jump] == ["band"]
+    w = WorldState(BASE.ego, (VehicleState(30.0, 4.0, 0.0, 15.0),))
+    cut = premises.check(_expect(w), WorldState(w.ego, (VehicleState(37.5, 1.0, -0.3, 15.0),), 0.5), SPEC)
+    assert [v.premise for v in cut] == ["cut-in"]  # into the ego's lane, directly ahead of it
+
+
+def test_a_change_away_from_the_ego_is_declared() -> None:
+    """A lane-keeping vehicle that starts a change into a lane the ego is not in: not a violation."""
+    w = WorldState(VehicleState(0.0, 0.0, 0.0, 15.0), (VehicleState(40.0, 4.0, 0.0, 15.0),))
+    after = WorldState(w.ego, (VehicleState(47.0, 5.5, 0.3, 15.0),), 0.5)
+    found = {v.premise for v in premises.check(_expect(w), after, SPEC)}
+    assert not found & {"band", "cut-in", "longitudinal", "speed"}
+
+
+def test_start_premises() -> None:
+    w = WorldState(VehicleState(0.0, 0.0, 0.0, 15.0), (VehicleState(40.0, 4.0, 0.0, -0.5),
+                                                      VehicleState(60.0, 8.0, 0.0, 0.0, crashed=True),
+                                                      VehicleState(62.0, 8.0, 0.0, 0.0)))
+    got = premises.check_start(w)
+    assert [(v.vehicle, v.premise) for v in got] == [(0, "reversing"), (1, "crashed-inside")]
+    assert premises.check_start(BASE) == ()
+
+
+def test_a_mismatched_world_is_not_compared() -> None:
+    """Vehicles are matched by index: a world with another vehicle count is not compared."""
+    fewer = WorldState(BASE.ego, BASE.others[:1], 0.5)
+    assert premises.check(_expect(BASE), fewer, SPEC) == ()
+    assert premises.check(None, BASE, SPEC) == ()
