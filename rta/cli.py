@@ -108,7 +108,9 @@ def _evaluate(args: argparse.Namespace) -> int:
             ("  caused by the ego", m.get("ego_caused_collision_rate"), "{:.0%}"), ("avg speed (m/s)", m.get("avg_speed_mps"), "{:.2f}"),
             ("min distance (m)", m.get("min_distance_m"), "{:.2f}"), ("avg min distance (m)", m.get("avg_min_distance_m"), "{:.2f}"),
             ("BC active ratio", m.get("bc_active_ratio"), "{:.0%}"), ("switches / episode", m.get("switches_per_episode"), "{:.1f}"),
-            ("decision ms median / p99", (m.get("decision_ms_median"), m.get("decision_ms_p99")), None)]
+            ("decision ms median / p99", (m.get("decision_ms_median"), m.get("decision_ms_p99")), None),
+            ("assumption violations", m.get("assumption_violations"), "{}"),
+            ("  episodes outside guarantee", m.get("outside_guarantee_rate"), "{:.0%}")]
     print(f"\n{name}, density {args.density}, {m.get('episodes')} episodes (seeds {args.seed}..{args.seed + args.episodes - 1})")
     for label, val, fmt in rows:
         if val is None:
