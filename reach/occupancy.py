@@ -471,12 +471,6 @@ def other_vehicles_reach_bounds(
     return lower, upper
 
 
-def _replace_heading(b: OtherVehicleBounds, h: float) -> OtherVehicleBounds:
-    import dataclasses
-
-    return dataclasses.replace(b, heading_max_rad=min(h, math.pi / 2 - 1e-9))
-
-
 def other_vehicle_reach(
     state: Any, bounds: OtherVehicleBounds, times_s: Any, *, position_error_m: float = 0.0, speed_error_mps: float = 0.0
 ) -> list[Interval]:
