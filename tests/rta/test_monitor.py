@@ -138,16 +138,19 @@ def test_bad_horizon() -> None:
 
 
 def test_first_period_uses_the_acs_actual_command() -> None:
-    """Full throttle toward a leader 26 m ahead: R(s, AC, 4Δt) with the actual +5 m/s² first
-    period reaches the leader's predicted occupancy; a zero first command would not (4.4 m less
-    travel), and braking after one period of +5 is still safe: only the horizon check decides."""
+    """Full throttle toward a leader 30 m ahead: R(s, AC, 4Δt) with the actual +5 m/s² first
+    period reaches the leader's predicted occupancy at its last sub-step; a zero first command
+    would not (checked below), and braking after one period of +5 is still safe: only the horizon
+    check decides."""
     m = RuntimeMonitor(ConstantController("throttle", 5.0, 0.0), OrcaDrive())
     m.mode = Mode.AC
-    w = WorldState(VehicleState(0, 4, 0, 10), (VehicleState(26.0, 4, 0, 10.0),))
+    w = WorldState(VehicleState(0, 4, 0, 10), (VehicleState(30.0, 4, 0, 10.0),))
+    ws = m.world_set(w)
+    assert m.spec.check(m.ac_horizon_flowpipe(ws, (0.0, 0.0)), ws, m.assumptions).ok
+    assert m.recoverable(ws, (5.0, 0.0))[0]
     d = m.decide(w)
     assert d.mode is Mode.BC and not d.checks["ac_horizon"].ok
-    # in the last period (the slip-aware bound of the leader at 10 m/s reaches it at sub-step 19)
-    assert 15 < d.checks["ac_horizon"].violation.step <= 20
+    assert d.checks["ac_horizon"].violation.step == 20
 
 
 def test_later_periods_bound_the_ac_over_predicted_others() -> None:
