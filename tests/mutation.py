@@ -124,8 +124,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "blind lanes ignored",
         "rta/spec/safety.py",
-        "        pred = self._predict(world_set, A, np.asarray(times, dtype=float), blind, front, cache)",
-        "        pred = self._predict(world_set, A, np.asarray(times, dtype=float), frozenset(), front, cache)",
+        "        pred = self.predict(world_set, A, np.asarray(times, dtype=float), blind, front, cache)",
+        "        pred = self.predict(world_set, A, np.asarray(times, dtype=float), frozenset(), front, cache)",
         ["tests/rta/test_spec.py"],
     ),
     # the conformance premises (tests/rta/test_conformance.py), each bound tightened by 10 %

@@ -122,32 +122,7 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
         if alt is not None:
             c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)
             has_ahead[i] = True
-    def _speed_hi(mask: np.ndarray) -> np.ndarray:
-        rows = []
-        for j in np.nonzero(mask)[0]:
-            q = world.others[j]
-            vh = q.speed_mps + se
-            rows.append(np.full(T, max(vh, 0.0)) if q.crashed
-                        else np.minimum(max(A.speed_max_mps, vh), vh + A.accel_max_mps2 * t))
-        return np.array(rows)
-
-    # and from the back: a vehicle that runs into the one ahead pushes it (highway-env's impact)
-    # at most to touching plus the impact push beyond its own highest x so far
-    for i in sorted(range(n), key=lambda k: x0[k]):
-        behind = (x0 < x0[i]) & overlap[i]
-        behind[i] = False
-        if behind.any():
-            gap = 0.5 * (world.others[i].length_m + max(world.others[j].length_m for j in np.nonzero(behind)[0]))
-            # the impact is half the overlap predicted over one sub-step: at most half the
-            # pusher's speed times the sub-step (impact_push_s), beyond touching
-            v_push = np.maximum.accumulate(np.maximum(_speed_hi(behind), 0.0), axis=1).max(axis=0)
-            push = np.maximum.accumulate(c_hi[behind, :, 0], axis=1).max(axis=0) + gap + A.impact_push_s * v_push
-            c_hi[i, :, 0] = np.maximum(c_hi[i, :, 0], push)
     for i, o in enumerate(world.others):
-        b = bnds[i]
-        hx, hy = other_vehicle_footprint_pad(b, o.heading_rad)
-        o_lo[i] = c_lo[i] - np.array([hx, hy])
-        o_hi[i] = c_hi[i] + np.array([hx, hy])
         v0_lo, v0_hi = o.speed_mps - se, o.speed_mps + se
         if o.crashed:
             v_lo[i] = min(v0_lo, 0.0)
@@ -157,6 +132,22 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
             if has_ahead[i]:
                 v_lo[i] = np.minimum(v_lo[i], -A.reverse_speed_max_mps)  # it may run into or back away
             v_hi[i] = np.maximum(np.minimum(max(A.speed_max_mps, v0_hi), v0_hi + A.accel_max_mps2 * t), v_lo[i])
+    # and from the back: a vehicle that runs into the one ahead pushes it (highway-env's impact)
+    # at most to touching plus the impact push beyond its own highest x so far
+    for i in sorted(range(n), key=lambda k: x0[k]):
+        behind = (x0 < x0[i]) & overlap[i]
+        behind[i] = False
+        if behind.any():
+            gap = 0.5 * (world.others[i].length_m + max(world.others[j].length_m for j in np.nonzero(behind)[0]))
+            # the impact is half the overlap predicted over one sub-step: at most half the
+            # pusher's speed times the sub-step (impact_push_s), beyond touching
+            v_push = np.maximum.accumulate(np.maximum(v_hi[behind], 0.0), axis=1).max(axis=0)
+            push = np.maximum.accumulate(c_hi[behind, :, 0], axis=1).max(axis=0) + gap + A.impact_push_s * v_push
+            c_hi[i, :, 0] = np.maximum(c_hi[i, :, 0], push)
+    for i, o in enumerate(world.others):
+        hx, hy = other_vehicle_footprint_pad(bnds[i], o.heading_rad)
+        o_lo[i] = c_lo[i] - np.array([hx, hy])
+        o_hi[i] = c_hi[i] + np.array([hx, hy])
     return OthersPrediction(times_s=t, centre_lo=c_lo, centre_hi=c_hi, occ_lo=o_lo, occ_hi=o_hi, speed_lo=v_lo,
                             speed_hi=v_hi, bands=tuple(bands), changing=tuple(changing),
                             bounds=tuple(bnds))

@@ -86,7 +86,7 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
     world = world_set.nominal
     ego = world.ego
     times = np.linspace(0.0, period_s, substeps + 1)
-    full = spec._predict(world_set, A, times, frozenset(), np.ones(len(world.others), dtype=bool), cache)
+    full = spec.predict(world_set, A, times, frozenset(), np.ones(len(world.others), dtype=bool), cache)
     pred = dataclasses.replace(full, times_s=full.times_s[-1:], centre_lo=full.centre_lo[:, -1:],
                                centre_hi=full.centre_hi[:, -1:], occ_lo=full.occ_lo[:, -1:], occ_hi=full.occ_hi[:, -1:],
                                speed_lo=full.speed_lo[:, -1:], speed_hi=full.speed_hi[:, -1:])

@@ -274,7 +274,7 @@ class SafetySpec:
     # ------------------------------------------------------------------ set check
     _CACHE_SUBSTEPS = 80  # one prediction over 8 s of 0.1 s sub-steps serves every flowpipe of a decision
 
-    def _predict(self, world_set: WorldSet, A: Assumptions, times: np.ndarray, blind: frozenset[int],
+    def predict(self, world_set: WorldSet, A: Assumptions, times: np.ndarray, blind: frozenset[int],
                  front: np.ndarray, cache: dict[Any, Any] | None) -> Any:
         """The other vehicles' prediction at ``times``: from ``cache`` (one per world set, blind
         set and sub-step) when the times are a prefix of its grid — a prediction at a time does
@@ -342,7 +342,7 @@ class SafetySpec:
         # changes into (it has the ego ahead of it): the blind-lane extension is for R2
         front = np.array([float(box.upper[0]) + o.length_m / 2 > ego_rear0
                           for o, box in zip(world.others, world_set.other_sets, strict=True)], dtype=bool)
-        pred = self._predict(world_set, A, np.asarray(times, dtype=float), blind, front, cache)
+        pred = self.predict(world_set, A, np.asarray(times, dtype=float), blind, front, cache)
         for i, o in enumerate(world.others):
             band = pred.bands[i]
             if front[i]:

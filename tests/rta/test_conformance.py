@@ -314,7 +314,9 @@ def test_reversing_leader_is_avoided() -> None:
 def test_leader_crashing_into_a_standing_vehicle_is_avoided() -> None:
     """An IDM leader at 15 m/s that cannot stop before a standing vehicle 15 m ahead of it (it
     needs 18.75 m at 6 m/s²; every lane is blocked): it crashes into it, decelerating at a = -v;
-    the ego, starting where it can stop, stays clear (the chain bound)."""
+    the ego, starting where it can stop, stays clear. (A scenario test: with the chain bound
+    removed the ego still stays clear here, its start leaves room; the chain bound's own tests are
+    the queue and rear-end tests above.)"""
     from rta import VehicleState, WorldState
 
     w = WorldState(VehicleState(-25.0, 4.0, 0.0, 15.0), (
