@@ -115,6 +115,13 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/rta/test_orca_drive.py"],
     ),
     (
+        "footprint premise: a change toward the ego's lane excused",
+        "rta/spec/premises.py",
+        "            may_leave_lo = _may_enter(world, i, spec, expected, -1)\n",
+        "            may_leave_lo = True\n",
+        ["tests/rta/test_premises.py"],
+    ),
+    (
         "lane-change heading bound 0.5 rad",
         "rta/spec/assumptions.py",
         "    lane_change_heading_max_rad: float = math.pi / 4\n",

@@ -11,8 +11,10 @@ declared lane-change freedom of a lane-keeping vehicle); at the next decision
 * ``"longitudinal"``: the centre's x outside the predicted range (acceleration, slip, chain,
   crash or reversal bounds);
 * ``"speed"``: the speed outside its predicted range;
-* ``"footprint"``: a corner of a vehicle still in its band outside its predicted occupancy (the
-  heading bound of a lane-keeping vehicle);
+* ``"footprint"``: a corner of a vehicle still in its band outside its predicted occupancy: in
+  x, and in y on each side except one toward a lane the vehicle may enter (a lane-keeping
+  vehicle starting a change turns past its heading bound; its leading corners enter that lane,
+  which the ``"band"`` premise allows; its trailing corners stay in the pad);
 * ``"band"``: the centre's y outside every lane the vehicle may be in: its band, and for a
   lane-keeping vehicle the adjacent lanes too (MOBIL may start a change at any time), except a
   lane the ego occupied, which only ``"cut-in"`` allows;
@@ -52,7 +54,7 @@ class PremiseViolation:
 
     Attributes:
         vehicle: index into ``world.others``.
-        premise: ``"longitudinal"``, ``"speed"``, ``"band"``, ``"cut-in"``, ``"reversing"`` or
+        premise: ``"longitudinal"``, ``"speed"``, ``"footprint"``, ``"band"``, ``"cut-in"``, ``"reversing"`` or
             ``"crashed-inside"``.
         amount: by how much (m, m/s or m/s², see ``detail``).
         detail: what was predicted and what came.
@@ -131,16 +133,27 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec) -> 
         if o.speed_mps < vl - _TOL or o.speed_mps > vh + _TOL:
             by = vl - o.speed_mps if o.speed_mps < vl else o.speed_mps - vh
             out.append(PremiseViolation(i, "speed", by, f"speed {o.speed_mps:.2f} m/s outside [{vl:.2f}, {vh:.2f}] m/s"))
-        # the footprint inside the predicted occupancy (a lane-keeping vehicle's heading bound)
+        # the footprint inside the predicted occupancy. A lane-keeping vehicle that starts a
+        # change turns past the heading bound: the corners on the side it turns toward (or comes
+        # back from) enter the adjacent lane, which the band premise allows when that lane is not
+        # the ego's (y_allowed); the other side is bounded (the rear axle moves along the heading,
+        # so the trailing corners never swing out beyond the pad at the heading bound)
+        ivals = expected.y_allowed[i]
         in_band_now = p.bands[i][0] - _TOL <= o.y_m <= p.bands[i][1] + _TOL
         if in_band_now:
             cx, cy = o.corners()[:, 0], o.corners()[:, 1]
             olo, ohi = p.occ_lo[i, 0], p.occ_hi[i, 0]
-            over = max(olo[1] - cy.min(), cy.max() - ohi[1], olo[0] - cx.min(), cx.max() - ohi[0])
+            may_leave_lo = _may_enter(world, i, spec, expected, -1)
+            may_leave_hi = _may_enter(world, i, spec, expected, +1)
+            sides = [olo[0] - cx.min(), cx.max() - ohi[0]]
+            if not may_leave_lo:
+                sides.append(olo[1] - cy.min())
+            if not may_leave_hi:
+                sides.append(cy.max() - ohi[1])
+            over = max(sides)
             if over > _TOL and not (o.x_m < lo[0] - _TOL or o.x_m > hi[0] + _TOL):
                 out.append(PremiseViolation(i, "footprint", over,
                                             f"a corner {over:.2f} m outside the predicted occupancy (heading {o.heading_rad:.3f} rad)"))
-        ivals = expected.y_allowed[i]
         if not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):
             by = min(min(abs(o.y_m - a), abs(o.y_m - b)) for a, b in ivals)
             out.append(PremiseViolation(i, "band", by, f"y {o.y_m:.2f} m outside {[(round(a, 2), round(b, 2)) for a, b in ivals]}"))
@@ -152,14 +165,35 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec) -> 
         # the ego, only under MOBIL's criterion
         lane = spec.lane_of(o.y_m)
         was_in = band[0] <= spec.lane_center(lane) <= band[1]  # still in a lane of its band: no entry
-        if not was_in and lane in expected.ego_lanes and o.x_m + o.length_m / 2 > ego.x_m - ego.length_m / 2:
-            between = [q for j, q in enumerate(world.others) if j != i and spec.lane_of(q.y_m) == lane
-                       and ego.x_m < q.x_m < o.x_m]
-            if not between:
+        if not was_in and lane in expected.ego_lanes:
+            if _directly_ahead(world, i, spec, lane):
                 out.append(PremiseViolation(i, "cut-in", o.x_m - ego.x_m,
                                             f"entered the ego's lane {lane} directly ahead of it ({o.x_m - ego.x_m:.1f} m, "
                                             f"ego at {ego.speed_mps:.2f} m/s): not in the model"))
     return tuple(out)
+
+
+def _directly_ahead(world: WorldState, i: int, spec: SafetySpec, lane: int) -> bool:
+    """Whether vehicle ``i`` entering ``lane`` would be directly ahead of the ego there (its
+    front past the ego's rear, no other vehicle between): the position MOBIL refuses while the
+    ego moves."""
+    o, ego = world.others[i], world.ego
+    if o.x_m + o.length_m / 2 <= ego.x_m - ego.length_m / 2:
+        return False
+    return not any(j != i and spec.lane_of(q.y_m) == lane and ego.x_m < q.x_m < o.x_m
+                   for j, q in enumerate(world.others))
+
+
+def _may_enter(world: WorldState, i: int, spec: SafetySpec, expected: Expectation, side: int) -> bool:
+    """Whether the declared model lets vehicle ``i`` start a change toward ``side`` (-1: lower y,
+    +1: higher y) beyond its band: an allowed interval reaches past the band there, and the lane
+    there is not one the ego occupies with ``i`` directly ahead of it (``"cut-in"``)."""
+    band = expected.prediction.bands[i]
+    edge = band[0] if side < 0 else band[1]
+    if not any((a < edge - _TOL) if side < 0 else (b > edge + _TOL) for a, b in expected.y_allowed[i][1:]):
+        return False
+    lane = spec.lane_of(edge + side * spec.lane_width_m / 2)
+    return not (lane in expected.ego_lanes and _directly_ahead(world, i, spec, lane))
 
 
 def check_start(world: WorldState) -> tuple[PremiseViolation, ...]:

@@ -263,6 +263,52 @@ def test_lane_changes_stay_in_the_prediction(speed_mps: float, target: int, phas
     env.close()
 
 
+@given(st.floats(1.0, 20.0), st.floats(-0.59, 0.59), st.sampled_from([0, 2]), st.integers(0, 9),
+       st.sampled_from(["keep", "abort"]))
+@example(15.0, 0.59, 2, 0, "keep")  # the Table I case: heading 0.235 rad with the centre still in its band
+@example(2.0, -0.59, 2, 4, "abort")
+@example(20.0, -0.59, 0, 0, "keep")
+@SLOW
+def test_a_keeper_starting_a_change_keeps_its_trailing_side(speed_mps: float, offset_m: float, target: int,
+                                                             phase: int, plan: str) -> None:
+    """A lane-keeping vehicle (anywhere in its band) that starts a change at a drawn MOBIL phase,
+    kept or aborted half-way: from every decision at which it is taken as lane-keeping, its
+    footprint stays in the predicted occupancy in x and on the side away from the lane it
+    changes into (its rear axle moves along its heading, so the trailing corners do not swing
+    out beyond the pad of the lane-keeping heading bound). The side toward the target lane is
+    the band premise's (a lane the ego does not occupy, or the cut-in rule)."""
+    env, road = _road()
+    iv = _idm(road, 0.0, 4.0 + offset_m, speed_mps, target_speed=speed_mps)
+
+    def hook(k: int) -> None:
+        if k == phase:
+            iv.target_lane_index = ("0", "1", target)
+        if plan == "abort" and abs(iv.position[1] - 4.0) > 1.5 and iv.target_lane_index[2] == target:
+            iv.target_lane_index = ("0", "1", 1)
+
+    worlds = _simulate(env, road, 6.0, hook)
+    H = 20
+    times = DT * np.arange(H + 1)
+    checked = 0
+    for k in range(0, len(worlds) - H, 5):
+        w = worlds[k]
+        pred = predict_others(WorldSet.around(w), SPEC, A, times)
+        if pred.changing[0]:
+            continue
+        for j in range(H + 1):
+            c = worlds[k + j].others[0].corners()
+            lo, hi = pred.occ_lo[0, j], pred.occ_hi[0, j]
+            where = (k, j, speed_mps, offset_m, target, phase, plan)
+            assert lo[0] - 1e-9 <= c[:, 0].min() and c[:, 0].max() <= hi[0] + 1e-9, where
+            if target == 2:
+                assert c[:, 1].min() >= lo[1] - 1e-9, (c[:, 1].min(), lo[1], where)
+            else:
+                assert c[:, 1].max() <= hi[1] + 1e-9, (c[:, 1].max(), hi[1], where)
+            checked += 1
+    assert checked > 0
+    env.close()
+
+
 # ---------------------------------------------------------------- premise: the ego
 def test_the_ego_never_reverses_under_the_shield() -> None:
     """An AC that brakes at -5 m/s² forever: highway-env's speed clip would move the ego backwards

@@ -52,6 +52,22 @@ def test_a_change_away_from_the_ego_is_declared() -> None:
     assert not found & {"band", "cut-in", "longitudinal", "speed"}
 
 
+def test_the_footprint_premise_is_one_sided_for_a_starting_change() -> None:
+    """A lane-keeping vehicle in lane 1 turned by 0.4 rad with its centre still at the edge of
+    its band: toward the free lane 2 that is the start of a change (the leading corners enter
+    lane 2, allowed); toward the ego's lane 0 the leading corners leave the predicted occupancy
+    (reported); the Table I case (0.235 rad toward a free lane) reports nothing."""
+    w = WorldState(VehicleState(0.0, 0.0, 0.0, 15.0), (VehicleState(40.0, 4.0, 0.0, 15.0),))
+    e = _expect(w)
+    away = premises.check(e, WorldState(w.ego, (VehicleState(47.4, 4.59, 0.4, 15.0),), 0.5), SPEC)
+    assert not {v.premise for v in away} & {"footprint", "band"}
+    toward = premises.check(e, WorldState(w.ego, (VehicleState(47.4, 3.41, -0.4, 15.0),), 0.5), SPEC)
+    fp = [v for v in toward if v.premise == "footprint"]
+    assert len(fp) == 1 and fp[0].amount > 0.3  # 2.5 sin 0.4 + cos 0.4 - (2.5 sin 0.2 + 1) = 0.39 m
+    table1 = premises.check(e, WorldState(w.ego, (VehicleState(47.3, 4.588, 0.235, 14.64),), 0.5), SPEC)
+    assert table1 == ()
+
+
 def test_start_premises() -> None:
     w = WorldState(VehicleState(0.0, 0.0, 0.0, 15.0), (VehicleState(40.0, 4.0, 0.0, -0.5),
                                                       VehicleState(60.0, 8.0, 0.0, 0.0, crashed=True),
