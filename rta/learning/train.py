@@ -96,6 +96,7 @@ class TableIIRewardWrapper(gym.Wrapper):
         self.fast = fast
         self._arrived = False
         self._speeds: list[float] = []
+        self._interventions: list[float] = []
         self._rng = np.random.default_rng()
 
     def _base(self) -> Any:
@@ -119,6 +120,7 @@ class TableIIRewardWrapper(gym.Wrapper):
             self._base().vehicle.speed = float(self._rng.uniform(*self.start_speed_range_mps))
         self._arrived = False
         self._speeds = []
+        self._interventions = []
         return observe(self._world(), self._base().config.get("target_lane", 1)), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -137,6 +139,11 @@ class TableIIRewardWrapper(gym.Wrapper):
         r += R["lambda2_heading"] * math.cos(ego.heading_rad)
         if not ego.crashed:
             r += R.get("alive_bonus", 0.0)
+        rta = info.get("rta")  # trained through the shield: the monitor's decision of this step
+        intervened = rta is not None and rta.get("source") != "ac"
+        if intervened:
+            r += R.get("intervention_penalty", 0.0)
+        self._interventions.append(float(intervened))
         ys = ego.corners()[:, 1]
         lanes = self._base().config["lanes_count"]
         if ys.min() < -2.0 or ys.max() > 4.0 * lanes - 2.0:
@@ -146,17 +153,29 @@ class TableIIRewardWrapper(gym.Wrapper):
         self._speeds.append(float(ego.speed_mps))
         if terminated or truncated:
             info["episode_stats"] = {"mean_speed_mps": float(np.mean(self._speeds)), "crashed": bool(ego.crashed),
-                                     "reached_target_lane": self._arrived}
+                                     "reached_target_lane": self._arrived,
+                                     "intervention_share": float(np.mean(self._interventions))}
         return observe(w, target), float(r), bool(terminated), bool(truncated), info
 
 
 def make_training_env(seed: int = 0, reward: dict[str, float] | None = None,
                        training_env: dict[str, Any] | None = None) -> gym.Env:
+    """The training scenario (module docstring). With ``training_env["shield"]`` (a dict with
+    ``horizon_periods``) the agent proposes through a :class:`~rta.highway.SimplexShield` with
+    ORCA-Drive as BC — the monitor decides what is applied, the reward's
+    ``intervention_penalty`` is charged on every step the AC's proposal was not applied, and the
+    other vehicles keep their collision checks (the scenario the monitor's premises describe)."""
     from rta.highway import make_env
 
     env = make_env(1.5, seed=seed, vehicles_count=12, duration=50)
     te = dict(TRAINING_ENV if training_env is None else training_env)
-    return TableIIRewardWrapper(env, densities=(1.0, 1.5, 2.0), fast=True, reward=reward,
+    shield = te.get("shield")
+    if shield:
+        from rta.controllers import OrcaDrive
+        from rta.highway import SimplexShield
+
+        env = SimplexShield(env, baseline=OrcaDrive(), horizon_periods=int(shield.get("horizon_periods", 1)))
+    return TableIIRewardWrapper(env, densities=(1.0, 1.5, 2.0), fast=not shield, reward=reward,
                                 start_speed_prob=float(te["start_speed_prob"]),
                                 start_speed_range_mps=tuple(te["start_speed_range_mps"]))
 
@@ -238,6 +257,8 @@ def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int,
                     point["mean_speed_mps"] = float(np.mean([st["mean_speed_mps"] for st in last]))
                     point["collision_share"] = float(np.mean([st["crashed"] for st in last]))
                     point["target_lane_share"] = float(np.mean([st["reached_target_lane"] for st in last]))
+                    if "intervention_share" in last[-1]:
+                        point["intervention_share"] = float(np.mean([st.get("intervention_share", 0.0) for st in last]))
                 meta["curve"].append(point)
             meta["timesteps"] = int(self.num_timesteps)
             meta["wall_s"] = wall0 + time.perf_counter() - t_start
@@ -253,14 +274,17 @@ def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int,
 def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = False, n_envs: int = 2,
               checkpoint_every: int = 10_000, progress: bool = True, init_from: str | Path | None = None,
               speed_scale_mps: float | None = None, start_speed_prob: float | None = None,
-              alive_bonus: float | None = None) -> dict[str, Any]:
+              alive_bonus: float | None = None, shielded: bool = False,
+              intervention_penalty: float | None = None) -> dict[str, Any]:
     """Train (or resume) the attention PPO; checkpoints every ``checkpoint_every`` steps.
 
     ``init_from``: a checkpoint folder whose policy weights (not its optimizer state) start a
     new run — fine-tuning under this module's reward; its timesteps are not counted in ``out``.
     ``speed_scale_mps``, ``alive_bonus`` and ``start_speed_prob`` override the reward's ``s``,
     its per-step survival bonus and the share of episodes with a random initial speed (recorded in ``meta.json``; a resumed run keeps
-    its recorded values).
+    its recorded values). ``shielded``: the agent drives through the Simplex shield (ORCA-Drive
+    as BC, k = 1) and ``intervention_penalty`` (default -0.5) is added on every step in which its
+    proposal was not applied (:func:`make_training_env`).
     """
     import torch
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
@@ -282,6 +306,12 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
             reward["alive_bonus"] = float(alive_bonus)
         if start_speed_prob is not None:
             training_env["start_speed_prob"] = float(start_speed_prob)
+        if shielded:
+            training_env["shield"] = {"baseline": "orca-drive", "horizon_periods": 1}
+            pen = -0.5 if intervention_penalty is None else float(intervention_penalty)
+            if not (math.isfinite(pen) and pen <= 0.0):
+                raise ValueError(f"intervention_penalty: expected a finite value <= 0, got {intervention_penalty!r}")
+            reward["intervention_penalty"] = pen
     venv = (SubprocVecEnv([_env_fn(seed + i, reward, training_env) for i in range(n_envs)]) if n_envs > 1
             else DummyVecEnv([_env_fn(seed, reward, training_env)]))
     fine_tune = init_from is not None or bool(prior and prior.get("init_from"))
