@@ -129,6 +129,42 @@ def _model_k1(pre_decision: bool) -> tuple[Any, Any]:
     return z3, goal
 
 
+def _model_filter(check_filtered: bool = True, backup_closed: bool = True) -> tuple[Any, Any]:
+    """The monitor's filter mode (minimal intervention) at the level the code implements it.
+
+    ``Cert(s)``: ``R(s, BK, ∞) ⊆ phi_safe``; ``Step(u, s, s')``: ``s'`` reachable within one
+    period under command ``u``; ``u`` is *recoverable* at ``s`` when every such ``s'`` is in
+    phi_safe with ``Cert(s')``. The applied command is the AC's if recoverable, else the
+    filtered one (any command: how close it is to the AC's is irrelevant to safety) if
+    recoverable, else ORCA-Drive's if recoverable, else the backup's. Axioms: ``Cert(s) ⇒
+    Safe(s)`` and the backup's closure (``Cert(s)`` and a BK step give ``Cert(s')``: the
+    backup's flowpipe from its successor lies in its flowpipe from ``s``). Goal:
+    ``Cert(s) ∧ Safe(s)`` is inductive. ``check_filtered=False`` applies the filtered command
+    without its check; ``backup_closed=False`` drops the closure axiom."""
+    import z3
+
+    State = z3.DeclareSort("State")
+    Cmd = z3.DeclareSort("Cmd")
+    Safe = z3.Function("Safe", State, z3.BoolSort())
+    Cert = z3.Function("Cert", State, z3.BoolSort())
+    Step = z3.Function("Step", Cmd, State, State, z3.BoolSort())
+    ac, filt, orca, bk = z3.Consts("ac filtered orca backup", Cmd)
+    a, b = z3.Consts("a b", State)
+
+    def recoverable(u: Any, s: Any) -> Any:
+        x = z3.FreshConst(State, "x")
+        return z3.ForAll([x], z3.Implies(Step(u, s, x), z3.And(Safe(x), Cert(x))))
+
+    axioms = [z3.ForAll([a], z3.Implies(Cert(a), Safe(a)))]
+    if backup_closed:
+        axioms.append(z3.ForAll([a, b], z3.Implies(z3.And(Cert(a), Step(bk, a, b)), Cert(b))))
+    s, s2 = z3.Consts("s s2", State)
+    filtered_ok = recoverable(filt, s) if check_filtered else z3.BoolVal(True)
+    applied = z3.If(recoverable(ac, s), ac, z3.If(filtered_ok, filt, z3.If(recoverable(orca, s), orca, bk)))
+    goal = z3.Implies(z3.And(*axioms, Cert(s), Safe(s), Step(applied, s, s2)), z3.And(Cert(s2), Safe(s2)))
+    return z3, goal
+
+
 def _prove(z3: Any, goal: Any, name: str, timeout_ms: int = 20_000) -> Result:
     solver = z3.Solver()
     solver.set("timeout", timeout_ms)
@@ -163,6 +199,18 @@ def check_theorem1(timeout_ms: int = 20_000) -> list[Result]:
     r = _prove(z3, goal, "with k = 1 the invariant read at the mode before the decision is inductive", timeout_ms)
     out.append(Result("with k = 1 the invariant read at the mode before the decision is not inductive (why the paper takes k >= 2)"
                       if not r.proved else "with k = 1 the pre-decision invariant is inductive", not r.proved, r.detail))
+    z3, goal = _model_filter()
+    out.append(_prove(z3, goal, "filter mode: the applied command (the AC's, the filtered one, ORCA-Drive's or the "
+                                "backup's) keeps s ∈ phi_safe with R(s, BK, ∞) ⊆ phi_safe", timeout_ms))
+    z3, goal = _model_filter(check_filtered=False)
+    r = _prove(z3, goal, "filter mode with the filtered command applied unchecked keeps the invariant", timeout_ms)
+    out.append(Result("filter mode: the filtered command's recoverability check is necessary" if not r.proved
+                      else "filter mode: the filtered command's check is NOT necessary in this model", not r.proved, r.detail))
+    z3, goal = _model_filter(backup_closed=False)
+    r = _prove(z3, goal, "filter mode without the backup's closure keeps the invariant", timeout_ms)
+    out.append(Result("filter mode: the backup's closure (BK from a certified state stays certified) is necessary"
+                      if not r.proved else "filter mode: the backup's closure is NOT necessary in this model", not r.proved,
+                      r.detail))
     z3, induction, _ = _model(set(CONDITIONS), literal_invariant=True)
     r = _prove(z3, induction, "the paper's literal invariant is inductive", timeout_ms)
     out.append(Result("the paper's literal invariant is not inductive (strengthening needed)" if not r.proved

@@ -38,6 +38,8 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("Simplex-Drive, AVO as AC", "simplex/avo"),
     ("Attention PPO, speed-trained", "ppo-fast"),
     ("Simplex-Drive, speed-trained PPO as AC", "simplex/ppo-fast"),
+    ("Simplex-Drive, filter mode", "simplex/ppo+filter"),
+    ("Simplex-Drive, filter mode, speed-trained PPO as AC", "simplex/ppo-fast+filter"),
 )
 DUMMY_ROWS: tuple[tuple[str, str], ...] = (
     ("Simplex, dummy-slow AC", "simplex/dummy-slow"),
@@ -173,6 +175,23 @@ def run_table1(
     return write_report(out)
 
 
+def _speed_ratios(report: dict[str, Any]) -> None:
+    """Each row's speed ratio to ORCA-Drive alone at its density, on the seeds both ran:
+    ``metrics["speed_ratio_to_orca"]`` (whole episodes) and ``["speed_first20_ratio_to_orca"]``."""
+    orca = {r["density"]: {e["seed"]: e for e in r["per_episode"] if e.get("error") is None}
+            for r in report["rows"] if r["controller"] == "orca-drive"}
+    for r in report["rows"]:
+        ref = orca.get(r["density"])
+        if not ref:
+            continue
+        for key, out in (("avg_speed_mps", "speed_ratio_to_orca"), ("speed_first20_mps", "speed_first20_ratio_to_orca")):
+            pairs = [(e.get(key), ref[e["seed"]].get(key)) for e in r["per_episode"]
+                     if e.get("error") is None and e["seed"] in ref]
+            pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
+            if pairs:
+                r["metrics"][out] = sum(a for a, _ in pairs) / sum(b for _, b in pairs)
+
+
 def _fmt(v: Any, pct: bool = False) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "—"
@@ -204,6 +223,7 @@ def write_report(out_dir: str | Path) -> dict[str, Any]:
                 per.append(r2)
             report["rows"].append({"row": label, "controller": c, "density": d, "metrics": m, "not_built": not_built,
                                    "paper": PAPER_TABLE1.get(float(d), {}).get(label), "per_episode": per})
+    _speed_ratios(report)
     (out / "table1.json").write_text(json.dumps(report, indent=1) + "\n")
     _write_md(out, report)
     _write_csv(out, report)
@@ -235,16 +255,16 @@ def _write_md(out: Path, report: dict[str, Any]) -> None:
     for d in meta["densities"]:
         lines += [f"## Density = {d:g} (vehicle/lane)", "",
                   "| | Target Lane Rate | Collision Rate [ego-caused] | Avg_Speed (m/s) | Min_Dis (m) | Avg_Min_Dis (m) "
-                  "| Min gap (m) | Traffic speed (m/s) | BC active | Switches/ep | Decision ms median / p99 | Assumption violations "
-                  "[episodes outside the guarantee] | Episodes (failed) |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "| Speed first 20 s (m/s) | Speed ratio to ORCA-Drive | Min gap (m) | Traffic speed (m/s) | BC active | Switches/ep "
+                  "| Decision ms median / p99 | Assumption violations [episodes outside the guarantee] | Episodes (failed) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for row in report["rows"]:
             if row["density"] != d:
                 continue
             m, p = row["metrics"], row["paper"]
             if row["not_built"]:
                 paper = " / ".join(_fmt(p[i], pct) for i, (_, pct) in enumerate(_COLS)) if p else ""
-                lines.append(f"| **{row['row']}** | not built ({paper} in the paper) | | | | | | | | | | | |")
+                lines.append(f"| **{row['row']}** | not built ({paper} in the paper) | | | | | | | | | | | | | |")
                 continue
             cells = []
             for i, (k, pct) in enumerate(_COLS):
@@ -253,15 +273,36 @@ def _write_md(out: Path, report: dict[str, Any]) -> None:
                     ours += f" [ego {_fmt(m.get('ego_caused_collision_rate'), True)}]"
                 cells.append(f"{ours} ({_fmt(p[i], pct)})" if p else ours)
             dec = f"{_fmt(m.get('decision_ms_median'))} / {_fmt(m.get('decision_ms_p99'))}"
-            lines.append(f"| **{row['row']}** | " + " | ".join(cells) + f" | {_fmt(m.get('min_gap_m'))} | "
+            lines.append(f"| **{row['row']}** | " + " | ".join(cells) + f" | {_fmt(m.get('speed_first20_mps'))} | "
+                         f"{_fmt(m.get('speed_ratio_to_orca'))} | {_fmt(m.get('min_gap_m'))} | "
                          f"{_fmt(m.get('traffic_speed_mps'))} | {_fmt(m.get('bc_active_ratio'), True)} | {_fmt(m.get('switches_per_episode'))} | {dec} | "
                          f"{_viol(m)} | {m.get('episodes', 0)} ({m.get('failed_episodes', 0)}) |")
         lines.append("")
+    lines += _speed_accounting_md(report)
     (out / "table1.md").write_text("\n".join(lines) + "\n")
 
 
+def _speed_accounting_md(report: dict[str, Any]) -> list[str]:
+    """Where the speed goes, per monitor row: time and speed per source, the top switch
+    reasons, the speed lost in the 2 s after a switch away from the AC."""
+    rows = [r for r in report["rows"] if (r["metrics"].get("time_share_by_source") or {})]
+    if not rows:
+        return []
+    out = ["## Where the speed goes (monitor rows)", "",
+           "| Row | Density | Time [speed m/s] per source | Speed lost 2 s after a switch (m/s) | Top switch reasons (count) |",
+           "|---|---|---|---|---|"]
+    for r in rows:
+        m = r["metrics"]
+        src = ", ".join(f"{k} {100 * v:.0f}% [{m['speed_by_source_mps'][k]:.1f}]"
+                        for k, v in sorted(m["time_share_by_source"].items(), key=lambda kv: -kv[1]))
+        why = "; ".join(f"{k} ({n})" for k, n in list((m.get("switch_reasons") or {}).items())[:3])
+        out.append(f"| {r['row']} | {r['density']:g} | {src} | {_fmt(m.get('speed_lost_after_switch_mps'))} | {why} |")
+    return out + [""]
+
+
 def _write_csv(out: Path, report: dict[str, Any]) -> None:
-    keys = ["target_lane_rate", "collision_rate", "ego_caused_collision_rate", "avg_speed_mps", "traffic_speed_mps",
+    keys = ["target_lane_rate", "collision_rate", "ego_caused_collision_rate", "avg_speed_mps", "speed_first20_mps",
+            "speed_ratio_to_orca", "speed_first20_ratio_to_orca", "traffic_speed_mps",
             "min_distance_m",
             "avg_min_distance_m", "min_gap_m", "avg_min_gap_m", "bc_active_ratio", "switches_per_episode",
             "decision_ms_median", "decision_ms_p99", "assumption_violations", "outside_guarantee_rate", "episodes",

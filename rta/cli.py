@@ -91,6 +91,9 @@ def _evaluate(args: argparse.Namespace) -> int:
             print(f"simplex-drive evaluate: expected --advanced one of {list(ADVANCED)}, got {args.advanced!r}", file=sys.stderr)
             return 2
         name = f"simplex/{args.advanced}"
+    elif args.intervention is not None:
+        print("simplex-drive evaluate: --intervention applies to --controller simplex", file=sys.stderr)
+        return 2
     elif name not in CONTROLLERS:
         print(f"simplex-drive evaluate: unknown controller {name!r}; expected one of {sorted(CONTROLLERS)} or simplex", file=sys.stderr)
         return 2
@@ -100,18 +103,27 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.horizon < 1:
         print("simplex-drive evaluate: expected --horizon >= 1", file=sys.stderr)
         return 2
+    if args.scenario not in ("table2", "blocked-lane"):
+        print(f"simplex-drive evaluate: expected --scenario table2 or blocked-lane, got {args.scenario!r}", file=sys.stderr)
+        return 2
+    if args.intervention not in (None, "switch", "filter"):
+        print(f"simplex-drive evaluate: expected --intervention switch or filter, got {args.intervention!r}", file=sys.stderr)
+        return 2
     out = evaluate(name, args.density, args.episodes, args.seed, workers=args.workers, max_steps=args.max_steps,
-                   horizon_periods=args.horizon)
+                   horizon_periods=args.horizon, scenario=args.scenario, intervention=args.intervention)
     m = out["metrics"]
     print(json.dumps({"controller": name, "density": args.density, "metrics": m}, indent=2))
     rows = [("target lane rate", m.get("target_lane_rate"), "{:.0%}"), ("collision rate", m.get("collision_rate"), "{:.0%}"),
             ("  caused by the ego", m.get("ego_caused_collision_rate"), "{:.0%}"), ("avg speed (m/s)", m.get("avg_speed_mps"), "{:.2f}"),
+            ("speed, first 20 s (m/s)", m.get("speed_first20_mps"), "{:.2f}"),
             ("min distance (m)", m.get("min_distance_m"), "{:.2f}"), ("avg min distance (m)", m.get("avg_min_distance_m"), "{:.2f}"),
             ("BC active ratio", m.get("bc_active_ratio"), "{:.0%}"), ("switches / episode", m.get("switches_per_episode"), "{:.1f}"),
             ("decision ms median / p99", (m.get("decision_ms_median"), m.get("decision_ms_p99")), None),
+            ("speed lost 2 s after a switch", m.get("speed_lost_after_switch_mps"), "{:.2f}"),
             ("assumption violations", m.get("assumption_violations"), "{}"),
             ("  episodes outside guarantee", m.get("outside_guarantee_rate"), "{:.0%}")]
-    print(f"\n{name}, density {args.density}, {m.get('episodes')} episodes (seeds {args.seed}..{args.seed + args.episodes - 1})")
+    label = name + (f"+{args.intervention}" if args.intervention else "") + ("" if args.scenario == "table2" else f" ({args.scenario})")
+    print(f"\n{label}, density {args.density}, {m.get('episodes')} episodes (seeds {args.seed}..{args.seed + args.episodes - 1})")
     for label, val, fmt in rows:
         if val is None:
             continue
@@ -122,6 +134,10 @@ def _evaluate(args: argparse.Namespace) -> int:
         else:
             text = (fmt or "{}").format(val)
         print(f"  {label:<26} {text}")
+    for src, share in (m.get("time_share_by_source") or {}).items():
+        print(f"  time {src:<21} {share:.0%} at {m['speed_by_source_mps'][src]:.2f} m/s")
+    for why, n in list((m.get("switch_reasons") or {}).items())[:3]:
+        print(f"  switch: {n:>4} x {why}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
@@ -183,6 +199,16 @@ def _table1(args: argparse.Namespace) -> int:
             print(f"simplex-drive table1: unknown rows {bad}; expected some of {sorted(known)}", file=sys.stderr)
             return 2
         rows = [(known[n], n) for n in names]
+    if args.intervention not in (None, "switch", "filter"):
+        print(f"simplex-drive table1: expected --intervention switch or filter, got {args.intervention!r}", file=sys.stderr)
+        return 2
+    if args.intervention == "filter":  # every Simplex row in filter mode
+        filtered: dict[str, str] = {}
+        for label, name in (rows if rows is not None else ROWS):
+            if name.startswith("simplex/") and not name.endswith("+filter"):
+                label, name = f"{label}, filter mode", name + "+filter"
+            filtered.setdefault(name, known.get(name, label))
+        rows = [(label, name) for name, label in filtered.items()]
     try:
         rep = run_table1(args.out, episodes=args.episodes, densities=dens, workers=args.workers, backend=args.backend,
                          ray_address=args.ray_address, horizon_periods=args.horizon, rows=rows,
@@ -342,6 +368,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--workers", type=int, default=1)
     ev.add_argument("--max-steps", type=int, default=200)
     ev.add_argument("--horizon", type=int, default=1, help="with --controller simplex: k of Eq. (1), periods (docs/evaluation.md)")
+    ev.add_argument("--scenario", default="table2", help="table2 or blocked-lane (crashed vehicles in the ego's lane)")
+    ev.add_argument("--intervention", default=None,
+                    help="with --controller simplex: switch (the paper's, default) or filter (minimal intervention)")
     ev.add_argument("--json", default=None, help="write metrics and per-episode records here")
     ev.set_defaults(func=_evaluate)
     tr = sub.add_parser("train", help="train the attention PPO or the DQN & IDM baseline (weights-only checkpoints, resumable)")
@@ -376,6 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--rows", default=None, help="comma-separated controller names (default: every row and the dummy-AC rows)")
     t1.add_argument("--no-dummy", action="store_true", help="leave out the dummy-AC experiment")
     t1.add_argument("--scenario", default="table2", help="table2 or blocked-lane (crashed vehicles in the ego's lane)")
+    t1.add_argument("--intervention", default=None, help="switch (default) or filter: the Simplex rows' intervention")
     t1.add_argument("--max-steps", type=int, default=200)
     t1.add_argument("--out", default="out/table1")
     t1.set_defaults(func=_table1)

@@ -21,7 +21,14 @@ Per episode (:class:`EpisodeRecord`), on the Table II scenario (``rta.make_env``
   moved backwards into the ego;
 * ``traffic_speed_mps``: the mean speed of the other vehicles on the road, averaged over the
   steps — the pace of the traffic the ego drives in (IDM vehicles with a desired speed of
-  15 m/s, slowed by each other), context for ``avg_speed_mps``.
+  15 m/s, slowed by each other), context for ``avg_speed_mps``;
+* ``speed_first20_mps``: the ego's mean speed over the first 40 decisions (20 s: the length
+  of the paper's own episodes, the figure to set beside its Table I);
+* for the monitor (``decide`` returning a decision with ``source`` and ``reason``), where the
+  speed goes: ``extra["by_source"]`` (steps and mean speed per source: ``ac``,
+  ``ac-filtered``, ``orca-drive``, ``backup``), ``extra["switch_reasons"]`` (why the AC lost
+  control, by count), ``extra["speed_lost_after_switch_mps"]`` (the mean of the ego's speed
+  at a switch away from the AC less its speed 2 s later).
 
 Aggregates (:func:`aggregate`): rates over episodes, and the means over episodes of the
 per-episode figures (the paper averages its 50 runs). No episode is dropped: one that raised
@@ -67,6 +74,7 @@ class EpisodeRecord:
     decision_ms_p99: float = float("nan")
     env_step_ms_median: float = float("nan")
     fallback_steps: int = 0
+    speed_first20_mps: float = float("nan")
     assumption_violations: int | None = None  # None: run before the runtime premise check existed
     outside_guarantee: bool | None = None
     initial_state_ok: bool = True
@@ -144,6 +152,9 @@ def run_episode(
         target = cfg.get("target_lane", 1)
         lane_w = 4.0
         speeds, dists, gaps, dec_ms, env_ms, traffic = [], [], [], [], [], []
+        sources: list[str] = []
+        reasons: list[str] = []
+        speed_at_decision: list[float] = []
         world = WorldState.from_env(env)
         from rta.spec import Assumptions, SafetySpec, premises
         from rta.world import WorldSet
@@ -156,10 +167,14 @@ def run_episode(
         rec.assumption_violations = len(start_issues)
         expected = premises.expect(WorldSet.around(world), spec, assumptions, period_s)
         for k in range(max_steps):
+            speed_at_decision.append(world.ego.speed_mps)
             t0 = time.perf_counter()
             if hasattr(controller, "decide"):
                 dec = controller.decide(world)
                 cmd = dec.command
+                if getattr(dec, "source", None) is not None:
+                    sources.append(str(dec.source))
+                    reasons.append(str(getattr(dec, "reason", "")))
                 rec.fallback_steps += int(bool(getattr(dec, "used_fallback", False)))
             else:
                 cmd = controller.command(world)
@@ -197,6 +212,9 @@ def run_episode(
             if terminated or truncated:
                 break
         rec.avg_speed_mps = float(np.mean(speeds)) if speeds else float("nan")
+        rec.speed_first20_mps = float(np.mean(speeds[:40])) if speeds else float("nan")
+        if sources:
+            rec.extra.update(speed_accounting(sources, reasons, speed_at_decision, speeds))
         rec.traffic_speed_mps = float(np.mean(traffic)) if traffic else float("nan")
         fin = [x for x in dists if math.isfinite(x)]
         fing = [x for x in gaps if math.isfinite(x)]
@@ -220,6 +238,41 @@ def run_episode(
     return rec
 
 
+def reason_class(reason: str) -> str:
+    """A decision's reason without its figures: the failed check and the kind of violation
+    (``"R(s, AC, 1Δt) leaves phi_safe: clearance"``), for counting."""
+    text = reason.split("): ", 1)[1] if reason.startswith("BC (") and "): " in reason else reason
+    text = text.split("; ")[0]
+    head, _, rest = text.partition(": ")
+    words = rest.split()
+    return f"{head}: {words[0]}" if words and words[0].isalpha() else head
+
+
+def speed_accounting(sources: list[str], reasons: list[str], speed_at_decision: list[float],
+                     speed_after: list[float], lookahead: int = 4) -> dict[str, Any]:
+    """Where the speed goes in one episode of the monitor: steps and mean speed (over the
+    period each decision started) per source, the reasons of the switches away from the AC by
+    count, and the speed lost in the ``lookahead`` periods (2 s) after each such switch."""
+    by: dict[str, dict[str, float]] = {}
+    for src, v in zip(sources, speed_at_decision, strict=False):
+        e = by.setdefault(src, {"steps": 0, "speed_sum": 0.0})
+        e["steps"] += 1
+        e["speed_sum"] += v
+    by_source = {k: {"steps": int(e["steps"]), "mean_speed_mps": e["speed_sum"] / e["steps"]} for k, e in by.items()}
+    counts: dict[str, int] = {}
+    lost: list[float] = []
+    ac = ("ac", "ac-filtered")
+    for i in range(1, len(sources)):
+        if sources[i - 1] in ac and sources[i] not in ac:
+            c = reason_class(reasons[i])
+            counts[c] = counts.get(c, 0) + 1
+            j = i + lookahead - 1  # speed_after[j]: the speed lookahead periods after decision i
+            if j < len(speed_after):
+                lost.append(speed_at_decision[i] - speed_after[j])
+    return {"by_source": by_source, "switch_reasons": dict(sorted(counts.items(), key=lambda kv: -kv[1])),
+            "speed_lost_after_switch_mps": float(np.mean(lost)) if lost else None, "switches_away_from_ac": len(lost)}
+
+
 def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
     """Table I's metrics over episodes (failed episodes count as failures in the rates)."""
     n = len(records)
@@ -239,6 +292,7 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
         "collision_rate": sum(r.collided for r in ok) / n,
         "ego_caused_collision_rate": sum(r.collided and r.ego_caused for r in ok) / n,
         "avg_speed_mps": mean("avg_speed_mps"),
+        "speed_first20_mps": mean("speed_first20_mps"),
         "traffic_speed_mps": mean("traffic_speed_mps"),
         "min_distance_m": mean("min_distance_m"),
         "avg_min_distance_m": mean("avg_min_distance_m"),
@@ -254,6 +308,23 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
                                    else sum(bool(r.outside_guarantee) for r in ok) / n),
         "initial_state_outside": int(sum(not r.initial_state_ok for r in ok)),
     }
+    srcs: dict[str, list[float]] = {}
+    steps_total = 0
+    for r in ok:
+        for k, e in (r.extra.get("by_source") or {}).items():
+            srcs.setdefault(k, []).append(e["steps"])
+            srcs.setdefault(k + "|speed", []).append(e["mean_speed_mps"] * e["steps"])
+        steps_total += sum(e["steps"] for e in (r.extra.get("by_source") or {}).values())
+    if steps_total:
+        out["time_share_by_source"] = {k: sum(v) / steps_total for k, v in srcs.items() if "|" not in k}
+        out["speed_by_source_mps"] = {k: sum(srcs[k + "|speed"]) / sum(v) for k, v in srcs.items() if "|" not in k}
+        reasons: dict[str, int] = {}
+        for r in ok:
+            for k, c in (r.extra.get("switch_reasons") or {}).items():
+                reasons[k] = reasons.get(k, 0) + int(c)
+        out["switch_reasons"] = dict(sorted(reasons.items(), key=lambda kv: -kv[1])[:8])
+        lost = [r.extra["speed_lost_after_switch_mps"] for r in ok if r.extra.get("speed_lost_after_switch_mps") is not None]
+        out["speed_lost_after_switch_mps"] = float(np.mean(lost)) if lost else None
     sw = [r.switches for r in ok if r.switches is not None]
     bc = [r.bc_active_ratio for r in ok if r.bc_active_ratio is not None]
     if sw:
@@ -266,12 +337,12 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
 class SimplexController:
     """The monitor as a controller (for ``run_episode``): counts modes and switches."""
 
-    def __init__(self, advanced: Any, horizon_periods: int = 4) -> None:
+    def __init__(self, advanced: Any, horizon_periods: int = 4, intervention: str = "switch") -> None:
         from rta.controllers import OrcaDrive
         from rta.monitor import RuntimeMonitor
 
-        self.name = f"simplex/{getattr(advanced, 'name', 'ac')}"
-        self.monitor = RuntimeMonitor(advanced, OrcaDrive(), horizon_periods=horizon_periods)
+        self.name = f"simplex/{getattr(advanced, 'name', 'ac')}" + ("" if intervention == "switch" else f"+{intervention}")
+        self.monitor = RuntimeMonitor(advanced, OrcaDrive(), horizon_periods=horizon_periods, intervention=intervention)
         self.modes: list[str] = []
 
     def reset(self) -> None:
@@ -351,13 +422,18 @@ CONTROLLERS: dict[str, Callable[[], Any]] = {
 ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo", "ppo-fast", "avo")
 
 
-def make_controller(name: str, horizon_periods: int = 4) -> Any:
-    """A controller by name; ``simplex/<advanced>`` is the monitor with that AC (horizon k)."""
+def make_controller(name: str, horizon_periods: int = 4, intervention: str | None = None) -> Any:
+    """A controller by name; ``simplex/<advanced>`` is the monitor with that AC (horizon k),
+    ``simplex/<advanced>+filter`` the monitor in filter mode (``intervention`` overrides)."""
     if name.startswith("simplex/"):
         adv = name.split("/", 1)[1]
-        if adv not in ADVANCED:
-            raise InvalidInputError(f"make_controller: expected simplex/<one of {list(ADVANCED)}>, got {name!r}")
-        return SimplexController(CONTROLLERS[adv](), horizon_periods=horizon_periods)
+        adv, plus, mode = adv.partition("+")
+        mode = intervention or (mode if plus else "switch")
+        from rta.monitor import INTERVENTIONS
+
+        if adv not in ADVANCED or mode not in INTERVENTIONS:
+            raise InvalidInputError(f"make_controller: expected simplex/<one of {list(ADVANCED)}>[+filter], got {name!r}")
+        return SimplexController(CONTROLLERS[adv](), horizon_periods=horizon_periods, intervention=mode)
     if name not in CONTROLLERS:
         raise InvalidInputError(f"make_controller: expected one of {sorted(CONTROLLERS)} or simplex/<ac>, got {name!r}")
     return CONTROLLERS[name]()
@@ -372,19 +448,30 @@ def record_from_dict(d: dict[str, Any]) -> EpisodeRecord:
     return EpisodeRecord(**kw)
 
 
-def _run_one(args: tuple[str, float, int, int, int]) -> dict[str, Any]:
-    name, density, seed, max_steps, horizon = args
-    return run_episode(make_controller(name, horizon), density, seed, max_steps=max_steps).to_dict()
+def _run_one(args: tuple[str, float, int, int, int, str, str | None]) -> dict[str, Any]:
+    from rta.campaign import scenario_overrides
+
+    name, density, seed, max_steps, horizon, scenario, intervention = args
+    return run_episode(make_controller(name, horizon, intervention), density, seed, max_steps=max_steps,
+                       env_overrides=scenario_overrides(scenario, seed)).to_dict()
 
 
 def evaluate(name: str, density: float, episodes: int, seed: int = 0, *, workers: int = 1, max_steps: int = 200,
-             progress: bool = True, horizon_periods: int = 4) -> dict[str, Any]:
-    """``episodes`` seeded episodes (seeds ``seed, seed+1, ...``) of controller ``name``."""
+             progress: bool = True, horizon_periods: int = 4, scenario: str = "table2",
+             intervention: str | None = None) -> dict[str, Any]:
+    """``episodes`` seeded episodes (seeds ``seed, seed+1, ...``) of controller ``name`` on the
+    ``scenario`` (``"table2"`` or ``"blocked-lane"``); ``intervention`` (``"switch"`` or
+    ``"filter"``) for a ``simplex/...`` controller."""
     from tqdm import tqdm
 
+    from rta.campaign import scenario_overrides
     from rta.parallel import run_jobs
 
-    jobs = [(name, float(density), seed + i, max_steps, horizon_periods) for i in range(episodes)]
+    scenario_overrides(scenario, 0)  # a typed error for an unknown scenario, before any work
+    if intervention is not None and not name.startswith("simplex/"):
+        raise InvalidInputError(f"evaluate: intervention applies to simplex/<ac> controllers, got {name!r}")
+    make_controller(name, horizon_periods, intervention)  # a typed error for a bad name, before any work
+    jobs = [(name, float(density), seed + i, max_steps, horizon_periods, scenario, intervention) for i in range(episodes)]
     by_index: dict[int, dict[str, Any]] = {}
     with tqdm(total=len(jobs), desc=f"{name} density {density}", disable=not progress, unit="ep") as bar:
         for i, r in run_jobs(_run_one, jobs, workers=workers):
@@ -398,4 +485,5 @@ def evaluate(name: str, density: float, episodes: int, seed: int = 0, *, workers
         r["extra"] = {k: v for k, v in r.get("extra", {}).items() if k != "decision_ms_all"}
         per_episode.append(r)
     return {"controller": name, "density": float(density), "seed": seed, "horizon_periods": horizon_periods,
+            "scenario": scenario, "intervention": intervention,
             "metrics": aggregate(recs), "per_episode": per_episode}

@@ -3,6 +3,11 @@
 ``CM_{t+Δt} = BC`` if ``CM_t = AC`` and ``R(s_t, AC, kΔt) ⊄ phi_safe`` (or the AC faulted);
 ``AC`` if ``CM_t = BC`` and ``s_t ∈ phi_rec``; ``CM_t`` otherwise. It is a pure function of
 the current mode and the verdicts, given by an explicit transition table.
+
+Which command is applied in the mode decided is a second table, :data:`SOURCES`
+(:func:`next_source`): in AC mode the AC's certified proposal; in BC mode ORCA-Drive's
+command when it is recoverable, else the backup's. The filter mode of the monitor adds the
+AC's filtered command (its steering, a lower acceleration that is recoverable) between the two.
 """
 
 from __future__ import annotations
@@ -12,12 +17,21 @@ from enum import Enum
 
 from reach.errors import InvalidInputError
 
-__all__ = ["Mode", "Verdicts", "TRANSITIONS", "next_mode"]
+__all__ = ["Mode", "Source", "Verdicts", "TRANSITIONS", "SOURCES", "next_mode", "next_source"]
 
 
 class Mode(str, Enum):
     AC = "AC"
     BC = "BC"
+
+
+class Source(str, Enum):
+    """Who produced the applied command."""
+
+    AC = "ac"
+    FILTERED = "ac-filtered"
+    ORCA = "orca-drive"
+    BACKUP = "backup"
 
 
 @dataclass(frozen=True)
@@ -61,3 +75,32 @@ def next_mode(mode: Mode, verdicts: Verdicts) -> Mode:
         raise InvalidInputError(f"next_mode: expected Verdicts, got {type(verdicts).__name__}")
     ok = bool(verdicts.ac_reach_safe) and not verdicts.ac_fault
     return TRANSITIONS[(mode, ok, bool(verdicts.in_phi_rec))]
+
+
+# (mode decided, AC proposal certified, filtered command found, ORCA-Drive's command recoverable)
+# -> source; None: that verdict is not computed in this row (it cannot change the source)
+SOURCES: dict[tuple[Mode, bool | None, bool | None, bool | None], Source] = {
+    (Mode.AC, True, None, None): Source.AC,  # switching: AC mode applies the certified proposal
+    (Mode.AC, True, False, None): Source.AC,  # filter: the proposal itself is certified
+    (Mode.AC, False, True, None): Source.FILTERED,  # filter: the closest recoverable command
+    (Mode.BC, None, None, True): Source.ORCA,
+    (Mode.BC, None, None, False): Source.BACKUP,
+}
+
+
+def next_source(mode: Mode, bc_recoverable: bool | None, *, ac_certified: bool | None = None,
+                filtered: bool | None = None) -> Source:
+    """The source of the applied command by table lookup (:data:`SOURCES`). Switching mode:
+    ``next_source(mode, bc_recoverable)`` (``bc_recoverable`` is not computed in AC mode);
+    filter mode passes ``ac_certified`` and ``filtered`` as well."""
+    if not isinstance(mode, Mode):
+        raise InvalidInputError(f"next_source: expected a Mode, got {mode!r}")
+    if mode is Mode.AC:
+        key = (mode, True if ac_certified is None else bool(ac_certified), None if filtered is None else bool(filtered), None)
+    else:
+        if bc_recoverable is None:
+            raise InvalidInputError("next_source: in BC mode, expected whether ORCA-Drive's command is recoverable")
+        key = (mode, None, None, bool(bc_recoverable))
+    if key not in SOURCES:
+        raise InvalidInputError(f"next_source: no source for {key!r}")
+    return SOURCES[key]

@@ -37,12 +37,18 @@ import numpy as np
 from reach import BicycleParams, CorrelatedInputSet, Flowpipe, Interval, Zonotope, reach_bicycle
 from reach.errors import InvalidInputError
 from rta.controllers.base import ActuatorLimits
-from rta.mode_manager import Mode, Verdicts, next_mode
+from rta.mode_manager import Mode, Source, Verdicts, next_mode, next_source
 from rta.spec import Assumptions, SafetySpec, Verdict, premises
 from rta.spec.prediction import predict_others
 from rta.world import WorldSet, WorldState
 
-__all__ = ["BrakeInLane", "RuntimeMonitor", "Decision"]
+__all__ = ["BrakeInLane", "RuntimeMonitor", "Decision", "Proposal", "Evidence", "INTERVENTIONS"]
+
+#: How the monitor intervenes when the AC's proposal is not certified: ``"switch"`` (the
+#: paper's Simplex: the BC drives until s is in phi_rec again) or ``"filter"`` (the
+#: recoverable command closest to the proposal: its steering with the largest accepted
+#: acceleration, then ORCA-Drive's command, then the backup).
+INTERVENTIONS = ("switch", "filter")
 
 
 @dataclass(frozen=True)
@@ -101,6 +107,73 @@ class BrakeInLane:
         return CorrelatedInputSet(Zonotope(cu, Gu), shared=p)
 
 
+@dataclass(frozen=True)
+class Proposal:
+    """What the AC proposes for one decision: a command ``(accel_mps2, steering_rad)``, or a
+    fault that says what came instead (``command`` then ``None``, or the offending values)."""
+
+    command: tuple[float, float] | None
+    fault: str | None = None
+
+
+#: the evidence's flowpipe and verdict fields, by the names Decision.flowpipes / checks use
+_EVIDENCE_KEYS = ("ac_horizon", "ac_recovery", "filtered", "bc_recovery", "backup_from_state")
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """The reachable sets and spec verdicts behind one decision (``None``: not computed).
+
+    ``ac_horizon``: ``R(s, AC, kΔt)``; ``ac_recovery``: ``R(R(s, AC, Δt), BK, ∞)``;
+    ``filtered``: the recovery flowpipe of the filtered command (filter mode); ``bc_recovery``:
+    that of ORCA-Drive's command; ``backup_from_state``: ``R(s, BK, ∞)``. Each ``*_verdict`` is
+    the spec's verdict on the flowpipe of the same name.
+    """
+
+    ac_horizon: Flowpipe | None = field(default=None, repr=False)
+    ac_horizon_verdict: Verdict | None = None
+    ac_recovery: Flowpipe | None = field(default=None, repr=False)
+    ac_recovery_verdict: Verdict | None = None
+    filtered: Flowpipe | None = field(default=None, repr=False)
+    filtered_verdict: Verdict | None = None
+    bc_recovery: Flowpipe | None = field(default=None, repr=False)
+    bc_recovery_verdict: Verdict | None = None
+    backup_from_state: Flowpipe | None = field(default=None, repr=False)
+    backup_from_state_verdict: Verdict | None = None
+
+    @property
+    def flowpipes(self) -> dict[str, Flowpipe]:
+        """The computed flowpipes by name (a fresh dict)."""
+        return {k: getattr(self, k) for k in _EVIDENCE_KEYS if getattr(self, k) is not None}
+
+    @property
+    def checks(self) -> dict[str, Verdict]:
+        """The computed verdicts by name (a fresh dict)."""
+        return {k: getattr(self, k + "_verdict") for k in _EVIDENCE_KEYS if getattr(self, k + "_verdict") is not None}
+
+
+class _Pass:
+    """One decision's working state: the world set, the prediction cache shared by every spec
+    check and every ``command_set`` of this decision, and the evidence as it is gathered."""
+
+    __slots__ = ("world", "ws", "cache", "sets")
+
+    def __init__(self, world: WorldState, ws: WorldSet) -> None:
+        self.world = world
+        self.ws = ws
+        self.cache: dict[Any, Any] = {}
+        self.sets: dict[str, Any] = {}
+
+    def add(self, name: str, fp: Flowpipe | None, verdict: Verdict | None) -> None:
+        if fp is not None:
+            self.sets[name] = fp
+        if verdict is not None:
+            self.sets[name + "_verdict"] = verdict
+
+    def evidence(self) -> Evidence:
+        return Evidence(**self.sets)
+
+
 @dataclass
 class Decision:
     """One decision of the monitor.
@@ -108,19 +181,19 @@ class Decision:
     Attributes:
         mode: the mode for the coming period.
         command: (accel_mps2, steering_rad) applied.
-        source: "ac", "orca-drive" or "backup".
+        source: ``"ac"``, ``"ac-filtered"`` (filter mode), ``"orca-drive"`` or ``"backup"``.
         reason: which check passed or failed, on which vehicle and sub-step.
         verdicts: the mode manager's inputs.
         ac_proposal: what the AC proposed (None if it faulted before answering).
         ac_fault: the fault description, if any.
-        flowpipes: the reachable sets behind the decision ("ac_horizon", "ac_recovery",
-            "bc_recovery", "backup_from_state").
-        checks: the spec verdicts by name.
+        evidence: the reachable sets and verdicts behind the decision (:class:`Evidence`;
+            ``flowpipes`` and ``checks`` give them by name).
         decision_ms: wall time of the decision.
         world: the world state decided on (for replay).
         assumption_violations: the other vehicles' observed states that the model did not
             predict at the previous decision (:mod:`rta.spec.premises`): while any is
             reported, the run is outside the guarantee.
+        progress_rule: the progress rule made the BC drive (liveness, not safety).
     """
 
     mode: Mode
@@ -130,11 +203,19 @@ class Decision:
     verdicts: Verdicts
     ac_proposal: tuple[float, float] | None
     ac_fault: str | None
-    flowpipes: dict[str, Flowpipe] = field(default_factory=dict, repr=False)
-    checks: dict[str, Verdict] = field(default_factory=dict, repr=False)
+    evidence: Evidence = field(default_factory=Evidence, repr=False)
     decision_ms: float = 0.0
     world: WorldState | None = field(default=None, repr=False)
     assumption_violations: tuple[premises.PremiseViolation, ...] = ()
+    progress_rule: bool = False
+
+    @property
+    def flowpipes(self) -> dict[str, Flowpipe]:
+        return self.evidence.flowpipes
+
+    @property
+    def checks(self) -> dict[str, Verdict]:
+        return self.evidence.checks
 
 
 class RuntimeMonitor:
@@ -147,6 +228,13 @@ class RuntimeMonitor:
         horizon_periods: k of Eq. (1).
         ac_time_budget_s: an AC answer later than this is a fault.
         params: the ego's bicycle (Table II actuators, speed range [0, 20] m/s).
+        backup: the certified backup ``BK``.
+        intervention: ``"switch"`` (the paper's Simplex, default) or ``"filter"``
+            (:data:`INTERVENTIONS`).
+        progress_periods: the progress rule (liveness): after this many consecutive periods
+            in which the AC drove and the ego stood (below ``stall_speed_mps``), the BC drives —
+            ORCA-Drive's command when it is recoverable and moves the ego — until the ego is
+            faster than ``resume_speed_mps``. ``None`` turns the rule off.
     """
 
     def __init__(
@@ -160,9 +248,24 @@ class RuntimeMonitor:
         ac_time_budget_s: float = 0.1,
         params: BicycleParams | None = None,
         backup: BrakeInLane | None = None,
+        intervention: str = "switch",
+        progress_periods: int | None = 4,
+        stall_speed_mps: float = 0.5,
+        resume_speed_mps: float = 5.0,
+        filter_iterations: int = 4,
     ) -> None:
         if isinstance(horizon_periods, bool) or not isinstance(horizon_periods, int) or horizon_periods < 1:
             raise InvalidInputError(f"RuntimeMonitor: expected horizon_periods an int >= 1, got {horizon_periods!r}")
+        if intervention not in INTERVENTIONS:
+            raise InvalidInputError(f"RuntimeMonitor: expected intervention one of {INTERVENTIONS}, got {intervention!r}")
+        if progress_periods is not None and (isinstance(progress_periods, bool) or not isinstance(progress_periods, int)
+                                             or progress_periods < 1):
+            raise InvalidInputError(f"RuntimeMonitor: expected progress_periods an int >= 1 or None, got {progress_periods!r}")
+        if not (0.0 <= stall_speed_mps < resume_speed_mps):
+            raise InvalidInputError("RuntimeMonitor: expected 0 <= stall_speed_mps < resume_speed_mps, got "
+                                    f"{stall_speed_mps!r} and {resume_speed_mps!r}")
+        if isinstance(filter_iterations, bool) or not isinstance(filter_iterations, int) or filter_iterations < 0:
+            raise InvalidInputError(f"RuntimeMonitor: expected filter_iterations an int >= 0, got {filter_iterations!r}")
         self.advanced = advanced
         self.baseline = baseline
         self.spec = spec or SafetySpec()
@@ -172,11 +275,17 @@ class RuntimeMonitor:
         self.params = params or BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
         self.backup = backup or BrakeInLane()
         self.limits = ActuatorLimits(steering_max_rad=self.params.steering_max_rad)
+        self.intervention = intervention
+        self.progress_periods = progress_periods
+        self.stall_speed_mps = float(stall_speed_mps)
+        self.resume_speed_mps = float(resume_speed_mps)
+        self.filter_iterations = filter_iterations
         self.mode = Mode.BC
         self.history: list[Decision] = []
         self._certified = False  # R(s_t, BK, ∞) ⊆ phi_safe established by the last decision
         self._expected: premises.Expectation | None = None
-        self._cache: dict[Any, Any] = {}
+        self._stalled = 0  # consecutive periods the AC drove a standing ego (the progress rule)
+        self._progress_hold = False
 
     def check_initial(self, world: WorldState) -> tuple[Verdict, tuple[premises.PremiseViolation, ...]]:
         """Theorem 1's condition (1) for a start (``SafetySpec.initial_state_ok``) and the
@@ -191,6 +300,8 @@ class RuntimeMonitor:
         self.history = []
         self._certified = False
         self._expected = None
+        self._stalled = 0
+        self._progress_hold = False
         if hasattr(self.baseline, "reset"):
             self.baseline.reset()
         if hasattr(self.advanced, "reset"):
@@ -210,12 +321,9 @@ class RuntimeMonitor:
         S0 = ws.ego_set
         v_max = float(S0.upper[3]) + (max(first[0], 0.0) * self.backup.period_s if first else 0.0)
         n = self._stop_periods(v_max) + (1 if first else 0)
-        counter = {"k": 0}
 
-        def inputs(S: Zonotope) -> Any:
-            k = counter["k"]
-            counter["k"] += 1
-            if first is not None and k == 0:
+        def inputs(period: int, S: Zonotope) -> Any:
+            if first is not None and period == 0:
                 return Interval([first[0], first[1]], [first[0], first[1]])
             return self.backup.input_set(S)
 
@@ -225,37 +333,40 @@ class RuntimeMonitor:
         h = fp.final_set.interval_hull()
         return float(h.upper[3]) <= 1e-3 and float(h.lower[3]) >= -1e-3
 
-    def recoverable(self, ws: WorldSet, first: tuple[float, float] | None) -> tuple[bool, Verdict, Flowpipe]:
+    def recoverable(self, ws: WorldSet, first: tuple[float, float] | None, *,
+                    cache: dict[Any, Any] | None = None) -> tuple[bool, Verdict, Flowpipe]:
+        """Whether ``first`` (``None``: the backup from now) is recoverable at ``ws``:
+        ``R(R(s, first, Δt), BK, ∞) ⊆ phi_safe``. ``cache``: a decision's prediction cache."""
         fp = self.recovery_flowpipe(ws, first)
-        v = self.spec.check(fp, ws, self.assumptions, cache=self._cache)
+        v = self.spec.check(fp, ws, self.assumptions, cache=cache)
         if v.ok and not self._stopped(fp):
             return False, Verdict(False, None, v.checked_vehicles), fp
         return v.ok, v, fp
 
-    def ac_horizon_flowpipe(self, ws: WorldSet, proposal: tuple[float, float]) -> Flowpipe:
+    def ac_horizon_flowpipe(self, ws: WorldSet, proposal: tuple[float, float], *,
+                            cache: dict[Any, Any] | None = None) -> Flowpipe:
         """``R(s, AC, kΔt)``: the proposal for the first period, then the AC's command_set."""
         S0 = ws.ego_set
-        counter = {"k": 0}
 
-        def inputs(S: Zonotope) -> Any:
-            k = counter["k"]
-            counter["k"] += 1
-            if k == 0:
+        def inputs(period: int, S: Zonotope) -> Any:
+            if period == 0:
                 return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])
             h = S.interval_hull()
             ego_box = Interval(h.lower, h.upper)
             if getattr(self.advanced, "command_set_ignores_world", False):
                 others = ws.other_sets  # its bound does not read the world (declared)
             else:
-                others = self.predicted_other_sets(ws, k * self.backup.period_s)
+                others = self.predicted_other_sets(ws, period * self.backup.period_s, cache=cache)
             return self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))
 
         return reach_bicycle(S0, inputs, self.k, params=self.params)
 
-    def predicted_other_sets(self, ws: WorldSet, t_s: float) -> tuple[Interval, ...]:
+    def predicted_other_sets(self, ws: WorldSet, t_s: float, *, cache: dict[Any, Any] | None = None) -> tuple[Interval, ...]:
         """Boxes over (x, y, heading, speed) containing every other vehicle's state at time
         ``t_s`` under the assumptions (centre from ``reach.other_vehicle_reach_bounds``, heading
-        within the assumption's bound, speed within the acceleration and speed bounds).
+        within the assumption's bound, speed within the acceleration and speed bounds), from
+        the prediction on a 0.1 s grid over ``[0, t_s]`` (the chain bound's "lowest so far"
+        needs the times before ``t_s``), shared through ``cache`` by every period of a decision.
         An AC whose ``command_set`` does not read the world declares
         ``command_set_ignores_world = True`` and is spared this computation."""
         A = self.assumptions
@@ -264,26 +375,46 @@ class RuntimeMonitor:
         e = ws.ego_set.interval_hull()
         half = 0.5 * math.hypot(ws.nominal.ego.length_m, ws.nominal.ego.width_m) + self.spec.lane_width_m
         blind = frozenset(self.spec.lanes_covered(float(e.lower[1]) - half, float(e.upper[1]) + half))
-        pred = predict_others(ws, self.spec, A, np.array([t_s]), blind_lanes=blind)
+        dt = self.backup.period_s / 5
+        n = max(int(math.ceil(t_s / dt - 1e-9)), 1)
+        times = np.linspace(0.0, n * dt, n + 1)
+        times[-1] = t_s
+        if abs(n * dt - t_s) > 1e-9:  # off the grid: its own prediction (the same bound, uncached)
+            pred = predict_others(ws, self.spec, A, times, blind_lanes=blind)
+        else:
+            pred = self.spec.predict(ws, A, times, blind, np.ones(len(ws.nominal.others), dtype=bool), cache)
         out = []
         for i, o in enumerate(ws.nominal.others):
             b = pred.bounds[i]
             h = (abs(o.heading_rad) if o.crashed else max(b.heading_max_rad, abs(o.heading_rad))) + A.heading_error_rad
-            out.append(Interval([pred.centre_lo[i, 0, 0], pred.centre_lo[i, 0, 1], -h, pred.speed_lo[i, 0]],
-                                [pred.centre_hi[i, 0, 0], pred.centre_hi[i, 0, 1], h, pred.speed_hi[i, 0]]))
+            out.append(Interval([pred.centre_lo[i, -1, 0], pred.centre_lo[i, -1, 1], -h, pred.speed_lo[i, -1]],
+                                [pred.centre_hi[i, -1, 0], pred.centre_hi[i, -1, 1], h, pred.speed_hi[i, -1]]))
         return tuple(out)
 
     # ------------------------------------------------------------------ the AC
-    def propose(self, world: WorldState) -> tuple[tuple[float, float] | None, str | None]:
-        """The AC's proposal, or a fault description (never raises)."""
+    def propose(self, world: WorldState, proposal: Proposal | None = None) -> tuple[tuple[float, float] | None, str | None]:
+        """The AC's proposal (``proposal``: given by the caller, e.g. an agent through the
+        shield; else asked of the AC), or a fault description (never raises)."""
+        if proposal is not None:
+            if not isinstance(proposal, Proposal):
+                return None, f"proposal: expected a Proposal, got {type(proposal).__name__}"
+            if proposal.fault is not None:
+                return proposal.command, proposal.fault
+            if proposal.command is None:
+                return None, "proposal: expected a command or a fault, got neither"
+            return self._validate(proposal.command, 0.0)
         t0 = time.perf_counter()
         try:
             out = self.advanced.command(world)
         except Exception as exc:  # a faulty AC is a verdict, not a crash
             return None, f"AC raised {type(exc).__name__}: {exc}"
-        dt = time.perf_counter() - t0
+        return self._validate(out, time.perf_counter() - t0)
+
+    def _validate(self, out: Any, dt: float) -> tuple[tuple[float, float] | None, str | None]:
         try:
             a, s = float(out[0]), float(out[1])
+            if len(out) != 2:
+                raise ValueError
         except Exception:
             return None, f"AC returned {out!r}, expected (accel_mps2, steering_rad)"
         if not (math.isfinite(a) and math.isfinite(s)):
@@ -294,51 +425,44 @@ class RuntimeMonitor:
             return (a, s), f"AC answered late ({1e3 * dt:.1f} ms > {1e3 * self.ac_time_budget_s:.1f} ms)"
         return (a, s), None
 
-    def _backup_certified_now(self, ws: WorldSet, flowpipes: dict[str, Flowpipe], checks: dict[str, Verdict]) -> bool:
-        if "backup_from_state" in checks:
-            return checks["backup_from_state"].ok
-        ok_b, vb, fp_b = self.recoverable(ws, None)
-        flowpipes["backup_from_state"] = fp_b
-        checks["backup_from_state"] = vb
+    def _backup_certified_now(self, p: _Pass) -> bool:
+        if "backup_from_state_verdict" in p.sets:
+            return bool(p.sets["backup_from_state_verdict"].ok)
+        ok_b, vb, fp_b = self.recoverable(p.ws, None, cache=p.cache)
+        p.add("backup_from_state", fp_b, vb)
         return ok_b
 
-    def _check_ac_horizon(self, ws: WorldSet, proposal: tuple[float, float], flowpipes: dict[str, Flowpipe],
-                          checks: dict[str, Verdict]) -> tuple[bool, str, str | None]:
+    def _check_ac_horizon(self, p: _Pass, proposal: tuple[float, float]) -> tuple[bool, str, str | None]:
         """Eq. (1)'s ``R(s, AC, kΔt) ⊆ phi_safe`` and Definition 1 (3) for the proposal:
         ``(ok, reason, fault)``, ``fault`` set when the AC's ``command_set`` failed."""
         try:
-            fp_h = self.ac_horizon_flowpipe(ws, proposal)
+            fp_h = self.ac_horizon_flowpipe(p.ws, proposal, cache=p.cache)
         except Exception as exc:  # the AC's command_set failed: a fault of the AC
             msg = f"AC command_set failed: {type(exc).__name__}: {exc}"
             return False, msg, msg
-        flowpipes["ac_horizon"] = fp_h
-        vh = self.spec.check(fp_h, ws, self.assumptions, cache=self._cache)
-        checks["ac_horizon"] = vh
+        vh = self.spec.check(fp_h, p.ws, self.assumptions, cache=p.cache)
+        p.add("ac_horizon", fp_h, vh)
         if not vh.ok:
             return False, f"R(s, AC, {self.k}Δt) leaves phi_safe: {vh.describe()}", None
-        ok_r, vr, fp_r = self.recoverable(ws, proposal)
-        flowpipes["ac_recovery"] = fp_r
-        checks["ac_recovery"] = vr
+        ok_r, vr, fp_r = self.recoverable(p.ws, proposal, cache=p.cache)
+        p.add("ac_recovery", fp_r, vr)
         return ok_r, self._recovery_reason(ok_r, vr), None
 
-    def _check_ac_one_period(self, ws: WorldSet, proposal: tuple[float, float], flowpipes: dict[str, Flowpipe],
-                             checks: dict[str, Verdict]) -> tuple[bool, str]:
+    def _check_ac_one_period(self, p: _Pass, proposal: tuple[float, float]) -> tuple[bool, str]:
         """The same two checks for k = 1 from one flowpipe: ``R(s, AC, Δt)`` is the first
         period of ``R(R(s, AC, Δt), BK, ∞)`` (same initial set, same first command), and
         :meth:`SafetySpec.check` returns the earliest violation, so the horizon check fails
         iff the recovery check's violation lies in the first period."""
-        ok_r, vr, fp_r = self.recoverable(ws, proposal)
+        ok_r, vr, fp_r = self.recoverable(p.ws, proposal, cache=p.cache)
         m = fp_r.substeps
         fp_h = Flowpipe(step_sets=fp_r.step_sets[: m + 1], times_s=fp_r.times_s[: m + 1], policy_period_s=fp_r.policy_period_s,
                         substeps=m, integration=fp_r.integration, params=fp_r.params, pieces=fp_r.pieces,
                         _interval_builder=lambda: fp_r.interval_sets[:m])
-        flowpipes["ac_horizon"] = fp_h
         if vr.violation is not None and vr.violation.step <= m:
-            checks["ac_horizon"] = vr
+            p.add("ac_horizon", fp_h, vr)
             return False, f"R(s, AC, 1Δt) leaves phi_safe: {vr.describe()}"
-        checks["ac_horizon"] = Verdict(True, None, vr.checked_vehicles)
-        flowpipes["ac_recovery"] = fp_r
-        checks["ac_recovery"] = vr
+        p.add("ac_horizon", fp_h, Verdict(True, None, vr.checked_vehicles))
+        p.add("ac_recovery", fp_r, vr)
         return ok_r, self._recovery_reason(ok_r, vr)
 
     @staticmethod
@@ -355,27 +479,89 @@ class RuntimeMonitor:
         a_floor = -v_min / self.backup.period_s
         return (max(cmd[0], a_floor), cmd[1]) if cmd[0] < a_floor else cmd
 
+    def _bc_command(self, p: _Pass) -> tuple[bool, tuple[float, float], str | None]:
+        """ORCA-Drive's command (limited to a stop), whether it is recoverable, and a BC fault
+        description (the backup then drives)."""
+        try:
+            bc_cmd = tuple(float(x) for x in self.baseline.command(p.world))
+            if not (len(bc_cmd) == 2 and all(math.isfinite(x) for x in bc_cmd) and self.limits.contains(*bc_cmd)):
+                return False, (0.0, 0.0), f"BC FAULT: BC returned {bc_cmd!r}, expected a finite command in the actuator box"
+            cmd = self._no_reverse(p.ws, (bc_cmd[0], bc_cmd[1]))
+            ok_o, vo, fp_o = self.recoverable(p.ws, cmd, cache=p.cache)
+        except Exception as exc:  # a BC fault is reported loudly and the backup drives
+            return False, (0.0, 0.0), f"BC FAULT {type(exc).__name__}: {exc}"
+        p.add("bc_recovery", fp_o, vo)
+        return ok_o, cmd, None
+
+    def _filtered(self, p: _Pass, proposal: tuple[float, float]) -> tuple[float, float] | None:
+        """Filter mode: the AC's steering with the largest acceleration in ``[a_floor, a_AC]``
+        whose command is recoverable (bisection, ``filter_iterations`` steps on the same reach
+        and spec check); ``None`` when even the lowest is not."""
+        a_prop, steer = proposal
+        lo = self._no_reverse(p.ws, (self.limits.accel_min_mps2, steer))[0]
+        if lo >= a_prop:
+            return None
+        ok, v, fp = self.recoverable(p.ws, (lo, steer), cache=p.cache)
+        if not ok:
+            return None
+        best, best_fp, best_v, hi = lo, fp, v, a_prop
+        for _ in range(self.filter_iterations):
+            mid = 0.5 * (best + hi)
+            ok, v, fp = self.recoverable(p.ws, (mid, steer), cache=p.cache)
+            if ok:
+                best, best_fp, best_v = mid, fp, v
+            else:
+                hi = mid
+        p.add("filtered", best_fp, best_v)
+        return (best, steer)
+
     # ------------------------------------------------------------------ the decision
-    def decide(self, world: WorldState) -> Decision:
-        """One decision (Eq. (1) with Definition 1's phi_rec)."""
+    def decide(self, world: WorldState, proposal: Proposal | None = None) -> Decision:
+        """One decision (Eq. (1) with Definition 1's phi_rec). ``proposal``: the AC's proposal
+        when the caller has it (an agent through :class:`~rta.highway.SimplexShield`); else
+        the AC is asked."""
         t0 = time.perf_counter()
         if not isinstance(world, WorldState):
             raise InvalidInputError(f"RuntimeMonitor.decide: expected a WorldState, got {type(world).__name__}")
-        ws = self.world_set(world)
-        self._cache = {}  # one prediction of the other vehicles per world set and horizon
+        p = _Pass(world, self.world_set(world))
         violations = premises.check(self._expected, world, self.spec)
-        flowpipes: dict[str, Flowpipe] = {}
-        checks: dict[str, Verdict] = {}
-        proposal, fault = self.propose(world)
-        raw_proposal = proposal
+        cmd_ac, fault = self.propose(world, proposal)
+        raw_proposal = cmd_ac
         ac_ok = False
         reason_ac = fault or ""
-        if fault is None and proposal is not None:
-            proposal = self._no_reverse(ws, proposal)  # what is checked is what is applied
+        if fault is None and cmd_ac is not None:
+            cmd_ac = self._no_reverse(p.ws, cmd_ac)  # what is checked is what is applied
             if self.k == 1:
-                ac_ok, reason_ac = self._check_ac_one_period(ws, proposal, flowpipes, checks)
+                ac_ok, reason_ac = self._check_ac_one_period(p, cmd_ac)
             else:
-                ac_ok, reason_ac, fault = self._check_ac_horizon(ws, proposal, flowpipes, checks)
+                ac_ok, reason_ac, fault = self._check_ac_horizon(p, cmd_ac)
+        if self.intervention == "filter":
+            mode, source, cmd, reason, verdicts = self._decide_filter(p, cmd_ac, ac_ok, reason_ac, fault)
+        else:
+            mode, source, cmd, reason, verdicts = self._decide_switch(p, cmd_ac, ac_ok, reason_ac, fault)
+        progress = False
+        if self.progress_periods is not None:
+            mode, source, cmd, reason, progress = self._progress_rule(p, mode, source, cmd, reason)
+        # the invariant for the next decision: the applied command is certified recoverable,
+        # or it is BK's own command from a state that was certified
+        if source in (Source.AC, Source.FILTERED, Source.ORCA):
+            self._certified = True
+        else:
+            self._certified = self._certified or self._backup_certified_now(p)
+        self.mode = mode
+        self._expected = premises.expect(p.ws, self.spec, self.assumptions, self.backup.period_s,
+                                         substeps=5, cache=p.cache)  # reach_bicycle's sub-steps
+        dec = Decision(mode=mode, command=(float(cmd[0]), float(cmd[1])), source=source.value, reason=reason,
+                       verdicts=verdicts, ac_proposal=raw_proposal, ac_fault=fault, evidence=p.evidence(),
+                       decision_ms=1e3 * (time.perf_counter() - t0), world=world, assumption_violations=violations,
+                       progress_rule=progress)
+        self.history.append(dec)
+        return dec
+
+    def _decide_switch(self, p: _Pass, cmd_ac: tuple[float, float] | None, ac_ok: bool, reason_ac: str,
+                       fault: str | None) -> tuple[Mode, Source, tuple[float, float], str, Verdicts]:
+        """The paper's switching: Eq. (1)'s mode (:func:`next_mode`), then the source in that
+        mode (:func:`next_source`)."""
         in_rec = False
         if self.mode is Mode.BC and ac_ok:
             if self._certified:
@@ -383,52 +569,78 @@ class RuntimeMonitor:
                 # certified recoverable, and its flowpipe contains BK from this state
                 in_rec = True
             else:
-                ok_b, vb, fp_b = self.recoverable(ws, None)
-                flowpipes["backup_from_state"] = fp_b
-                checks["backup_from_state"] = vb
-                in_rec = ok_b
-                if not ok_b:
+                in_rec = self._backup_certified_now(p)
+                if not in_rec:
+                    vb = p.sets["backup_from_state_verdict"]
                     reason_ac = ("AC check passed but s not in phi_rec: R(s, BK, inf) leaves phi_safe: "
                                  + (vb.describe() if vb.violation else "backup does not stop within its horizon"))
         elif self.mode is Mode.AC:
             in_rec = ac_ok
         verdicts = Verdicts(ac_reach_safe=ac_ok, in_phi_rec=in_rec, ac_fault=fault is not None)
         mode = next_mode(self.mode, verdicts)
-        if mode is Mode.AC and proposal is not None:
-            cmd, source, reason = proposal, "ac", reason_ac
-        else:
-            try:
-                bc_cmd = tuple(float(x) for x in self.baseline.command(world))
-                if not (len(bc_cmd) == 2 and all(math.isfinite(x) for x in bc_cmd) and self.limits.contains(*bc_cmd)):
-                    raise ValueError(f"BC returned {bc_cmd!r}")
-                bc_cmd = self._no_reverse(ws, (bc_cmd[0], bc_cmd[1]))
-                ok_o, vo, fp_o = self.recoverable(ws, (bc_cmd[0], bc_cmd[1]))
-                flowpipes["bc_recovery"] = fp_o
-                checks["bc_recovery"] = vo
-            except Exception as exc:  # a BC fault is reported loudly and the backup drives
-                ok_o, bc_cmd = False, (0.0, 0.0)
-                reason_ac = f"BC FAULT {type(exc).__name__}: {exc}; " + reason_ac
-            if ok_o:
-                cmd, source = (bc_cmd[0], bc_cmd[1]), "orca-drive"
-            else:
-                cmd, source = self.backup.command(world), "backup"
-                if "BC FAULT" not in reason_ac:
-                    reason_ac = (reason_ac + "; " if reason_ac else "") + "ORCA-Drive's command not recoverable"
-            reason = f"BC ({source}): " + (reason_ac or "in BC, s not in phi_rec")
-        # the invariant for the next decision: the applied command is certified recoverable,
-        # or it is BK's own command from a state that was certified
-        if source == "ac":
-            self._certified = True
-        elif source == "orca-drive":
-            self._certified = True
-        else:
-            self._certified = self._certified or self._backup_certified_now(ws, flowpipes, checks)
-        self.mode = mode
-        self._expected = premises.expect(ws, self.spec, self.assumptions, self.backup.period_s,
-                                         substeps=5, cache=self._cache)  # reach_bicycle's sub-steps
-        self._cache = {}
-        dec = Decision(mode=mode, command=(float(cmd[0]), float(cmd[1])), source=source, reason=reason,
-                       verdicts=verdicts, ac_proposal=raw_proposal, ac_fault=fault, flowpipes=flowpipes, checks=checks,
-                       decision_ms=1e3 * (time.perf_counter() - t0), world=world, assumption_violations=violations)
-        self.history.append(dec)
-        return dec
+        if mode is Mode.AC:
+            assert cmd_ac is not None  # AC mode needs a certified proposal (TRANSITIONS)
+            return mode, next_source(mode, None), cmd_ac, reason_ac, verdicts
+        bc_ok, bc_cmd, bc_fault = self._bc_command(p)
+        source = next_source(mode, bc_ok)
+        if bc_fault is not None:
+            reason_ac = bc_fault + "; " + reason_ac
+        elif source is Source.BACKUP:
+            reason_ac = (reason_ac + "; " if reason_ac else "") + "ORCA-Drive's command not recoverable"
+        cmd = bc_cmd if source is Source.ORCA else self.backup.command(p.world)
+        return mode, source, cmd, f"BC ({source.value}): " + (reason_ac or "in BC, s not in phi_rec"), verdicts
+
+    def _decide_filter(self, p: _Pass, cmd_ac: tuple[float, float] | None, ac_ok: bool, reason_ac: str,
+                       fault: str | None) -> tuple[Mode, Source, tuple[float, float], str, Verdicts]:
+        """Minimal intervention: the AC's proposal when it is certified; else the recoverable
+        command closest to it (:meth:`_filtered`); else ORCA-Drive's command when it is
+        recoverable; else the backup. Every applied command is recoverable (or the backup's
+        from a certified state), as in the switching mode (``proofs/theorem1.md``)."""
+        filtered = None
+        if not ac_ok and fault is None and cmd_ac is not None:
+            filtered = self._filtered(p, cmd_ac)
+        bc_ok, bc_cmd, bc_fault = (False, (0.0, 0.0), None)
+        if not ac_ok and filtered is None:
+            bc_ok, bc_cmd, bc_fault = self._bc_command(p)
+        source = next_source(Mode.AC if (ac_ok or filtered is not None) else Mode.BC, bc_ok,
+                             ac_certified=ac_ok, filtered=filtered is not None)
+        mode = Mode.AC if source in (Source.AC, Source.FILTERED) else Mode.BC
+        verdicts = Verdicts(ac_reach_safe=ac_ok, in_phi_rec=source is not Source.BACKUP, ac_fault=fault is not None)
+        if source is Source.AC:
+            assert cmd_ac is not None
+            return mode, source, cmd_ac, reason_ac, verdicts
+        if source is Source.FILTERED:
+            assert cmd_ac is not None and filtered is not None
+            return mode, source, filtered, (f"filtered: acceleration {cmd_ac[0]:.2f} -> {filtered[0]:.2f} m/s² "
+                                            f"(steering kept); {reason_ac}"), verdicts
+        if bc_fault is not None:
+            reason_ac = bc_fault + "; " + reason_ac
+        elif source is Source.BACKUP:
+            reason_ac = (reason_ac + "; " if reason_ac else "") + "no filtered command and ORCA-Drive's command not recoverable"
+        cmd = bc_cmd if source is Source.ORCA else self.backup.command(p.world)
+        return mode, source, cmd, f"BC ({source.value}): " + (reason_ac or "no recoverable AC command"), verdicts
+
+    def _progress_rule(self, p: _Pass, mode: Mode, source: Source, cmd: tuple[float, float],
+                       reason: str) -> tuple[Mode, Source, tuple[float, float], str, bool]:
+        """Liveness: after ``progress_periods`` periods in which the AC drove a standing ego,
+        ORCA-Drive drives while its command is recoverable and moves the ego, until the ego is
+        faster than ``resume_speed_mps``. Only a recoverable command replaces another, so the
+        invariant is unchanged."""
+        v = p.world.ego.speed_mps
+        stalled_before = self._stalled  # periods the AC drove a standing ego before this decision
+        if source in (Source.AC, Source.FILTERED):
+            self._stalled = self._stalled + 1 if v < self.stall_speed_mps else 0
+        if self._progress_hold and v >= self.resume_speed_mps:
+            self._progress_hold = False
+        assert self.progress_periods is not None
+        if not (self._progress_hold or stalled_before >= self.progress_periods) or source in (Source.ORCA, Source.BACKUP):
+            return mode, source, cmd, reason, False
+        bc_ok, bc_cmd, bc_fault = self._bc_command(p)
+        moves = bc_cmd[0] > 1e-3 or abs(bc_cmd[1]) > 1e-3
+        if not (bc_ok and moves and bc_fault is None):
+            return mode, source, cmd, reason, False
+        self._progress_hold = True
+        self._stalled = 0
+        return (Mode.BC, Source.ORCA, bc_cmd,
+                f"BC (orca-drive): progress rule: the AC kept the ego standing for {self.progress_periods} periods "
+                f"while ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) moves it and is recoverable", True)

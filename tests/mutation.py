@@ -89,15 +89,15 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "first period evaluated with a zero command",
         "rta/monitor.py",
-        "            if k == 0:\n                return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])",
-        "            if k == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
+        "            if period == 0:\n                return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])",
+        "            if period == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
         ["tests/rta/test_monitor.py"],
     ),
     (
         "k = 1: recovery's first period with a zero command",
         "rta/monitor.py",
-        "            if first is not None and k == 0:\n                return Interval([first[0], first[1]], [first[0], first[1]])",
-        "            if first is not None and k == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
+        "            if first is not None and period == 0:\n                return Interval([first[0], first[1]], [first[0], first[1]])",
+        "            if first is not None and period == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
         ["tests/rta/test_monitor.py", "tests/rta/test_simplex_properties.py"],
     ),
     (
@@ -120,6 +120,13 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "            may_leave_lo = _may_enter(world, i, spec, expected, -1)\n",
         "            may_leave_lo = True\n",
         ["tests/rta/test_premises.py"],
+    ),
+    (
+        "crashed vehicle pushed back: touching 10 % short",
+        "rta/spec/prediction.py",
+        "                touch = 0.5 * (lengths[i] + lengths[ahead].max())\n",
+        "                touch = 0.45 * (lengths[i] + lengths[ahead].max())\n",
+        ["tests/rta/test_conformance.py::test_a_crashed_vehicle_pushed_back_by_a_reversing_leader"],
     ),
     (
         "lane-change heading bound 0.5 rad",

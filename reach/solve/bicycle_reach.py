@@ -40,6 +40,7 @@ References:
 
 from __future__ import annotations
 
+import inspect
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -85,8 +86,22 @@ class CorrelatedInputSet:
 InputSpec = Union[
     Zonotope,
     Sequence[Zonotope],
+    Callable[[int, Zonotope], Union[Zonotope, CorrelatedInputSet]],
     Callable[[Zonotope], Union[Zonotope, CorrelatedInputSet]],
 ]
+
+
+def _period_aware(f: Callable[..., Any]) -> Callable[[int, Zonotope], Any]:
+    """``f`` as a ``(period, state_set)`` callable: a callable that takes two positional
+    arguments gets the period index; a one-argument one (the older protocol) only the set."""
+    try:
+        params = list(inspect.signature(f).parameters.values())
+    except (TypeError, ValueError):  # a builtin without a signature: the older protocol
+        return lambda k, S: f(S)
+    required = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) and p.default is p.empty]
+    if any(p.kind is p.VAR_POSITIONAL for p in params) or len(required) >= 2:
+        return f
+    return lambda k, S: f(S)
 
 
 @dataclass(frozen=True)
@@ -716,8 +731,9 @@ def reach_bicycle(
     Args:
         initial: a 4-D set over (x_m, y_m, heading_rad, speed_mps).
         inputs: one 2-D set over (accel_mps2, steering_rad) used for every period; or a
-            sequence of one such set per period; or a callable ``(state_set) -> input set``
-            evaluated on the 4-D state set at the start of each period (closed loop), which
+            sequence of one such set per period; or a callable ``(period, state_set) -> input
+            set`` (``period`` counts from 0; a one-argument ``(state_set)`` callable is accepted
+            too) evaluated on the 4-D state set at the start of each period (closed loop), which
             may return a :class:`CorrelatedInputSet` to share generators with the state set.
             Within a period the input is one constant value of its set.
         periods: number of policy periods (>= 1).
@@ -771,7 +787,7 @@ def reach_bicycle(
     if callable(inputs) and not isinstance(inputs, Zonotope):
         if splits != (1, 1):
             raise InvalidInputError(f"{where}: input_splits needs set inputs, got a callable")
-        schedule: list[Any] | Callable[..., Any] = inputs
+        schedule: list[Any] | Callable[..., Any] = _period_aware(inputs)
     elif isinstance(inputs, Zonotope):
         schedule = [_as_input_set(inputs, f"{where} (inputs)")] * n_periods
     elif isinstance(inputs, Sequence) and not isinstance(inputs, (str, bytes)):
@@ -813,7 +829,7 @@ def reach_bicycle(
         for k in range(n_periods):
             if run is None:
                 state_set = Zonotope._trusted(c4, G4)
-                out = schedule(state_set)  # type: ignore[operator]
+                out = schedule(k, state_set)  # type: ignore[operator]
                 if isinstance(out, CorrelatedInputSet):
                     u = _as_input_set(out.set, f"{where} (inputs callable, period {k})")
                     if out.shared != G4.shape[1] or u.num_generators < out.shared:

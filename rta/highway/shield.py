@@ -12,40 +12,51 @@ from reach import BicycleParams
 from reach.errors import InvalidInputError
 from rta.controllers.base import ActuatorLimits
 from rta.highway.adapter import check_continuous_action, world_from_env
-from rta.monitor import Decision, RuntimeMonitor
+from rta.monitor import Decision, Proposal, RuntimeMonitor
 from rta.spec import Assumptions, SafetySpec
 
 __all__ = ["SimplexShield", "ExternalProposal"]
 
 
 class ExternalProposal:
-    """An AC whose command is the agent's proposed action (set before each decision)."""
+    """The AC seen by the monitor when an agent proposes through the shield: a black box whose
+    ``command_set`` is the actuator box (or the ``inner`` controller's, which also answers
+    ``command`` for ``step(None)``). The proposal itself reaches the monitor as a
+    :class:`~rta.monitor.Proposal` argument of ``decide``."""
 
     name = "external"
 
     def __init__(self, limits: ActuatorLimits, inner: Any | None = None) -> None:
         self.limits = limits
         self.inner = inner
-        self.action: np.ndarray | None = None
 
     @property
     def command_set_ignores_world(self) -> bool:
         return self.inner is None or bool(getattr(self.inner, "command_set_ignores_world", False))
 
     def command(self, world: Any) -> tuple[float, float]:
-        if self.action is None:
-            if self.inner is None:
-                raise InvalidInputError("SimplexShield.step: expected a proposed action (no advanced controller given)")
-            return self.inner.command(world)
-        a = np.asarray(self.action, dtype=float).reshape(-1)
-        if a.shape != (2,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1.0 + 1e-9):
-            return (float("nan"), float("nan")) if not np.all(np.isfinite(a)) or a.shape != (2,) else (9e9, 9e9)
-        return self.limits.from_action(a)
+        if self.inner is None:
+            raise InvalidInputError("SimplexShield.step: expected a proposed action (no advanced controller given)")
+        return self.inner.command(world)
 
     def command_set(self, world_set: Any) -> Any:
-        if self.action is None and self.inner is not None:
+        if self.inner is not None:
             return self.inner.command_set(world_set)
         return self.limits.box()  # an external agent is a black box
+
+    def proposal(self, action: Any) -> Proposal:
+        """The agent's normalised action as a proposal: its command, or a fault naming what came."""
+        try:
+            a = np.asarray(action, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            return Proposal(None, f"agent action {action!r}: expected 2 numbers in [-1, 1]")
+        if a.shape != (2,):
+            return Proposal(None, f"agent action {a.tolist()!r}: expected 2 numbers in [-1, 1], got {a.size}")
+        if not np.all(np.isfinite(a)):
+            return Proposal(None, f"agent action {a.tolist()!r}: non-finite, expected 2 finite numbers in [-1, 1]")
+        if np.any(np.abs(a) > 1.0 + 1e-9):
+            return Proposal(None, f"agent action {a.tolist()!r}: outside the action space [-1, 1]^2")
+        return Proposal(self.limits.from_action(a))
 
 
 class SimplexShield(gym.Wrapper):
@@ -55,7 +66,8 @@ class SimplexShield(gym.Wrapper):
     the decision time."""
 
     def __init__(self, env: gym.Env, baseline: Any, advanced: Any | None = None, spec: SafetySpec | None = None,
-                 assumptions: Assumptions | None = None, horizon_periods: int = 4) -> None:
+                 assumptions: Assumptions | None = None, horizon_periods: int = 4, *, intervention: str = "switch",
+                 progress_periods: int | None = 4) -> None:
         super().__init__(env)
         check_continuous_action(env)
         at = env.unwrapped.action_type  # type: ignore[attr-defined]
@@ -68,7 +80,8 @@ class SimplexShield(gym.Wrapper):
         self.proposal = ExternalProposal(self.limits, advanced)
         if spec is None:
             spec = SafetySpec(lanes=int(env.unwrapped.config.get("lanes_count", 3)))  # type: ignore[attr-defined]
-        self.monitor = RuntimeMonitor(self.proposal, baseline, spec, assumptions, horizon_periods, params=params)
+        self.monitor = RuntimeMonitor(self.proposal, baseline, spec, assumptions, horizon_periods, params=params,
+                                      intervention=intervention, progress_periods=progress_periods)
         self.last_decision: Decision | None = None
         self.initial_report: dict[str, Any] | None = None
         self._initial_pending = True
@@ -91,10 +104,10 @@ class SimplexShield(gym.Wrapper):
         return self.initial_report
 
     def step(self, proposed_action: Any = None) -> tuple[Any, Any, bool, bool, dict]:
-        self.proposal.action = None if proposed_action is None else np.asarray(proposed_action, dtype=float)
+        proposal = None if proposed_action is None else self.proposal.proposal(proposed_action)
         initial = self._initial_report() if self._initial_pending else None
         world = world_from_env(self.env)
-        dec = self.monitor.decide(world)
+        dec = self.monitor.decide(world, proposal)
         self.last_decision = dec
         action = self.limits.to_action(*dec.command)
         obs, reward, terminated, truncated, info = self.env.step(action)

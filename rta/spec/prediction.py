@@ -113,9 +113,18 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
     # ego (it never reverses: the monitor limits its braking to a stop) is ahead of those
     # behind it in any lane.
     ego_low = np.full(T, float(world_set.ego_set.lower[0]) - A.chain_gap_max_m)
+    lengths = np.array([o.length_m for o in world.others])
     for i in sorted(range(n), key=lambda k: -x0[k]):
         ahead = (x0 > x0[i]) & overlap[i]
         ahead[i] = False
+        if world.others[i].crashed:
+            # a crashed vehicle does not drive (a = -v): it moves back only when a vehicle ahead
+            # comes back into it (a reversing leader), pushed by one impact beyond touching
+            if ahead.any():
+                touch = 0.5 * (lengths[i] + lengths[ahead].max())
+                lowest = np.minimum.accumulate(c_lo[ahead, :, 0], axis=1).min(axis=0)
+                c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], lowest - touch - A.impact_push_s * A.reverse_speed_max_mps)
+            continue
         alt = np.minimum.accumulate(c_lo[ahead, :, 0], axis=1).min(axis=0) - A.chain_gap_max_m if ahead.any() else None
         if world.ego.x_m > x0[i]:
             alt = ego_low if alt is None else np.minimum(alt, ego_low)

@@ -30,6 +30,16 @@ def test_the_literal_invariant_is_not_inductive(results) -> None:
     assert r.proved and "not inductive" in r.name and r.detail
 
 
+def test_the_filter_mode_keeps_the_invariant(results) -> None:
+    """The monitor's filter mode: proved with the filtered command checked; a countermodel when
+    it is applied unchecked, and when the backup's closure is dropped."""
+    main = next(r for r in results if r.name.startswith("filter mode: the applied command"))
+    assert main.proved and not main.detail
+    for what in ("recoverability check is necessary", "closure (BK from a certified state stays certified) is necessary"):
+        r = next(r for r in results if what in r.name)
+        assert r.proved and r.detail  # a countermodel was found
+
+
 def test_cli_exit_status(capsys) -> None:
     from rta.cli import main
 

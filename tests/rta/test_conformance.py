@@ -153,6 +153,29 @@ def test_crashed_vehicles_stay_in_the_prediction(speed_mps: float, heading_rad: 
     env.close()
 
 
+@pytest.mark.parametrize("leader_gap_m", [5.05, 5.5, 6.0, 7.0])
+@pytest.mark.parametrize("behind_m", [5.0, 5.5, 6.5, 8.0])
+def test_a_crashed_vehicle_pushed_back_by_a_reversing_leader(leader_gap_m: float, behind_m: float) -> None:
+    """A crashed, standing vehicle ``behind_m`` (centres) behind an IDM vehicle at rest within its
+    minimum gap of a standing vehicle ahead: the IDM vehicle reverses into the crashed one and
+    pushes it back (one impact). The crashed vehicle's lower x bound is the vehicle ahead's
+    lowest position less touching and one impact (not the chain gap of a driving vehicle);
+    everyone stays in the prediction."""
+    env, road = _road()
+    _standing(road, 100.0 + behind_m + leader_gap_m, 4.0, crashed=True)
+    _idm(road, 100.0 + behind_m, 4.0, 0.0, target_speed=15.0)
+    crashed = _standing(road, 100.0, 4.0, crashed=True)
+    worlds = _simulate(env, road, 6.0)
+    _check_contained(worlds)
+    pushed = 100.0 - min(w.others[2].x_m for w in worlds)
+    assert pushed > 0.1 and crashed.crashed  # the leader did reverse into it and push it back (0.16-1.44 m)
+    # the premise as measured: at most to touching the leader's lowest position so far (the
+    # impact term has slack: 0 m measured of the 0.18 m allowed)
+    lowest = np.minimum.accumulate([w.others[1].x_m for w in worlds])
+    assert all(w.others[2].x_m >= min(100.0, lowest[k] - 5.0) - 1e-9 for k, w in enumerate(worlds))
+    env.close()
+
+
 @pytest.mark.parametrize("speed_mps", [8.0, 12.0, 15.0, 20.0])
 @pytest.mark.parametrize("gap_m", [12.0, 20.0, 30.0])
 def test_rear_end_crash_stays_in_the_prediction(speed_mps: float, gap_m: float) -> None:

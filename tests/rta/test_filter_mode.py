@@ -1,0 +1,85 @@
+"""The monitor's filter mode (minimal intervention), the source table and the progress rule."""
+
+from __future__ import annotations
+
+import pytest
+
+from reach.errors import InvalidInputError
+from rta.controllers import ConstantController, OrcaDrive
+from rta.mode_manager import SOURCES, Mode, Source, next_source
+from rta.monitor import RuntimeMonitor
+from rta.world import VehicleState, WorldState
+
+
+def test_the_source_table() -> None:
+    assert next_source(Mode.AC, None) is Source.AC
+    assert next_source(Mode.BC, True) is Source.ORCA
+    assert next_source(Mode.BC, False) is Source.BACKUP
+    assert next_source(Mode.AC, False, ac_certified=True, filtered=False) is Source.AC
+    assert next_source(Mode.AC, False, ac_certified=False, filtered=True) is Source.FILTERED
+    assert set(SOURCES.values()) == set(Source)
+    with pytest.raises(InvalidInputError, match="BC mode"):
+        next_source(Mode.BC, None)
+    with pytest.raises(InvalidInputError, match="no source"):
+        next_source(Mode.AC, None, ac_certified=False, filtered=False)
+    with pytest.raises(InvalidInputError, match="intervention"):
+        RuntimeMonitor(ConstantController("c", 0.0), OrcaDrive(), intervention="blend")
+
+
+def _throttle_case() -> tuple[RuntimeMonitor, WorldState]:
+    """Full throttle toward a standing car, at the first gap where +5 m/s² is not recoverable."""
+    m = RuntimeMonitor(ConstantController("throttle", 5.0, 0.01), OrcaDrive(), horizon_periods=1, intervention="filter")
+    for gap in range(20, 200, 2):
+        w = WorldState(VehicleState(0, 4, 0, 15.0), (VehicleState(float(gap), 4, 0, 0.0),))
+        ws = m.world_set(w)
+        if not m.recoverable(ws, (5.0, 0.01))[0] and m.recoverable(ws, (-5.0, 0.01))[0]:
+            return m, w
+    raise AssertionError("no gap found")
+
+
+def test_filter_applies_the_largest_recoverable_acceleration_with_the_acs_steering() -> None:
+    m, w = _throttle_case()
+    d = m.decide(w)
+    assert d.source == "ac-filtered" and d.mode is Mode.AC and "filtered" in d.reason
+    a, steer = d.command
+    assert steer == 0.01 and -5.0 <= a < 5.0
+    ws = m.world_set(w)
+    assert m.recoverable(ws, (a, steer))[0]  # what is applied is certified
+    step = 10.0 / 2 ** m.filter_iterations  # the bisection's resolution over [-5, 5]
+    assert not m.recoverable(ws, (a + step, steer))[0]  # and it is the largest within it
+    assert d.evidence.filtered is not None and d.evidence.filtered_verdict.ok
+
+
+def test_switch_mode_hands_the_same_decision_to_the_bc() -> None:
+    m, w = _throttle_case()
+    m.intervention = "switch"
+    m.mode = Mode.AC
+    d = m.decide(w)
+    assert d.source in ("orca-drive", "backup") and d.mode is Mode.BC
+
+
+def test_filter_falls_back_to_orca_drive() -> None:
+    """Steering into a car beside: no acceleration makes it recoverable; ORCA-Drive's command
+    (keep the lane) is."""
+    m = RuntimeMonitor(ConstantController("swerve", 5.0, 0.3), OrcaDrive(), horizon_periods=1, intervention="filter")
+    d = m.decide(WorldState(VehicleState(0, 4, 0, 15.0), (VehicleState(0, 8, 0, 15.0),)))
+    assert d.source == "orca-drive" and d.mode is Mode.BC and d.evidence.filtered is None, d.reason
+    assert d.evidence.bc_recovery_verdict.ok
+
+
+def test_the_progress_rule_lets_orca_drive_pass_a_blockage() -> None:
+    """An AC that keeps the ego standing behind crashed cars with a free lane beside: after
+    ``progress_periods`` periods ORCA-Drive drives (its command moves the ego and is
+    recoverable); with the rule off, the AC keeps it standing."""
+    blocked = WorldState(VehicleState(0, 4, 0, 0.0), (VehicleState(12, 4, 0, 0.0, crashed=True),
+                                                      VehicleState(18, 4, 0, 0.0, crashed=True)))
+    stand = ConstantController("stand", 0.0, 0.0)
+    for mode in ("switch", "filter"):
+        m = RuntimeMonitor(stand, OrcaDrive(), horizon_periods=1, intervention=mode, progress_periods=3)
+        sources = [m.decide(blocked).source for _ in range(5)]
+        assert sources == ["ac"] * 3 + ["orca-drive"] * 2, sources
+        d = m.history[-1]
+        assert d.progress_rule and "progress rule" in d.reason and not m.history[2].progress_rule
+        assert d.command[0] > 0 or abs(d.command[1]) > 1e-3
+        off = RuntimeMonitor(stand, OrcaDrive(), horizon_periods=1, intervention=mode, progress_periods=None)
+        assert [off.decide(blocked).source for _ in range(5)] == ["ac"] * 5
