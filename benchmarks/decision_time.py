@@ -15,8 +15,8 @@ import numpy as np
 from rta.controllers import ActuatorLimits, OrcaDrive
 from rta.evaluation import CONTROLLERS
 from rta.highway import make_env
+from rta.highway.adapter import world_from_env
 from rta.monitor import RuntimeMonitor
-from rta.world import WorldState
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
         env = make_env(args.density, seed=ep)
         mon = RuntimeMonitor(CONTROLLERS[args.advanced](), OrcaDrive(), horizon_periods=args.horizon)
         for _ in range(args.steps):
-            w = WorldState.from_env(env)
+            w = world_from_env(env)
             others.append(len(w.others))
             t0 = time.perf_counter()
             d = mon.decide(w)

@@ -17,9 +17,10 @@ import time
 import numpy as np
 
 from rta.highway import make_env
+from rta.highway.adapter import world_from_env
 from rta.learning.bounds import command_bounds
 from rta.learning.controller import DEFAULT_WEIGHTS, AttentionPPO
-from rta.world import WorldSet, WorldState
+from rta.world import WorldSet
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -36,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
         env = make_env(1.5, seed=seed)
         for _ in range(6):
             env.step(np.zeros(2))
-        worlds.append(WorldState.from_env(env))
+        worlds.append(world_from_env(env))
     rows = []
     for pos in (0.1, 0.5, 1.0):
         for method in ("ibp", "deepz", "deept"):

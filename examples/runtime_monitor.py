@@ -7,8 +7,8 @@ import argparse
 
 from rta import OrcaDrive, make_env
 from rta.highway import SimplexShield
+from rta.highway.adapter import world_from_env
 from rta.learning.controller import AttentionPPO
-from rta.world import WorldState
 
 ap = argparse.ArgumentParser()
 ap.add_argument("--density", type=float, default=2.0)
@@ -23,7 +23,7 @@ shield = SimplexShield(make_env(args.density, seed=args.seed), baseline=OrcaDriv
 shield.reset(seed=args.seed)
 mode = None
 for t in range(args.steps):
-    proposal = agent.normalized_action(WorldState.from_env(shield.env))  # what the agent wants
+    proposal = agent.normalized_action(world_from_env(shield.env))  # what the agent wants
     _, _, terminated, truncated, info = shield.step(proposal)
     rta = info["rta"]
     if rta["mode"] != mode:

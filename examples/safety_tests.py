@@ -5,9 +5,9 @@
 
 import numpy as np
 
+from rta.highway.adapter import world_from_env
 from rta.learning.controller import AttentionPPO
 from rta.learning.obs import observe
-from rta.world import WorldState
 
 
 def test_my_policy_never_collides(simplex_shield, rta_examples):
@@ -15,7 +15,7 @@ def test_my_policy_never_collides(simplex_shield, rta_examples):
     for seed in range(rta_examples):
         shield = simplex_shield(density=2.0, seed=seed)
         for _ in range(20):
-            world = WorldState.from_env(shield.env)
+            world = world_from_env(shield.env)
             action = ppo.normalized_action(world)  # the agent's proposal, in [-1, 1]^2
             _, _, terminated, truncated, info = shield.step(action)
             assert not shield.env.unwrapped.vehicle.crashed, info["rta"]["reason"]

@@ -13,7 +13,7 @@ and the other vehicle's states that contains every world state of the cell (soun
 proofs); falsification samples the cell itself (its corners, centre and random points).
 
 :class:`ControllerTrace` is a replayable counterexample: a start world, the controller (a spec
-of :func:`rta.testing.controller_from_spec`), whether it runs guarded by the certified backup
+of :func:`rta.registry.controller_from_spec`), whether it runs guarded by the certified backup
 (the toolkit's BC: the monitor in BC mode) or alone, the disturbance of the other vehicles,
 and the number of policy steps. ``simplex-drive replay`` runs it in highway-env.
 """
@@ -30,6 +30,7 @@ import numpy as np
 
 from reach import Interval
 from reach.errors import InvalidInputError, UnknownOptionError
+from rta.highway.adapter import world_from_env
 from rta.world import VehicleState, WorldSet, WorldState
 
 __all__ = ["Region", "Cell", "ControllerTrace", "run_controller_trace", "NeverAC"]
@@ -206,9 +207,10 @@ def run_controller_trace(trace: ControllerTrace) -> TraceOutcome:
     from rta.controllers import ActuatorLimits
     from rta.evaluation import _ego_caused
     from rta.highway import env_from_world
+    from rta.highway.disturbance import Disturbance
     from rta.monitor import RuntimeMonitor
+    from rta.registry import controller_from_spec
     from rta.spec import Assumptions, SafetySpec
-    from rta.testing import Disturbance, controller_from_spec
 
     spec = SafetySpec()
     world = WorldState.from_dict(trace.world)
@@ -220,7 +222,7 @@ def run_controller_trace(trace: ControllerTrace) -> TraceOutcome:
     lim = ActuatorLimits()
     sources: list[str] = []
     try:
-        world = WorldState.from_env(env)
+        world = world_from_env(env)
         for k in range(trace.steps):
             if not spec.is_safe(world):
                 return TraceOutcome(False, k, f"t={world.time_s:.1f}s: {spec.explain(world).describe()}", False, False, sources)
@@ -234,9 +236,9 @@ def run_controller_trace(trace: ControllerTrace) -> TraceOutcome:
             sources.append(src)
             before = world
             env.step(lim.to_action(*cmd))
-            world = WorldState.from_env(env)
-            if env.unwrapped.vehicle.crashed:
-                caused, other = _ego_caused(before, env)
+            world = world_from_env(env)
+            if world.ego.crashed:
+                caused, other = _ego_caused(before, world)
                 return TraceOutcome(not caused, k + 1, f"t={world.time_s:.1f}s: collision with vehicle {other} "
                                     f"({'ego' if caused else 'other'} responsible)", True, caused, sources)
         if not spec.is_safe(world):

@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from rta.highway.adapter import world_from_env
+
 __all__ = ["PO1Result", "check_po1"]
 
 
@@ -31,7 +33,6 @@ def check_po1(densities: tuple[float, ...] = (1.0, 1.5, 2.0), seeds: range = ran
     from rta.highway import make_env
     from rta.monitor import RuntimeMonitor
     from rta.spec import SafetySpec
-    from rta.world import WorldState
 
     spec = spec or SafetySpec()
     mon = RuntimeMonitor(DUMMY_SLOW, OrcaDrive(), spec=spec)
@@ -39,7 +40,7 @@ def check_po1(densities: tuple[float, ...] = (1.0, 1.5, 2.0), seeds: range = ran
     for d in densities:
         for s in seeds:
             env = make_env(d, seed=s)
-            w = WorldState.from_env(env)
+            w = world_from_env(env)
             v = spec.initial_state_ok(w)
             ok_b, vb, _ = mon.recoverable(mon.world_set(w), None)
             rec = {"density": d, "seed": s, "phi_safe_and_rss": v.ok, "backup_recoverable": ok_b}

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from rta.highway.adapter import world_from_env
+
 __all__ = ["PO2Result", "check_po2"]
 
 
@@ -36,7 +38,6 @@ def check_po2(advanced: Any = None, episodes: int = 2, steps: int = 40, density:
     from rta.controllers import DUMMY_SLOW, ActuatorLimits, OrcaDrive
     from rta.highway import make_env
     from rta.monitor import RuntimeMonitor
-    from rta.world import WorldState
 
     ac = advanced or DUMMY_SLOW
     bc = OrcaDrive()
@@ -47,7 +48,7 @@ def check_po2(advanced: Any = None, episodes: int = 2, steps: int = 40, density:
         env = make_env(density, seed=ep)
         mon.reset()
         for _ in range(steps):
-            w = WorldState.from_env(env)
+            w = world_from_env(env)
             t0 = time.perf_counter()
             ac.command(w)
             t_ac.append(time.perf_counter() - t0)

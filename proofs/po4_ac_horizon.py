@@ -29,7 +29,7 @@ def prove_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], hori
     from reach import Interval, Zonotope, reach_bicycle
     from rta.controllers import OrcaDrive
     from rta.monitor import RuntimeMonitor
-    from rta.testing import controller_from_spec
+    from rta.registry import controller_from_spec
     from rta.world import WorldSet
 
     ac = controller_from_spec(controller_spec)
@@ -57,8 +57,8 @@ def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], ho
                  samples: int = 4, seed: int = 0) -> ControllerTrace | None:
     from rta.controllers import OrcaDrive
     from rta.monitor import RuntimeMonitor
+    from rta.registry import controller_from_spec
     from rta.spec import SafetySpec
-    from rta.testing import controller_from_spec
 
     spec = SafetySpec()
     rng = np.random.default_rng([seed, 4, cell.i, cell.j])

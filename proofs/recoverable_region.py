@@ -42,8 +42,8 @@ DEFAULT_AC = {
 def _point(args: tuple[dict[str, Any], dict[str, Any], float, float, int]) -> dict[str, Any]:
     from rta.controllers import OrcaDrive
     from rta.monitor import RuntimeMonitor
+    from rta.registry import controller_from_spec
     from rta.spec import SafetySpec
-    from rta.testing import controller_from_spec
 
     region_d, ac_spec, gap, rel, steps = args
     region = Region.from_dict(region_d)

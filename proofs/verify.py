@@ -29,23 +29,13 @@ DEFAULT_REGIONS: tuple[Region, ...] = (
     Region(kind="follower", gap_m=(0.0, 40.0, 8), rel_speed_mps=(-10.0, 10.0, 8)),
 )
 
-_NAMED: dict[str, dict[str, Any]] = {
-    "orca-drive": {"kind": "orca-drive"},
-    "ppo": {"kind": "ppo"},
-    "dummy-slow": {"kind": "constant", "name": "dummy-slow", "accel": 0.5, "steering": 0.0},
-    "dummy-aggressive": {"kind": "constant", "name": "dummy-aggressive", "accel": 5.0, "steering": 0.0},
-    "toward-nearest": {"kind": "toward-nearest"},
-}
-
-
 def controller_spec_from_name(name: str) -> dict[str, Any]:
-    """A controller spec from a CLI name: one of ``orca-drive``, ``ppo``, ``dummy-slow``,
-    ``dummy-aggressive``, ``toward-nearest``, or ``module:attr`` (a controller or a factory)."""
-    if name in _NAMED:
-        return dict(_NAMED[name])
-    if ":" in name:
-        return {"kind": "import", "path": name}
-    raise InvalidInputError(f"verify: expected --controller one of {sorted(_NAMED)} or module:attr, got {name!r}")
+    """A controller spec from a CLI name (:func:`rta.registry.spec_from_name`): one of
+    ``orca-drive``, ``ppo``, ``dummy-slow``, ``dummy-aggressive``, ``toward-nearest``, or
+    ``module:attr`` (a controller or a factory)."""
+    from rta.registry import spec_from_name
+
+    return spec_from_name(name, "verify")
 
 
 def _cell_job(job: tuple[str, dict[str, Any], dict[str, Any], int, dict[str, Any]]) -> dict[str, Any]:
@@ -100,7 +90,7 @@ def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str 
         raise InvalidInputError(f"verify: expected premise 'certified' or 'phi_safe', got {premise!r}")
     if horizon_periods < 1 or samples < 0 or workers < 1:
         raise InvalidInputError(f"verify: expected horizon >= 1, samples >= 0, workers >= 1, got {horizon_periods}, {samples}, {workers}")
-    from rta.testing import controller_from_spec
+    from rta.registry import controller_from_spec
 
     controller_from_spec(spec)  # fail early on a bad controller
     regs = list(regions) if regions is not None else list(DEFAULT_REGIONS)

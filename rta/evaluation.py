@@ -47,10 +47,14 @@ from typing import Any
 import numpy as np
 
 from reach.errors import InvalidInputError
+from rta.constants import LANE_WIDTH_M
 from rta.controllers.base import ActuatorLimits
+from rta.highway.adapter import world_from_env
+from rta.registry import ADVANCED
+from rta.registry import BUILTINS as CONTROLLERS  # one registry (the old name)
 from rta.world import WorldState
 
-__all__ = ["EpisodeRecord", "run_episode", "aggregate", "CONTROLLERS", "make_controller"]
+__all__ = ["EpisodeRecord", "run_episode", "aggregate", "CONTROLLERS", "ADVANCED", "make_controller"]
 
 
 @dataclass
@@ -102,22 +106,20 @@ def _nearest(world: WorldState) -> tuple[float, float]:
     return float(d[i]), gap
 
 
-def _ego_caused(before: WorldState, after_env: Any, threshold_rad: float = 0.03) -> tuple[bool, int | None]:
-    """Which vehicle the ego hit, and whether the ego is responsible (R2/R3)."""
+def _ego_caused(before: WorldState, after: WorldState, threshold_rad: float = 0.03) -> tuple[bool, int | None]:
+    """Which vehicle the ego hit (the crashed one nearest to it the step before), and whether
+    the ego is responsible (R2/R3): the world states before and after the step."""
     ego = before.ego
-    base = after_env.unwrapped
-    crashed = [i for i, v in enumerate(v for v in base.road.vehicles if v is not base.vehicle) if v.crashed]
+    crashed = [i for i, o in enumerate(after.others) if o.crashed]
     if not crashed:
         return True, None
     i = min(crashed, key=lambda j: math.hypot(before.others[j].x_m - ego.x_m, before.others[j].y_m - ego.y_m))
     o = before.others[i]
     behind = o.x_m + o.length_m / 2 <= ego.x_m - ego.length_m / 2
     cutting_in = abs(o.heading_rad) > threshold_rad and math.copysign(1.0, o.heading_rad) == math.copysign(1.0, ego.y_m - o.y_m)
-    ego_after = float(base.vehicle.speed)
-    if ego.speed_mps < 0.0 or ego_after < 0.0:
+    if ego.speed_mps < 0.0 or after.ego.speed_mps < 0.0:
         return True, i  # the ego moving backwards is responsible for what is behind it
-    others_after = [v for v in base.road.vehicles if v is not base.vehicle]
-    if o.speed_mps < 0.0 or float(others_after[i].speed) < 0.0:
+    if o.speed_mps < 0.0 or after.others[i].speed_mps < 0.0:
         return False, i  # a vehicle moving backwards into the ego is responsible
     return (not behind and not cutting_in), i
 
@@ -150,12 +152,12 @@ def run_episode(
             controller.attach(env)  # it drives the ego inside highway-env (e.g. IDM/MOBIL)
         cfg = env.unwrapped.config
         target = cfg.get("target_lane", 1)
-        lane_w = 4.0
+        lane_w = LANE_WIDTH_M
         speeds, dists, gaps, dec_ms, env_ms, traffic = [], [], [], [], [], []
         sources: list[str] = []
         reasons: list[str] = []
         speed_at_decision: list[float] = []
-        world = WorldState.from_env(env)
+        world = world_from_env(env)
         from rta.spec import Assumptions, SafetySpec, premises
         from rta.world import WorldSet
 
@@ -183,7 +185,7 @@ def run_episode(
             t1 = time.perf_counter()
             _, _, terminated, truncated, _ = env.step(action)
             env_ms.append(1e3 * (time.perf_counter() - t1))
-            new_world = WorldState.from_env(env)
+            new_world = world_from_env(env)
             # the runtime premise check, for every controller: each other vehicle against what the
             # declared model predicted one period ago
             found = premises.check(expected, new_world, spec)
@@ -202,10 +204,10 @@ def run_episode(
                 rec.target_lane_step = k + 1
             if step_hook is not None:
                 step_hook(k, world, cmd)
-            if env.unwrapped.vehicle.crashed:
+            if new_world.ego.crashed:
                 rec.collided = True
                 rec.collision_step = k + 1
-                rec.ego_caused, other = _ego_caused(world, env)
+                rec.ego_caused, other = _ego_caused(world, new_world)
                 rec.extra["collided_with"] = other
             world = new_world
             rec.steps = k + 1
@@ -361,82 +363,12 @@ class SimplexController:
         return {"bc_active_ratio": (self.modes.count("BC") / n) if n else None, "switches": sw}
 
 
-def _orca() -> Any:
-    from rta.controllers import OrcaDrive
-
-    return OrcaDrive()
-
-
-def _dummy_slow() -> Any:
-    from rta.controllers import DUMMY_SLOW
-
-    return DUMMY_SLOW
-
-
-def _dummy_aggressive() -> Any:
-    from rta.controllers import DUMMY_AGGRESSIVE
-
-    return DUMMY_AGGRESSIVE
-
-
-def _dqn_idm() -> Any:
-    from rta.learning.dqn_idm import DqnIdm
-
-    return DqnIdm.load_default()
-
-
-def _avo() -> Any:
-    from rta.controllers.avo import Avo
-
-    return Avo()
-
-
-def _idm_mobil() -> Any:
-    from rta.controllers.idm_mobil import IdmMobil
-
-    return IdmMobil()
-
-
-def _ppo() -> Any:
-    from rta.learning.controller import AttentionPPO
-
-    return AttentionPPO.load_default()
-
-
-def _ppo_fast() -> Any:
-    from rta.learning.controller import AttentionPPO
-
-    return AttentionPPO.load_fast()
-
-
-CONTROLLERS: dict[str, Callable[[], Any]] = {
-    "orca-drive": _orca,
-    "dummy-slow": _dummy_slow,
-    "dummy-aggressive": _dummy_aggressive,
-    "ppo": _ppo,
-    "ppo-fast": _ppo_fast,
-    "idm-mobil": _idm_mobil,
-    "avo": _avo,
-    "dqn-idm": _dqn_idm,
-}
-ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo", "ppo-fast", "avo")
-
-
 def make_controller(name: str, horizon_periods: int = 4, intervention: str | None = None) -> Any:
-    """A controller by name; ``simplex/<advanced>`` is the monitor with that AC (horizon k),
-    ``simplex/<advanced>+filter`` the monitor in filter mode (``intervention`` overrides)."""
-    if name.startswith("simplex/"):
-        adv = name.split("/", 1)[1]
-        adv, plus, mode = adv.partition("+")
-        mode = intervention or (mode if plus else "switch")
-        from rta.monitor import INTERVENTIONS
+    """A controller by name (:func:`rta.registry.make`): a built-in, ``simplex/<ac>[+filter]``
+    (the monitor with that AC, horizon k) or ``module:attr``."""
+    from rta.registry import make
 
-        if adv not in ADVANCED or mode not in INTERVENTIONS:
-            raise InvalidInputError(f"make_controller: expected simplex/<one of {list(ADVANCED)}>[+filter], got {name!r}")
-        return SimplexController(CONTROLLERS[adv](), horizon_periods=horizon_periods, intervention=mode)
-    if name not in CONTROLLERS:
-        raise InvalidInputError(f"make_controller: expected one of {sorted(CONTROLLERS)} or simplex/<ac>, got {name!r}")
-    return CONTROLLERS[name]()
+    return make(name, horizon_periods, intervention)
 
 
 _OPTIONAL = ("collision_step", "target_lane_step", "bc_active_ratio", "switches", "error")

@@ -36,6 +36,7 @@ import numpy as np
 
 from reach import BicycleParams, CorrelatedInputSet, Flowpipe, Interval, Zonotope, reach_bicycle
 from reach.errors import InvalidInputError
+from rta.constants import POLICY_PERIOD_S
 from rta.controllers.base import ActuatorLimits
 from rta.mode_manager import Mode, Source, Verdicts, next_mode, next_source
 from rta.spec import Assumptions, SafetySpec, Verdict, premises
@@ -66,7 +67,7 @@ class BrakeInLane:
 
     brake_mps2: float = 5.0
     k_psi: float = 0.8
-    period_s: float = 0.5
+    period_s: float = POLICY_PERIOD_S
     limits: ActuatorLimits = field(default_factory=ActuatorLimits)
 
     name = "brake-in-lane"

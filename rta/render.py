@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from reach.errors import InvalidInputError
+from rta.highway.adapter import world_from_env
 
 __all__ = ["render_episode"]
 
@@ -41,7 +42,6 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
     from rta.controllers import ActuatorLimits
     from rta.evaluation import ADVANCED, make_controller
     from rta.highway import make_env
-    from rta.world import WorldState
 
     outp = Path(out)
     if outp.suffix.lower() != ".gif":
@@ -66,7 +66,7 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
     frames: list[Any] = []
     modes: list[str] = []
     crashed = False
-    world = WorldState.from_env(env)
+    world = world_from_env(env)
     for k in range(steps):
         if hasattr(ctrl, "decide"):
             d = ctrl.decide(world)
@@ -97,8 +97,8 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
         frames.append(img)
         modes.append(m or "")
         _, _, terminated, truncated, _ = env.step(lim.to_action(*cmd))
-        world = WorldState.from_env(env)
-        if env.unwrapped.vehicle.crashed:
+        world = world_from_env(env)
+        if world.ego.crashed:
             crashed = True
             break
         if terminated or truncated:

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from reach.errors import InvalidInputError
+from rta.highway.adapter import world_from_env
 
 __all__ = ["snapshot"]
 
@@ -31,7 +32,6 @@ def snapshot(seed: int, step: int, out: str | Path, *, scenario: str = "blocked-
     from rta.controllers import ActuatorLimits, OrcaDrive
     from rta.evaluation import make_controller
     from rta.highway import make_env
-    from rta.world import WorldState
 
     if step < 0:
         raise InvalidInputError(f"snapshot: expected step >= 0, got {step}")
@@ -39,15 +39,15 @@ def snapshot(seed: int, step: int, out: str | Path, *, scenario: str = "blocked-
     ctrl.reset()
     env = make_env(density, seed=seed, **scenario_overrides(scenario, seed))
     lim = ActuatorLimits()
-    world = WorldState.from_env(env)
+    world = world_from_env(env)
     dec = None
     for k in range(step + 1):
         dec = ctrl.decide(world)
         if k == step:
             break
         env.step(lim.to_action(*dec.command))
-        world = WorldState.from_env(env)
-        if env.unwrapped.vehicle.crashed:
+        world = world_from_env(env)
+        if world.ego.crashed:
             raise InvalidInputError(f"snapshot: the ego crashed at step {k + 1}, before step {step}")
     env.close()
     assert dec is not None

@@ -21,16 +21,17 @@ Every strategy validates its arguments up front.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from hypothesis import strategies as st
 
 from reach import Interval
 from reach.errors import InvalidInputError
-from rta.controllers.base import ActuatorLimits, ConstantController
+from rta.controllers.base import ActuatorLimits
+from rta.highway.adapter import world_from_env
+from rta.highway.disturbance import Disturbance
+from rta.registry import BangBang, NoisyController, TowardNearest, controller_from_spec, controller_spec
 from rta.world import VehicleState, WorldSet, WorldState
 
 __all__ = [
@@ -124,151 +125,7 @@ def scenario_seeds(densities: tuple[float, ...] = (1.0, 1.5, 2.0), max_seed: int
     return st.tuples(st.sampled_from(list(densities)), st.integers(0, max_seed))
 
 
-@dataclass(frozen=True)
-class BangBang:
-    """Alternates two commands every ``every`` decisions (counted from the world's time)."""
-
-    first: tuple[float, float]
-    second: tuple[float, float]
-    every: int = 2
-    name: str = "bang-bang"
-    command_set_ignores_world = True
-
-    def command(self, world: WorldState) -> tuple[float, float]:
-        k = int(round(world.time_s / 0.5))
-        return self.first if (k // self.every) % 2 == 0 else self.second
-
-    def command_set(self, world_set: WorldSet) -> Interval:
-        """Exact hull of the two commands."""
-        lo = np.minimum(self.first, self.second)
-        hi = np.maximum(self.first, self.second)
-        return Interval(lo, hi)
-
-
-@dataclass(frozen=True)
-class TowardNearest:
-    """Adversarial: full throttle, steering toward the nearest other vehicle."""
-
-    limits: ActuatorLimits = ActuatorLimits()
-    name: str = "toward-nearest"
-    command_set_ignores_world = True
-
-    def command(self, world: WorldState) -> tuple[float, float]:
-        ego = world.ego
-        if not world.others:
-            return (self.limits.accel_max_mps2, 0.0)
-        o = world.nearest_others(1)[0]
-        ang = math.atan2(o.y_m - ego.y_m, max(o.x_m - ego.x_m, 1.0)) - ego.heading_rad
-        s = float(np.clip(2.0 * ang, -self.limits.steering_max_rad, self.limits.steering_max_rad))
-        return (self.limits.accel_max_mps2, s)
-
-    def command_set(self, world_set: WorldSet) -> Interval:
-        """Full throttle, any steering (sound)."""
-        return Interval([self.limits.accel_max_mps2, -self.limits.steering_max_rad],
-                        [self.limits.accel_max_mps2, self.limits.steering_max_rad])
-
-
-@dataclass(frozen=True)
-class NoisyController:
-    """``base``'s command plus bounded, seeded noise (uniform in ``±width``), clipped to the
-    actuator box. Its ``command_set`` is ``base.command_set`` widened by ``width`` (sound)."""
-
-    base: Any
-    width: tuple[float, float] = (1.0, 0.05)
-    seed: int = 0
-    limits: ActuatorLimits = ActuatorLimits()
-
-    def __post_init__(self) -> None:
-        if len(self.width) != 2 or min(self.width) < 0 or not all(math.isfinite(w) for w in self.width):
-            raise InvalidInputError(f"NoisyController: expected width (accel, steering) >= 0, got {self.width!r}")
-
-    @property
-    def name(self) -> str:
-        return f"{getattr(self.base, 'name', 'ac')}+noise"
-
-    @property
-    def command_set_ignores_world(self) -> bool:
-        return bool(getattr(self.base, "command_set_ignores_world", False))
-
-    def command(self, world: WorldState) -> tuple[float, float]:
-        a, s = self.base.command(world)
-        k = int(round(world.time_s / 0.5))
-        na, ns = np.random.default_rng([self.seed, k]).uniform(-1.0, 1.0, size=2) * np.asarray(self.width)
-        lim = self.limits
-        return (float(np.clip(a + na, lim.accel_min_mps2, lim.accel_max_mps2)),
-                float(np.clip(s + ns, -lim.steering_max_rad, lim.steering_max_rad)))
-
-    def command_set(self, world_set: WorldSet) -> Interval:
-        box = self.base.command_set(world_set).interval_hull()
-        w = np.asarray(self.width, dtype=float)
-        full = self.limits.box()
-        return Interval(np.clip(box.lower - w, full.lower, full.upper), np.clip(box.upper + w, full.lower, full.upper))
-
-
 _AC_KINDS = ("constant", "random", "bang-bang", "adversarial", "ppo", "ppo-noise")
-
-
-def controller_from_spec(spec: dict[str, Any]) -> Any:
-    """A controller from its spec dict (what traces store). Kinds: ``constant`` (``accel``,
-    ``steering``), ``bang-bang`` (``first``, ``second``, ``every``), ``toward-nearest``,
-    ``ppo`` (optional ``weights``), ``noisy`` (``base`` spec, ``width``, ``seed``),
-    ``orca-drive``, ``import`` (``path`` = ``module:attr``, a controller or a factory)."""
-    if not isinstance(spec, dict) or "kind" not in spec:
-        raise InvalidInputError(f"controller_from_spec: expected a dict with 'kind', got {spec!r}")
-    kind = spec["kind"]
-    try:
-        if kind == "constant":
-            return ConstantController(str(spec.get("name", "constant")), float(spec["accel"]), float(spec.get("steering", 0.0)))
-        if kind == "bang-bang":
-            return BangBang(tuple(spec["first"]), tuple(spec["second"]), int(spec.get("every", 2)))
-        if kind == "toward-nearest":
-            return TowardNearest()
-        if kind == "ppo":
-            from rta.learning.controller import AttentionPPO
-
-            return AttentionPPO.load(spec["weights"]) if spec.get("weights") else AttentionPPO.load_default()
-        if kind == "noisy":
-            return NoisyController(controller_from_spec(spec["base"]), tuple(spec.get("width", (1.0, 0.05))),
-                                   int(spec.get("seed", 0)))
-        if kind == "orca-drive":
-            from rta.controllers import OrcaDrive
-
-            return OrcaDrive()
-        if kind == "import":
-            import importlib
-
-            mod, _, attr = str(spec["path"]).partition(":")
-            try:
-                obj = getattr(importlib.import_module(mod), attr)
-            except (ImportError, AttributeError) as exc:
-                raise InvalidInputError(f"controller_from_spec: cannot import {spec['path']!r} (expected module:attr on the "
-                                        f"Python path): {type(exc).__name__}: {exc}") from None
-            return obj() if isinstance(obj, type) or (callable(obj) and not hasattr(obj, "command")) else obj
-    except KeyError as exc:
-        raise InvalidInputError(f"controller_from_spec: spec {spec!r} lacks key {exc}") from None
-    raise InvalidInputError(
-        f"controller_from_spec: unknown kind {kind!r}; expected constant, bang-bang, toward-nearest, ppo, noisy, orca-drive, import"
-    )
-
-
-def controller_spec(ctrl: Any) -> dict[str, Any]:
-    """The spec dict of a controller built by :func:`controller_from_spec` (inverse)."""
-    from rta.learning.controller import DEFAULT_WEIGHTS, AttentionPPO
-
-    if isinstance(ctrl, ConstantController):
-        return {"kind": "constant", "name": ctrl.name, "accel": ctrl.accel_mps2, "steering": ctrl.steering_rad}
-    if isinstance(ctrl, BangBang):
-        return {"kind": "bang-bang", "first": list(ctrl.first), "second": list(ctrl.second), "every": ctrl.every}
-    if isinstance(ctrl, TowardNearest):
-        return {"kind": "toward-nearest"}
-    if isinstance(ctrl, NoisyController):
-        return {"kind": "noisy", "base": controller_spec(ctrl.base), "width": list(ctrl.width), "seed": ctrl.seed}
-    if isinstance(ctrl, AttentionPPO):
-        w = getattr(ctrl, "weights_path", None)
-        return {"kind": "ppo"} if w is None or str(w) == str(DEFAULT_WEIGHTS) else {"kind": "ppo", "weights": str(w)}
-    if type(ctrl).__name__ == "OrcaDrive":
-        return {"kind": "orca-drive"}
-    raise InvalidInputError(f"controller_spec: no spec for {type(ctrl).__name__}; use kind 'import' with module:attr")
 
 
 @st.composite
@@ -303,97 +160,6 @@ def advanced_controllers(draw: st.DrawFn, include: tuple[str, ...] = ("constant"
     ``bang-bang``, ``adversarial`` (toward the nearest vehicle), ``ppo`` (the shipped weights,
     or ``ppo_weights``) and ``ppo-noise`` (the PPO with bounded noise)."""
     return controller_from_spec(draw(advanced_controller_specs(include, ppo_weights)))
-
-
-@dataclass(frozen=True)
-class Disturbance:
-    """Measurement errors and other-vehicle behaviour inside an assumption model.
-
-    Attributes:
-        position_error_m, heading_error_rad, speed_error_mps: amplitudes of the uniform,
-            seeded measurement error added to every vehicle's measured state (at most the
-            assumptions' ``*_error`` bounds, which the monitor's world set covers).
-        brake_rank: the other vehicle (by distance to the ego at t = 0; ``None``: none) that
-            brakes hard from ``brake_start_step`` for ``brake_steps`` policy steps at
-            ``brake_accel_mps2`` (clipped to the assumptions' acceleration bounds; a positive
-            value makes it accelerate instead — the worst case of a follower).
-        jitter_mps2: every other vehicle's IDM acceleration plus uniform noise in
-            ``±jitter``, clipped to the assumptions' acceleration bounds; never reversing.
-        seed: the noise seed.
-    """
-
-    position_error_m: float = 0.0
-    heading_error_rad: float = 0.0
-    speed_error_mps: float = 0.0
-    brake_rank: int | None = None
-    brake_start_step: int = 0
-    brake_steps: int = 0
-    brake_accel_mps2: float = -6.0
-    jitter_mps2: float = 0.0
-    seed: int = 0
-
-    def to_dict(self) -> dict[str, Any]:
-        from dataclasses import asdict
-
-        return asdict(self)
-
-    def assumptions(self) -> Any:
-        """The tightest :class:`~rta.spec.Assumptions` (highway-env's IDM defaults otherwise)
-        whose measurement-error bounds cover this disturbance."""
-        from rta.spec import Assumptions
-
-        return Assumptions(position_error_m=self.position_error_m, heading_error_rad=self.heading_error_rad,
-                           speed_error_mps=self.speed_error_mps)
-
-    def measure(self, world: WorldState, step: int) -> WorldState:
-        """The measured world: every vehicle's state plus the seeded error of ``step``."""
-        if self.position_error_m == self.heading_error_rad == self.speed_error_mps == 0.0:
-            return world
-        rng = np.random.default_rng([self.seed, 1, step])
-        r = np.array([self.position_error_m, self.position_error_m, self.heading_error_rad, self.speed_error_mps])
-
-        def noisy(v: VehicleState) -> VehicleState:
-            e = rng.uniform(-1.0, 1.0, size=4) * r
-            return VehicleState(v.x_m + e[0], v.y_m + e[1], v.heading_rad + e[2], max(v.speed_mps + e[3], 0.0),
-                                v.length_m, v.width_m, v.lane, v.crashed)
-
-        return WorldState(noisy(world.ego), tuple(noisy(o) for o in world.others), world.time_s)
-
-    def install(self, env: Any, assumptions: Any) -> None:
-        """Make the other vehicles of ``env`` behave as this disturbance says (wraps their
-        ``act``); their accelerations stay inside ``assumptions``."""
-        base = env.unwrapped
-        if self.brake_rank is None and self.jitter_mps2 == 0.0:
-            return
-        ego = base.vehicle
-        others = [v for v in base.road.vehicles if v is not ego]
-        order = sorted(range(len(others)), key=lambda i: float(np.linalg.norm(others[i].position - ego.position)))
-        braker = order[self.brake_rank] if self.brake_rank is not None and self.brake_rank < len(order) else None
-        freq = float(base.config["simulation_frequency"])
-        per = int(base.config["simulation_frequency"] // base.config["policy_frequency"])
-        lo, hi = float(assumptions.accel_min_mps2), float(assumptions.accel_max_mps2)
-        dist = self
-
-        def wrap(i: int, v: Any) -> None:
-            orig = v.act
-
-            def act(action: Any = None) -> None:
-                orig(action)
-                if not isinstance(v.action, dict) or "acceleration" not in v.action:
-                    return
-                frame = int(base.steps)
-                acc = float(v.action["acceleration"])
-                if dist.jitter_mps2 > 0:
-                    acc += float(np.random.default_rng([dist.seed, 2, i, frame]).uniform(-1.0, 1.0)) * dist.jitter_mps2
-                if i == braker and dist.brake_start_step * per <= frame < (dist.brake_start_step + dist.brake_steps) * per:
-                    acc = dist.brake_accel_mps2
-                acc = min(max(acc, lo), hi)
-                v.action["acceleration"] = max(acc, -float(v.speed) * freq)  # never reversing
-
-            v.act = act
-
-        for i, v in enumerate(others):
-            wrap(i, v)
 
 
 @st.composite
@@ -523,7 +289,7 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
         spec.disturbance.install(env, A)
         ac = controller_from_spec(spec.advanced)
         monitor = RuntimeMonitor(ac, OrcaDrive(lanes=spec.lanes), spec=spec_, assumptions=A, horizon_periods=spec.horizon_periods)
-        world = WorldState.from_env(env)
+        world = world_from_env(env)
         if not spec_.initial_state_ok(world).ok:
             violations.append(f"condition (1): s0 not in phi_safe: {spec_.initial_state_ok(world).describe()}")
         for k in range(spec.decisions):
@@ -546,10 +312,10 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
                         violations.append(f"t={world.time_s:.1f}: mode AC although the AC check failed ({d.reason})")
             before = world
             _, _, terminated, truncated, _ = env.step(lim.to_action(*d.command))
-            world = WorldState.from_env(env)
-            if env.unwrapped.vehicle.crashed:
+            world = world_from_env(env)
+            if world.ego.crashed:
                 collided = True
-                caused, other = _ego_caused(before, env)
+                caused, other = _ego_caused(before, world)
                 violations.append(f"t={world.time_s:.1f}: collision with vehicle {other} ({'ego' if caused else 'other'} responsible)")
                 break
             if terminated or truncated:

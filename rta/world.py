@@ -8,8 +8,8 @@ Kinematics observation drops vehicles behind the ego, which are the lane-change 
 * :class:`WorldSet`: a set-valued world state (measurement uncertainty): every vehicle's
   state is a box around the measured one.
 
-``WorldState.from_env(env)`` reads a highway-env environment (through :mod:`rta.highway`, the
-only module that imports highway-env).
+``rta.highway.world_from_env(env)`` reads a highway-env environment (:mod:`rta.highway` is the
+only package that imports highway-env; this module imports nothing of it).
 """
 
 from __future__ import annotations
@@ -128,13 +128,6 @@ class WorldState:
                     f"WorldState: expected others[{i}] a VehicleState, got {type(o).__name__}"
                 )
         _finite("WorldState", time_s=self.time_s)
-
-    @classmethod
-    def from_env(cls, env: Any) -> WorldState:
-        """Read the full world state of a highway-env environment (every vehicle on the road)."""
-        from rta.highway.adapter import world_from_env
-
-        return world_from_env(env)
 
     def with_ego(self, ego: VehicleState) -> WorldState:
         return WorldState(ego=ego, others=self.others, time_s=self.time_s)

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from reach import Interval
+from rta.constants import LANE_WIDTH_M
 from rta.controllers.base import ActuatorLimits
 from rta.world import WorldSet, WorldState
 
@@ -35,7 +36,7 @@ class AvoConfig:
     speed_max_mps: float = 20.0
     target_lane: int = 1
     lanes: int = 3
-    lane_width_m: float = 4.0
+    lane_width_m: float = LANE_WIDTH_M
     lateral_gain_per_s: float = 0.6
     lateral_speed_max_mps: float = 2.0
     margin_m: float = 0.5

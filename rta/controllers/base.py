@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -10,6 +9,7 @@ import numpy as np
 
 from reach import Interval
 from reach.errors import InvalidInputError
+from rta.constants import ACCEL_MAX_MPS2, ACCEL_MIN_MPS2, STEERING_MAX_RAD
 from rta.world import WorldSet, WorldState
 
 __all__ = ["Controller", "ActuatorLimits", "ConstantController", "DUMMY_SLOW", "DUMMY_AGGRESSIVE"]
@@ -19,9 +19,9 @@ __all__ = ["Controller", "ActuatorLimits", "ConstantController", "DUMMY_SLOW", "
 class ActuatorLimits:
     """The Table II actuator box and ContinuousAction's normalisation to [-1, 1]^2."""
 
-    accel_min_mps2: float = -5.0
-    accel_max_mps2: float = 5.0
-    steering_max_rad: float = math.pi / 6
+    accel_min_mps2: float = ACCEL_MIN_MPS2
+    accel_max_mps2: float = ACCEL_MAX_MPS2
+    steering_max_rad: float = STEERING_MAX_RAD
 
     def box(self) -> Interval:
         """The actuator box over (accel_mps2, steering_rad)."""

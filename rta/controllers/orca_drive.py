@@ -43,6 +43,7 @@ import numpy as np
 
 from reach import Interval
 from reach.errors import InvalidInputError
+from rta.constants import LANE_WIDTH_M, POLICY_PERIOD_S
 from rta.controllers import lp2d
 from rta.controllers.base import ActuatorLimits
 from rta.spec.assumptions import Assumptions
@@ -56,14 +57,14 @@ class OrcaDriveConfig:
     """Parameters of ORCA-Drive (Table II where it gives them)."""
 
     tau_s: float = 2.0
-    period_s: float = 0.5
+    period_s: float = POLICY_PERIOD_S
     substeps: int = 5  # simulation sub-steps per period (highway-env: 10 Hz / 2 Hz)
     speed_min_mps: float = 0.0
     speed_max_mps: float = 20.0
     v_target_mps: float = 20.0
     target_lane: int | None = 1
     lanes: int = 3
-    lane_width_m: float = 4.0
+    lane_width_m: float = LANE_WIDTH_M
     length_m: float = 5.0
     width_m: float = 2.0
     clearance_m: float = 0.6

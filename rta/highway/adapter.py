@@ -34,7 +34,7 @@ def world_from_env(env: Any) -> WorldState:
     ego = getattr(base, "vehicle", None)
     if road is None or ego is None:
         raise InvalidInputError(
-            f"WorldState.from_env: expected a reset highway-env environment (with .road and .vehicle), got {type(env).__name__}"
+            f"world_from_env: expected a reset highway-env environment (with .road and .vehicle), got {type(env).__name__}"
         )
     others = tuple(vehicle_state(v) for v in road.vehicles if v is not ego)
     return WorldState(ego=vehicle_state(ego), others=others, time_s=float(getattr(base, "time", 0.0)))

@@ -27,23 +27,33 @@ from highway_env.envs.highway_env import HighwayEnv
 from highway_env.vehicle.kinematics import Vehicle
 
 from reach.errors import InvalidInputError, UnknownOptionError
+from rta.constants import (
+    ACCEL_MAX_MPS2,
+    ACCEL_MIN_MPS2,
+    EGO_SPEED_RANGE_MPS,
+    LANES,
+    POLICY_FREQUENCY_HZ,
+    SIMULATION_FREQUENCY_HZ,
+    STEERING_MAX_RAD,
+    TARGET_LANE,
+)
 
 __all__ = ["TableIIHighwayEnv", "make_env", "env_from_world", "TABLE2_CONFIG", "scenario_keys"]
 
 TABLE2_CONFIG: dict[str, Any] = {
-    "lanes_count": 3,
+    "lanes_count": LANES,
     "vehicles_count": 24,
     "vehicles_density": 1.5,
     "duration": 100,  # s: 200 policy steps at 2 Hz
-    "policy_frequency": 2,
-    "simulation_frequency": 10,
+    "policy_frequency": POLICY_FREQUENCY_HZ,
+    "simulation_frequency": SIMULATION_FREQUENCY_HZ,
     "ego_spacing": 2,
     "initial_lane_id": None,
     "action": {
         "type": "ContinuousAction",
-        "acceleration_range": [-5.0, 5.0],
-        "steering_range": [-math.pi / 6, math.pi / 6],
-        "speed_range": [0.0, 20.0],
+        "acceleration_range": [ACCEL_MIN_MPS2, ACCEL_MAX_MPS2],
+        "steering_range": [-STEERING_MAX_RAD, STEERING_MAX_RAD],
+        "speed_range": list(EGO_SPEED_RANGE_MPS),
         "longitudinal": True,
         "lateral": True,
         "clip": True,
@@ -54,7 +64,7 @@ TABLE2_CONFIG: dict[str, Any] = {
     # scenario keys of this project
     "ego_speed": 20.0,
     "others_speed": 15.0,
-    "target_lane": 1,
+    "target_lane": TARGET_LANE,
     "ego_lane": None,  # None: an outer lane chosen by the seed
     "safe_initial_state": True,
     "blocked_lane": False,  # the paper's Fig. 5: crashed vehicles stand in the ego's lane ahead

@@ -13,12 +13,15 @@ from rta.controllers.base import ActuatorLimits
 from rta.learning.obs import OBS_SHAPE, observe
 from rta.world import WorldSet, WorldState
 
-__all__ = ["AttentionPPO", "DEFAULT_WEIGHTS", "FAST_WEIGHTS"]
+__all__ = ["AttentionPPO", "DEFAULT_WEIGHTS", "FAST_WEIGHTS", "SHIELD_WEIGHTS"]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "data" / "attention_ppo.pt"
 #: A second shipped policy, trained from scratch for speed (docs/training.md): it drives near
 #: 20 m/s and collides in most episodes — the reckless AC of the paper's Table I, for Simplex.
 FAST_WEIGHTS = Path(__file__).resolve().parent.parent / "data" / "attention_ppo_fast.pt"
+#: A third policy: the speed-trained one fine-tuned *through the shield* (``train ppo --shielded``:
+#: ORCA-Drive as BC, a penalty on every intervention), named ``ppo-shield``.
+SHIELD_WEIGHTS = Path(__file__).resolve().parent.parent / "data" / "attention_ppo_shield.pt"
 
 
 class AttentionPPO:
@@ -79,6 +82,14 @@ class AttentionPPO:
         named ``ppo-fast``."""
         ctrl = cls.load(FAST_WEIGHTS)
         ctrl.name = "ppo-fast"
+        return ctrl
+
+    @classmethod
+    def load_shield(cls) -> AttentionPPO:
+        """The policy trained through the shield (``rta/data/attention_ppo_shield.pt``), named
+        ``ppo-shield``."""
+        ctrl = cls.load(SHIELD_WEIGHTS)
+        ctrl.name = "ppo-shield"
         return ctrl
 
     def normalized_action(self, world: WorldState) -> np.ndarray:

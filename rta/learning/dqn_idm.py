@@ -26,6 +26,7 @@ import numpy as np
 
 from reach import Interval
 from rta.controllers.base import ActuatorLimits
+from rta.highway.adapter import world_from_env
 from rta.learning.obs import OBS_SHAPE, observe
 from rta.world import VehicleState, WorldSet, WorldState
 
@@ -116,7 +117,7 @@ class DiscreteLaneWrapper(gym.Wrapper):
         return np.asarray(obs, dtype=np.float32).reshape(-1), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
-        world = WorldState.from_env(self.env)
+        world = world_from_env(self.env)
         lane = int(np.clip(round(world.ego.y_m / 4.0), 0, 2))
         cmd = self.low.command(world, lane + LANE_CHANGES[int(action)])
         obs, r, term, trunc, info = self.env.step(self.limits.to_action(*cmd))

@@ -15,6 +15,8 @@ Reward (Table II; where the paper is ambiguous, the choice is written here):
   106k steps (lr 1e-4, then 3e-4);
 * ``lambda2 * r4`` with ``lambda2 = 0.2`` and ``r4 = cos(heading)``;
 * ``r5 = -2`` for every step in which the footprint crosses an outer road border;
+* ``lane_penalty`` (0 by default; the shield-trained policy: -0.3 from 46k steps on) for every
+  step whose centre is outside the target lane;
 * ``alive_bonus`` (0 by default; ``--alive-bonus``) for every step without a collision. A
   fine-tune with ``s = 4`` and a bonus of 0.5 (no step negative) made the policy hold 20 m/s on
   a free road but not faster in traffic (106k steps; ``docs/training.md``). Trained from
@@ -45,6 +47,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from rta.constants import LANE_WIDTH_M
+from rta.highway.adapter import world_from_env
 from rta.learning.obs import OBS_SHAPE, observe
 from rta.world import WorldState
 
@@ -103,7 +107,7 @@ class TableIIRewardWrapper(gym.Wrapper):
         return self.env.unwrapped
 
     def _world(self) -> WorldState:
-        return WorldState.from_env(self.env)
+        return world_from_env(self.env)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         if seed is not None:
@@ -130,7 +134,7 @@ class TableIIRewardWrapper(gym.Wrapper):
         target = self._base().config.get("target_lane", 1)
         R = self.reward
         r = 0.0
-        if not self._arrived and abs(ego.y_m - 4.0 * target) < 2.0 and abs(ego.heading_rad) < 0.1:
+        if not self._arrived and abs(ego.y_m - LANE_WIDTH_M * target) < LANE_WIDTH_M / 2 and abs(ego.heading_rad) < 0.1:
             self._arrived = True
             r += R["r1_target_lane"]
         if ego.crashed:
@@ -139,6 +143,8 @@ class TableIIRewardWrapper(gym.Wrapper):
         r += R["lambda2_heading"] * math.cos(ego.heading_rad)
         if not ego.crashed:
             r += R.get("alive_bonus", 0.0)
+        if abs(ego.y_m - LANE_WIDTH_M * target) >= LANE_WIDTH_M / 2:
+            r += R.get("lane_penalty", 0.0)  # every step outside the target lane (0 by default)
         rta = info.get("rta")  # trained through the shield: the monitor's decision of this step
         intervened = rta is not None and rta.get("source") != "ac"
         if intervened:
@@ -146,7 +152,7 @@ class TableIIRewardWrapper(gym.Wrapper):
         self._interventions.append(float(intervened))
         ys = ego.corners()[:, 1]
         lanes = self._base().config["lanes_count"]
-        if ys.min() < -2.0 or ys.max() > 4.0 * lanes - 2.0:
+        if ys.min() < -LANE_WIDTH_M / 2 or ys.max() > LANE_WIDTH_M * (lanes - 0.5):
             r += R["r5_border"]
         info = dict(info)
         info["reached_target_lane"] = self._arrived
@@ -275,7 +281,7 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
               checkpoint_every: int = 10_000, progress: bool = True, init_from: str | Path | None = None,
               speed_scale_mps: float | None = None, start_speed_prob: float | None = None,
               alive_bonus: float | None = None, shielded: bool = False,
-              intervention_penalty: float | None = None) -> dict[str, Any]:
+              intervention_penalty: float | None = None, lane_penalty: float | None = None) -> dict[str, Any]:
     """Train (or resume) the attention PPO; checkpoints every ``checkpoint_every`` steps.
 
     ``init_from``: a checkpoint folder whose policy weights (not its optimizer state) start a
@@ -306,6 +312,10 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
             reward["alive_bonus"] = float(alive_bonus)
         if start_speed_prob is not None:
             training_env["start_speed_prob"] = float(start_speed_prob)
+        if lane_penalty is not None:
+            if not (math.isfinite(lane_penalty) and lane_penalty <= 0.0):
+                raise ValueError(f"lane_penalty: expected a finite value <= 0, got {lane_penalty!r}")
+            reward["lane_penalty"] = float(lane_penalty)
         if shielded:
             training_env["shield"] = {"baseline": "orca-drive", "horizon_periods": 1}
             pen = -0.5 if intervention_penalty is None else float(intervention_penalty)

@@ -20,6 +20,7 @@ from typing import Any
 
 from reach import OtherVehicleBounds
 from reach.errors import InvalidInputError, UnknownOptionError
+from rta.constants import LANE_WIDTH_M
 
 __all__ = ["Assumptions"]
 
@@ -117,7 +118,7 @@ class Assumptions:
         return cls(**d)
 
     def bounds_for(self, y_band: tuple[float, float] | None, changing_lanes: bool, length_m: float, width_m: float,
-                   *, crashed: bool = False, lane_width_m: float = 4.0) -> OtherVehicleBounds:
+                   *, crashed: bool = False, lane_width_m: float = LANE_WIDTH_M) -> OtherVehicleBounds:
         """The reach-level bounds for one vehicle with centre band ``y_band``: the heading
         bound of a lane-keeping or a lane-changing vehicle, the slip of highway-env's
         ``steering_control`` (the largest lateral offset it steers against: the lane

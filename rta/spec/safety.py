@@ -33,6 +33,7 @@ import numpy as np
 from reach import Flowpipe, Interval, clearance, ego_occupancy
 from reach.errors import InvalidInputError, UnknownOptionError
 from reach.occupancy import ego_occupancy_hulls
+from rta.constants import LANE_WIDTH_M
 from rta.spec.assumptions import Assumptions
 from rta.spec.prediction import predict_others
 from rta.world import VehicleState, WorldSet, WorldState
@@ -95,7 +96,7 @@ class SafetySpec:
     """
 
     lanes: int = 3
-    lane_width_m: float = 4.0
+    lane_width_m: float = LANE_WIDTH_M
     clearance_m: float = 0.5
     ego_brake_mps2: float = 5.0
     reaction_s: float = 0.5

@@ -66,7 +66,7 @@ def test_verify_writes_the_report_and_replayable_traces(tmp_path) -> None:
     for name in ("report.json", "report.md", "map_PO3_leader.png"):
         assert (tmp_path / name).exists()
     trace = sorted((tmp_path / "traces").glob("*.json"))[0]
-    cli = subprocess.run([sys.executable, "-m", "rta.cli", "replay", str(trace)], capture_output=True, text=True)
+    cli = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", str(trace)], capture_output=True, text=True)
     assert cli.returncode == 1 and "VIOLATION" in cli.stdout and "collision" in cli.stdout
     with pytest.raises(InvalidInputError, match="obligations"):
         verify("orca-drive", ("PO9",), [region], tmp_path)

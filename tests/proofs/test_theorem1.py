@@ -41,7 +41,7 @@ def test_the_filter_mode_keeps_the_invariant(results) -> None:
 
 
 def test_cli_exit_status(capsys) -> None:
-    from rta.cli import main
+    from simplex_drive.cli import main
 
     assert main(["prove", "theorem1"]) == 0
     out = capsys.readouterr().out

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from reach.errors import InvalidInputError
+from rta.highway.adapter import world_from_env
 from rta.learning.controller import AttentionPPO
 from rta.learning.obs import OBS_SHAPE, observe
 from rta.world import VehicleState, WorldState
@@ -72,7 +73,7 @@ def test_command_set_contains_sampled_commands(ppo: AttentionPPO, position_m: fl
     from rta.learning.bounds import command_bounds
     from rta.world import WorldSet
 
-    w = WorldState.from_env(make_env(1.5, seed=3))
+    w = world_from_env(make_env(1.5, seed=3))
     ws = WorldSet.around(w, position_m=position_m, heading_rad=heading_rad, speed_mps=speed_mps)
     box = command_bounds(ppo, ws, method)
     rng = np.random.default_rng(0)
@@ -86,7 +87,7 @@ def test_command_set_is_not_vacuous_for_tiny_sets(ppo: AttentionPPO) -> None:
     from rta.learning.bounds import command_bounds
     from rta.world import WorldSet
 
-    w = WorldState.from_env(make_env(1.5, seed=3))
+    w = world_from_env(make_env(1.5, seed=3))
     box = ppo.command_set(WorldSet.around(w, position_m=1e-4))
     assert np.all(box.upper - box.lower < 0.5 * (ppo.limits.box().upper - ppo.limits.box().lower))
     ws = WorldSet.around(w, position_m=0.01)
@@ -102,7 +103,7 @@ def test_command_set_covers_float32_rounding(ppo: AttentionPPO, method: str) -> 
     from rta.world import WorldSet
 
     for seed in (3, 4):
-        w = WorldState.from_env(make_env(1.5, seed=seed))
+        w = world_from_env(make_env(1.5, seed=seed))
         box = command_bounds(ppo, WorldSet.around(w), method)
         assert box.contains_point(ppo.command(w), tol=0.0)
 
@@ -141,7 +142,7 @@ def test_deept_canary_without_the_attention_dependence_is_caught(monkeypatch) ->
         c, G = orig(att, rc, rg, syms)
         return c, 0.0 * G
 
-    w = WorldState.from_env(make_env(1.5, seed=3))
+    w = world_from_env(make_env(1.5, seed=3))
     ws = WorldSet.around(w, position_m=0.05, heading_rad=0.005, speed_mps=0.05)
     rng = np.random.default_rng(0)
     cmds = [ppo.command(ws.sample(rng)) for _ in range(300)]
@@ -163,7 +164,7 @@ def test_deept_is_tight_for_small_sets() -> None:
     env = make_env(1.5, seed=0)
     for _ in range(6):
         env.step(np.zeros(2))
-    ws = WorldSet.around(WorldState.from_env(env), position_m=0.1)
+    ws = WorldSet.around(world_from_env(env), position_m=0.1)
     rng = np.random.default_rng(0)
     cmds = np.array([ppo.command(ws.sample(rng)) for _ in range(1000)])
     b = command_bounds(ppo, ws, "deept")
@@ -183,7 +184,7 @@ def test_shipped_policies_load_and_are_bounded(loader: str, name: str) -> None:
 
     ppo = getattr(AttentionPPO, loader)()
     assert ppo.name == name and ppo.weights_path is not None and ppo.weights_path.exists()
-    w = WorldState.from_env(make_env(1.5, seed=5))
+    w = world_from_env(make_env(1.5, seed=5))
     assert ppo.limits.box().contains_point(ppo.command(w), tol=1e-9)
     ws = WorldSet.around(w, position_m=0.05, heading_rad=0.005, speed_mps=0.05)
     box = command_bounds(ppo, ws, "deepz")
@@ -194,5 +195,5 @@ def test_shipped_policies_load_and_are_bounded(loader: str, name: str) -> None:
 def test_the_two_shipped_policies_differ() -> None:
     from rta.highway import make_env
 
-    w = WorldState.from_env(make_env(1.5, seed=5))
+    w = world_from_env(make_env(1.5, seed=5))
     assert not np.allclose(AttentionPPO.load_default().command(w), AttentionPPO.load_fast().command(w))

@@ -9,6 +9,7 @@ import pytest
 
 from reach.errors import InvalidInputError
 from rta.campaign import load_records, run_table1
+from rta.highway.adapter import world_from_env
 
 
 def test_tiny_campaign_writes_every_report_and_resumes(tmp_path) -> None:
@@ -44,7 +45,8 @@ def test_bad_campaign_arguments(tmp_path) -> None:
 
 
 def test_idm_mobil_drives_the_ego_inside_highway_env() -> None:
-    from rta.controllers.idm_mobil import IdmMobil
+    from rta.highway.idm_mobil import IdmMobil
+
     from rta.evaluation import run_episode
 
     seen: list[float] = []
@@ -60,9 +62,8 @@ def test_idm_mobil_drives_the_ego_inside_highway_env() -> None:
 
 def test_blocked_lane_scenario_puts_crashed_vehicles_in_the_ego_lane() -> None:
     from rta.highway import make_env
-    from rta.world import WorldState
 
-    w = WorldState.from_env(make_env(1.5, seed=0, blocked_lane=True))
+    w = world_from_env(make_env(1.5, seed=0, blocked_lane=True))
     blocked = [o for o in w.others if o.crashed]
     assert len(blocked) == 2
     assert all(abs(o.y_m - w.ego.y_m) < 0.5 and o.speed_mps == 0.0 and o.x_m > w.ego.x_m + 30 for o in blocked)

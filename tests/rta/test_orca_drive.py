@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rta.controllers import ActuatorLimits, OrcaDrive
+from rta.highway.adapter import world_from_env
 from rta.world import VehicleState, WorldSet, WorldState
 
 CTL = OrcaDrive()
@@ -136,7 +137,7 @@ def test_stops_before_a_roadblock_in_highway_env(v0: float, spare_m: float, lane
     block = tuple(VehicleState(x_block, y, 0.0, 0.0, crashed=True) for y in (0.0, 4.0, 8.0))
     env = env_from_world(WorldState(VehicleState(0.0, lane_y, 0.0, v0), block))
     for _ in range(40):
-        w = WorldState.from_env(env)
+        w = world_from_env(env)
         env.step(LIM.to_action(*CTL.command(w)))
         assert not env.unwrapped.vehicle.crashed, f"hit the roadblock: v0={v0:.2f}, gap={gap:.2f}"
         if env.unwrapped.vehicle.speed < 0.05:

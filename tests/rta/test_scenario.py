@@ -9,6 +9,7 @@ import pytest
 
 from reach.errors import InvalidInputError, NonFiniteError, UnknownOptionError
 from rta.highway import make_env
+from rta.highway.adapter import world_from_env
 from rta.spec import SafetySpec
 from rta.world import VehicleState, WorldSet, WorldState
 
@@ -22,7 +23,7 @@ def test_config_is_table2() -> None:
     assert type(at).__name__ == "ContinuousAction"
     assert tuple(at.acceleration_range) == (-5.0, 5.0)
     assert tuple(at.steering_range) == pytest.approx((-math.pi / 6, math.pi / 6))
-    w = WorldState.from_env(env)
+    w = world_from_env(env)
     assert w.ego.speed_mps == 20.0 and w.ego.lane in (0, 2)
     assert all(o.speed_mps == 15.0 for o in w.others)
     lane = env.unwrapped.road.network.get_lane(("0", "1", 1))
@@ -33,23 +34,23 @@ def test_config_is_table2() -> None:
 def test_initial_states_pass_the_specs_own_check(density: float) -> None:
     spec = SafetySpec()
     for seed in range(20):
-        w = WorldState.from_env(make_env(density, seed=seed))
+        w = world_from_env(make_env(density, seed=seed))
         v = spec.initial_state_ok(w)
         assert v.ok, (seed, v.describe())
 
 
 def test_layout_is_deterministic_per_seed() -> None:
-    a = WorldState.from_env(make_env(2.0, seed=7)).to_dict()
-    b = WorldState.from_env(make_env(2.0, seed=7)).to_dict()
+    a = world_from_env(make_env(2.0, seed=7)).to_dict()
+    b = world_from_env(make_env(2.0, seed=7)).to_dict()
     assert a == b
-    c = WorldState.from_env(make_env(2.0, seed=8)).to_dict()
+    c = world_from_env(make_env(2.0, seed=8)).to_dict()
     assert a != c
 
 
 def test_unsafe_layout_without_the_rule_exists() -> None:
     """The rule matters: highway-env's raw layout violates the check on some seeds."""
     spec = SafetySpec()
-    bad = [s for s in range(30) if not spec.initial_state_ok(WorldState.from_env(make_env(2.0, seed=s, safe_initial_state=False))).ok]
+    bad = [s for s in range(30) if not spec.initial_state_ok(world_from_env(make_env(2.0, seed=s, safe_initial_state=False))).ok]
     assert bad
 
 
@@ -71,7 +72,7 @@ def test_world_state_reads_every_vehicle_including_rear_ones() -> None:
     # put a vehicle behind the ego in the adjacent lane: the Kinematics observation would drop it
     other = [v for v in base.road.vehicles if v is not base.vehicle][0]
     other.position = base.vehicle.position + np.array([-12.0, 4.0 if base.vehicle.position[1] < 4 else -4.0])
-    w = WorldState.from_env(env)
+    w = world_from_env(env)
     assert len(w.others) == len(base.road.vehicles) - 1
     assert any(o.x_m < w.ego.x_m for o in w.others)
 
@@ -84,5 +85,5 @@ def test_nan_world_state_is_an_error() -> None:
 
 
 def test_world_state_round_trips_through_dict() -> None:
-    w = WorldState.from_env(make_env(1.5, seed=3))
+    w = world_from_env(make_env(1.5, seed=3))
     assert WorldState.from_dict(w.to_dict()) == w

@@ -100,10 +100,10 @@ def test_replay_cli_runs_a_trace_and_rejects_garbage(tmp_path) -> None:
     spec = TraceSpec(1.0, 2, {"kind": "constant", "accel": 0.5, "steering": 0.0}, decisions=3)
     f = tmp_path / "trace.json"
     f.write_text(spec.to_json())
-    r = subprocess.run([sys.executable, "-m", "rta.cli", "replay", str(f)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", str(f)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "ok: 3 decisions" in r.stdout
-    bad = subprocess.run([sys.executable, "-m", "rta.cli", "replay", "{not json"], capture_output=True, text=True)
+    bad = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", "{not json"], capture_output=True, text=True)
     assert bad.returncode == 2 and "expected JSON" in bad.stderr
     res = run_trace(TraceSpec.from_json(json.dumps(json.loads(spec.to_json()))))
     assert res.ok and len(res.modes) == 3

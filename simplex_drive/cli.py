@@ -160,7 +160,8 @@ def _train(args: argparse.Namespace) -> int:
     meta = train_ppo(args.timesteps, args.seed, args.out, resume=args.resume, n_envs=args.envs,
                      checkpoint_every=args.checkpoint_every, init_from=args.init_from,
                      speed_scale_mps=args.speed_scale, start_speed_prob=args.start_speed_prob,
-                     alive_bonus=args.alive_bonus, shielded=args.shielded, intervention_penalty=args.intervention_penalty)
+                     alive_bonus=args.alive_bonus, shielded=args.shielded, intervention_penalty=args.intervention_penalty,
+                     lane_penalty=args.lane_penalty)
     last = meta["curve"][-1] if meta["curve"] else {}
     print(json.dumps({"timesteps": meta["timesteps"], "wall_s": meta["wall_s"], "last": last}, indent=2))
     return 0
@@ -391,6 +392,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="ppo: train through the Simplex shield (ORCA-Drive as BC, k = 1): the monitor decides what is applied")
     tr.add_argument("--intervention-penalty", type=float, default=None,
                     help="ppo --shielded: reward on every step the proposal was not applied (default -0.5)")
+    tr.add_argument("--lane-penalty", type=float, default=None,
+                    help="ppo: reward on every step outside the target lane (default 0)")
     tr.set_defaults(func=_train)
     pv = sub.add_parser("prove", help="machine-check a theorem (z3)")
     pv.add_argument("theorem", help="theorem1")

@@ -1,0 +1,3 @@
+from simplex_drive.cli import main
+
+raise SystemExit(main())
