@@ -7,7 +7,9 @@ Public names (``highway_env`` is imported only when ``make_env`` is first used):
 * :class:`WorldState`, :class:`VehicleState`, :class:`WorldSet` — what the monitor reads;
 * :class:`Assumptions`, :class:`SafetySpec`, :class:`Verdict` — phi_safe and its premises;
 * :class:`OrcaDrive` — the baseline controller (Algorithm 1); :class:`ActuatorLimits`,
-  ``DUMMY_SLOW`` / ``DUMMY_AGGRESSIVE`` — the paper's constant ACs.
+  ``DUMMY_SLOW`` / ``DUMMY_AGGRESSIVE`` — the paper's constant ACs;
+* :class:`RuntimeMonitor` (``rta.monitor``) and :class:`SimplexShield` (``rta.highway``), on
+  first use.
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ __all__ = [
     "ConstantController",
     "DUMMY_SLOW",
     "DUMMY_AGGRESSIVE",
+    "RuntimeMonitor",
+    "SimplexShield",
 ]
 
 
@@ -50,4 +54,12 @@ def __getattr__(name: str) -> Any:
         from rta.highway.scenario import make_env
 
         return make_env
+    if name == "RuntimeMonitor":
+        from rta.monitor import RuntimeMonitor
+
+        return RuntimeMonitor
+    if name == "SimplexShield":
+        from rta.highway.shield import SimplexShield
+
+        return SimplexShield
     raise AttributeError(f"module 'rta' has no attribute {name!r}")

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -83,19 +84,27 @@ def _reach_demo(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from rta.evaluation import ADVANCED, CONTROLLERS, evaluate
+    from reach.errors import SimplexDriveError
+    from rta.evaluation import ADVANCED, CONTROLLERS, evaluate, make_controller
 
     name = args.controller
     if name == "simplex":
-        if args.advanced not in ADVANCED:
-            print(f"simplex-drive evaluate: expected --advanced one of {list(ADVANCED)}, got {args.advanced!r}", file=sys.stderr)
+        if args.advanced not in ADVANCED and ":" not in args.advanced:
+            print(f"simplex-drive evaluate: expected --advanced one of {list(ADVANCED)} or module:attr, got {args.advanced!r}",
+                  file=sys.stderr)
             return 2
         name = f"simplex/{args.advanced}"
     elif args.intervention is not None:
         print("simplex-drive evaluate: --intervention applies to --controller simplex", file=sys.stderr)
         return 2
-    elif name not in CONTROLLERS:
-        print(f"simplex-drive evaluate: unknown controller {name!r}; expected one of {sorted(CONTROLLERS)} or simplex", file=sys.stderr)
+    elif name not in CONTROLLERS and ":" not in name:
+        print(f"simplex-drive evaluate: unknown controller {name!r}; expected one of {sorted(CONTROLLERS)}, simplex "
+              "or module:attr", file=sys.stderr)
+        return 2
+    try:
+        make_controller(name, args.horizon, args.intervention)  # a bad module:attr is a one-line error
+    except SimplexDriveError as exc:
+        print(f"simplex-drive evaluate: {exc}", file=sys.stderr)
         return 2
     if args.episodes < 1 or args.density <= 0:
         print("simplex-drive evaluate: expected --episodes >= 1 and --density > 0", file=sys.stderr)
@@ -361,8 +370,8 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--seed", type=int, default=0)
     rd.set_defaults(func=_reach_demo)
     ev = sub.add_parser("evaluate", help="seeded episodes of the Table II scenario with one controller")
-    ev.add_argument("--controller", default="orca-drive", help="orca-drive, avo, ppo, ppo-fast, dqn-idm, idm-mobil, dummy-slow, dummy-aggressive, simplex")
-    ev.add_argument("--advanced", default="dummy-slow", help="with --controller simplex: the AC (dummy-slow, dummy-aggressive, ppo, ppo-fast, avo)")
+    ev.add_argument("--controller", default="orca-drive", help="orca-drive, avo, ppo, ppo-fast, ppo-shield, dqn-idm, idm-mobil, dummy-slow, dummy-aggressive, simplex, or module:attr (your own; the current directory is on the import path)")
+    ev.add_argument("--advanced", default="dummy-slow", help="with --controller simplex: the AC (dummy-slow, dummy-aggressive, ppo, ppo-fast, ppo-shield, avo, toward-nearest, or module:attr)")
     ev.add_argument("--density", type=float, default=1.5)
     ev.add_argument("--episodes", type=int, default=5)
     ev.add_argument("--seed", type=int, default=0)
@@ -459,6 +468,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if "" not in sys.path and os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())  # a user's module:attr controller in the current directory
     args = build_parser().parse_args(argv)
     if getattr(args, "periods", 1) < 1:
         print("simplex-drive: --periods must be >= 1", file=sys.stderr)

@@ -60,13 +60,15 @@ class ExternalProposal:
 
 
 class SimplexShield(gym.Wrapper):
-    """``shield.step(proposed_action)``: the monitor decides whether the proposal (or, with
+    """``shield.step(proposed_action)`` (an action normalised to ``[-1, 1]²``, as highway-env's
+    ContinuousAction takes it; default ``horizon_periods=1``, Table I's): the monitor decides
+    whether the proposal (or, with
     ``advanced`` and ``proposed_action=None``, the advanced controller's command) is applied,
     or the baseline drives. ``info["rta"]`` holds the mode, the applied action, the reason and
     the decision time."""
 
     def __init__(self, env: gym.Env, baseline: Any, advanced: Any | None = None, spec: SafetySpec | None = None,
-                 assumptions: Assumptions | None = None, horizon_periods: int = 4, *, intervention: str = "switch",
+                 assumptions: Assumptions | None = None, horizon_periods: int = 1, *, intervention: str = "switch",
                  progress_periods: int | None = 4) -> None:
         super().__init__(env)
         check_continuous_action(env)
@@ -104,6 +106,9 @@ class SimplexShield(gym.Wrapper):
         return self.initial_report
 
     def step(self, proposed_action: Any = None) -> tuple[Any, Any, bool, bool, dict]:
+        if proposed_action is None and self.proposal.inner is None:
+            raise InvalidInputError("SimplexShield.step: expected a proposed action in [-1, 1]^2 (no advanced controller "
+                                    "was given to drive on step(None))")
         proposal = None if proposed_action is None else self.proposal.proposal(proposed_action)
         initial = self._initial_report() if self._initial_pending else None
         world = world_from_env(self.env)
