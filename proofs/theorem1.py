@@ -35,11 +35,16 @@ CONDITIONS = ("1", "2", "3", "4")
 
 @dataclass(frozen=True)
 class Result:
-    """One solver query: ``proved`` (the negated goal is unsat) or a countermodel."""
+    """One solver query: ``proved`` (the negated goal is unsat) or a countermodel.
+
+    ``status``: what the solver answered for the query behind the claim — ``"unsat"`` (a
+    proof), ``"sat"`` (a countermodel, in ``detail``) or ``"unknown"`` (a timeout: neither; a
+    necessity claim is never proved by it)."""
 
     name: str
     proved: bool
     detail: str
+    status: str = "unsat"
 
     def line(self) -> str:
         if not self.proved:
@@ -171,10 +176,20 @@ def _prove(z3: Any, goal: Any, name: str, timeout_ms: int = 20_000) -> Result:
     solver.add(z3.Not(goal))
     r = solver.check()
     if r == z3.unsat:
-        return Result(name, True, "")
+        return Result(name, True, "", "unsat")
     if r == z3.sat:
-        return Result(name, False, str(solver.model()))
-    return Result(name, False, f"solver answered {r}")
+        return Result(name, False, str(solver.model()), "sat")
+    return Result(name, False, f"solver answered {r}", "unknown")
+
+
+def _necessary(r: Result, yes: str, no: str) -> Result:
+    """A necessity claim from the query without the premise: proved only by a countermodel
+    (``sat``); a timeout leaves it unproved and says so."""
+    if r.status == "sat":
+        return Result(yes, True, r.detail, "sat")
+    if r.status == "unknown":
+        return Result(f"{yes}: NOT shown ({r.detail})", False, r.detail, "unknown")
+    return Result(no, False, r.detail, "unsat")
 
 
 def check_theorem1(timeout_ms: int = 20_000) -> list[Result]:
@@ -190,29 +205,27 @@ def check_theorem1(timeout_ms: int = 20_000) -> list[Result]:
         z3, induction, base = _model(rest)
         goal = base if cond == "1" else induction
         r = _prove(z3, goal, f"without condition ({cond}) the {'base case' if cond == '1' else 'induction step'} holds", timeout_ms)
-        out.append(Result(f"condition ({cond}) is necessary" if not r.proved else f"condition ({cond}) is NOT necessary in this model",
-                          not r.proved, r.detail))
+        out.append(_necessary(r, f"condition ({cond}) is necessary", f"condition ({cond}) is NOT necessary in this model"))
     z3, goal = _model_k1(pre_decision=False)
     out.append(_prove(z3, goal, "with k = 1: the invariant read at the mode decided at s (whose controller acts next) "
                                 "is inductive", timeout_ms))
     z3, goal = _model_k1(pre_decision=True)
     r = _prove(z3, goal, "with k = 1 the invariant read at the mode before the decision is inductive", timeout_ms)
-    out.append(Result("with k = 1 the invariant read at the mode before the decision is not inductive (why the paper takes k >= 2)"
-                      if not r.proved else "with k = 1 the pre-decision invariant is inductive", not r.proved, r.detail))
+    out.append(_necessary(r, "with k = 1 the invariant read at the mode before the decision is not inductive (why the paper "
+                             "takes k >= 2)", "with k = 1 the pre-decision invariant is inductive"))
     z3, goal = _model_filter()
     out.append(_prove(z3, goal, "filter mode: the applied command (the AC's, the filtered one, ORCA-Drive's or the "
                                 "backup's) keeps s ∈ phi_safe with R(s, BK, ∞) ⊆ phi_safe", timeout_ms))
     z3, goal = _model_filter(check_filtered=False)
     r = _prove(z3, goal, "filter mode with the filtered command applied unchecked keeps the invariant", timeout_ms)
-    out.append(Result("filter mode: the filtered command's recoverability check is necessary" if not r.proved
-                      else "filter mode: the filtered command's check is NOT necessary in this model", not r.proved, r.detail))
+    out.append(_necessary(r, "filter mode: the filtered command's recoverability check is necessary",
+                          "filter mode: the filtered command's check is NOT necessary in this model"))
     z3, goal = _model_filter(backup_closed=False)
     r = _prove(z3, goal, "filter mode without the backup's closure keeps the invariant", timeout_ms)
-    out.append(Result("filter mode: the backup's closure (BK from a certified state stays certified) is necessary"
-                      if not r.proved else "filter mode: the backup's closure is NOT necessary in this model", not r.proved,
-                      r.detail))
+    out.append(_necessary(r, "filter mode: the backup's closure (BK from a certified state stays certified) is necessary",
+                          "filter mode: the backup's closure is NOT necessary in this model"))
     z3, induction, _ = _model(set(CONDITIONS), literal_invariant=True)
     r = _prove(z3, induction, "the paper's literal invariant is inductive", timeout_ms)
-    out.append(Result("the paper's literal invariant is not inductive (strengthening needed)" if not r.proved
-                      else "the paper's literal invariant is inductive", not r.proved, r.detail))
+    out.append(_necessary(r, "the paper's literal invariant is not inductive (strengthening needed)",
+                          "the paper's literal invariant is inductive"))
     return out

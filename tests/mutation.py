@@ -129,6 +129,13 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/rta/test_conformance.py::test_a_crashed_vehicle_pushed_back_by_a_reversing_leader"],
     ),
     (
+        "theorem1: a solver timeout counted as a countermodel",
+        "proofs/theorem1.py",
+        '    if r.status == "sat":\n        return Result(yes, True, r.detail, "sat")',
+        '    if r.status != "unsat":\n        return Result(yes, True, r.detail, "sat")',
+        ["tests/proofs/test_theorem1.py"],
+    ),
+    (
         "lane-change heading bound 0.5 rad",
         "rta/spec/assumptions.py",
         "    lane_change_heading_max_rad: float = math.pi / 4\n",

@@ -27,7 +27,7 @@ def test_each_condition_is_necessary(results, cond: str) -> None:
 
 def test_the_literal_invariant_is_not_inductive(results) -> None:
     r = results[-1]
-    assert r.proved and "not inductive" in r.name and r.detail
+    assert r.proved and "not inductive" in r.name and r.detail and r.status == "sat"
 
 
 def test_the_filter_mode_keeps_the_invariant(results) -> None:
@@ -38,6 +38,17 @@ def test_the_filter_mode_keeps_the_invariant(results) -> None:
     for what in ("recoverability check is necessary", "closure (BK from a certified state stays certified) is necessary"):
         r = next(r for r in results if what in r.name)
         assert r.proved and r.detail  # a countermodel was found
+
+
+def test_a_solver_timeout_proves_nothing() -> None:
+    """With a 1 ms budget the solver answers unknown: no necessity claim may stand on that."""
+    results = check_theorem1(timeout_ms=1)
+    assert any(r.status == "unknown" for r in results)  # the budget does cut the solver short
+    for r in results:
+        if r.status == "unknown":
+            assert not r.proved, r.name
+        if r.proved and r.detail:  # a necessity claim: only a countermodel shows it
+            assert r.status == "sat" and "solver answered" not in r.detail, r.name
 
 
 def test_cli_exit_status(capsys) -> None:
