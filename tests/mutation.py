@@ -136,6 +136,14 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/proofs/test_theorem1.py"],
     ),
     (
+        "k periods: the AC's first command held for every period (its command set discarded)",
+        "rta/monitor.py",
+        "            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n",
+        "            self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n"
+        "            return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])\n",
+        ["tests/rta/test_monitor.py"],
+    ),
+    (
         "lane-change heading bound 0.5 rad",
         "rta/spec/assumptions.py",
         "    lane_change_heading_max_rad: float = math.pi / 4\n",

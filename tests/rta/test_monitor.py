@@ -221,3 +221,20 @@ def test_harder_acceleration_needs_more_room_to_be_recoverable(k: int) -> None:
 
     slow, aggressive = smallest_gap(DUMMY_SLOW), smallest_gap(DUMMY_AGGRESSIVE)
     assert aggressive - slow > 3.0, (slow, aggressive)
+
+
+@pytest.mark.parametrize("gap_m", [23.0, 25.0, 27.0])
+def test_later_periods_use_the_acs_command_set_not_its_first_command(gap_m: float) -> None:
+    """k = 4, a bang-bang AC (0 then +5 m/s²) behind a leader 23-27 m ahead at the same 10 m/s:
+    its first command alone is safe for four periods, its command set (the hull: up to +5) is
+    not — the monitor hands over, on a violation after the first period."""
+    from rta.registry import BangBang
+
+    m = RuntimeMonitor(BangBang((0.0, 0.0), (5.0, 0.0), every=1), OrcaDrive(), horizon_periods=4)
+    m.mode = Mode.AC
+    w = WorldState(VehicleState(0, 4, 0, 10.0), (VehicleState(gap_m, 4, 0, 10.0),))
+    ws = m.world_set(w)
+    assert m.spec.check(m.recovery_flowpipe(ws, (0.0, 0.0)), ws, m.assumptions).ok  # the first command is recoverable
+    d = m.decide(w)
+    assert d.mode is Mode.BC and not d.checks["ac_horizon"].ok
+    assert d.checks["ac_horizon"].violation.step > 5  # in a later period: the command set's doing
