@@ -153,7 +153,7 @@ def _model_filter(check_filtered: bool = True, backup_closed: bool = True) -> tu
     Safe = z3.Function("Safe", State, z3.BoolSort())
     Cert = z3.Function("Cert", State, z3.BoolSort())
     Step = z3.Function("Step", Cmd, State, State, z3.BoolSort())
-    ac, filt, orca, bk = z3.Consts("ac filtered orca backup", Cmd)
+    ac, filt, orca, orca_filt, bk = z3.Consts("ac filtered orca orca_filtered backup", Cmd)
     a, b = z3.Consts("a b", State)
 
     def recoverable(u: Any, s: Any) -> Any:
@@ -165,7 +165,8 @@ def _model_filter(check_filtered: bool = True, backup_closed: bool = True) -> tu
         axioms.append(z3.ForAll([a, b], z3.Implies(z3.And(Cert(a), Step(bk, a, b)), Cert(b))))
     s, s2 = z3.Consts("s s2", State)
     filtered_ok = recoverable(filt, s) if check_filtered else z3.BoolVal(True)
-    applied = z3.If(recoverable(ac, s), ac, z3.If(filtered_ok, filt, z3.If(recoverable(orca, s), orca, bk)))
+    applied = z3.If(recoverable(ac, s), ac, z3.If(filtered_ok, filt, z3.If(recoverable(orca, s), orca,
+                                                                     z3.If(recoverable(orca_filt, s), orca_filt, bk))))
     goal = z3.Implies(z3.And(*axioms, Cert(s), Safe(s), Step(applied, s, s2)), z3.And(Cert(s2), Safe(s2)))
     return z3, goal
 

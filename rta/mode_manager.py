@@ -6,8 +6,9 @@ the current mode and the verdicts, given by an explicit transition table.
 
 Which command is applied in the mode decided is a second table, :data:`SOURCES`
 (:func:`next_source`): in AC mode the AC's certified proposal; in BC mode ORCA-Drive's
-command when it is recoverable, else the backup's. The filter mode of the monitor adds the
-AC's filtered command (its steering, a lower acceleration that is recoverable) between the two.
+command when it is recoverable, else (the guard's filter) its steering with the largest
+recoverable acceleration, else the backup's. The filter mode of the monitor adds the AC's
+filtered command (its steering, a lower acceleration that is recoverable) before them.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ class Source(str, Enum):
     AC = "ac"
     FILTERED = "ac-filtered"
     ORCA = "orca-drive"
+    ORCA_FILTERED = "orca-filtered"
     BACKUP = "backup"
 
 
@@ -77,18 +79,20 @@ def next_mode(mode: Mode, verdicts: Verdicts) -> Mode:
     return TRANSITIONS[(mode, ok, bool(verdicts.in_phi_rec))]
 
 
-# (mode decided, AC proposal certified, filtered command found, ORCA-Drive's command recoverable)
-# -> source; None: that verdict is not computed in this row (it cannot change the source)
-SOURCES: dict[tuple[Mode, bool | None, bool | None, bool | None], Source] = {
+# (mode decided, AC proposal certified, filtered command found, ORCA-Drive's command recoverable
+# — True, False, or "filtered": its steering with a lower acceleration is) -> source; None: that
+# verdict is not computed in this row (it cannot change the source)
+SOURCES: dict[tuple[Mode, bool | None, bool | None, bool | str | None], Source] = {
     (Mode.AC, True, None, None): Source.AC,  # switching: AC mode applies the certified proposal
     (Mode.AC, True, False, None): Source.AC,  # filter: the proposal itself is certified
     (Mode.AC, False, True, None): Source.FILTERED,  # filter: the closest recoverable command
     (Mode.BC, None, None, True): Source.ORCA,
+    (Mode.BC, None, None, "filtered"): Source.ORCA_FILTERED,
     (Mode.BC, None, None, False): Source.BACKUP,
 }
 
 
-def next_source(mode: Mode, bc_recoverable: bool | None, *, ac_certified: bool | None = None,
+def next_source(mode: Mode, bc_recoverable: bool | str | None, *, ac_certified: bool | None = None,
                 filtered: bool | None = None) -> Source:
     """The source of the applied command by table lookup (:data:`SOURCES`). Switching mode:
     ``next_source(mode, bc_recoverable)`` (``bc_recoverable`` is not computed in AC mode);
@@ -100,7 +104,7 @@ def next_source(mode: Mode, bc_recoverable: bool | None, *, ac_certified: bool |
     else:
         if bc_recoverable is None:
             raise InvalidInputError("next_source: in BC mode, expected whether ORCA-Drive's command is recoverable")
-        key = (mode, None, None, bool(bc_recoverable))
+        key = (mode, None, None, bc_recoverable if bc_recoverable == "filtered" else bool(bc_recoverable))
     if key not in SOURCES:
         raise InvalidInputError(f"next_source: no source for {key!r}")
     return SOURCES[key]

@@ -83,3 +83,20 @@ def test_the_progress_rule_lets_orca_drive_pass_a_blockage() -> None:
         assert d.command[0] > 0 or abs(d.command[1]) > 1e-3
         off = RuntimeMonitor(stand, OrcaDrive(), horizon_periods=1, intervention=mode, progress_periods=None)
         assert [off.decide(blocked).source for _ in range(5)] == ["ac"] * 5
+
+
+def test_the_bc_guard_filters_orca_drives_command_when_asked() -> None:
+    """ORCA-Drive proposing more acceleration than is recoverable (a constant +5 BC toward a
+    standing car): with ``bc_filter`` its steering is kept with a lower, recoverable
+    acceleration (``orca-filtered``); without, the backup brakes."""
+    m, w = _throttle_case()
+    for bc_filter, expected in ((True, "orca-filtered"), (False, "backup")):
+        mon = RuntimeMonitor(ConstantController("faulty", 9.0), ConstantController("bc", 5.0, 0.01), horizon_periods=1,
+                             bc_filter=bc_filter)
+        mon.mode = Mode.BC
+        d = mon.decide(w)
+        assert d.source == expected, (bc_filter, d.source, d.reason)
+        if bc_filter:
+            a, steer = d.command
+            assert steer == 0.01 and a < 5.0 and mon.recoverable(mon.world_set(w), d.command)[0]
+            assert d.evidence.bc_filtered_verdict.ok
