@@ -45,9 +45,8 @@ def test_bad_campaign_arguments(tmp_path) -> None:
 
 
 def test_idm_mobil_drives_the_ego_inside_highway_env() -> None:
-    from rta.highway.idm_mobil import IdmMobil
-
     from rta.evaluation import run_episode
+    from rta.highway.idm_mobil import IdmMobil
 
     seen: list[float] = []
     rec = run_episode(IdmMobil(), 1.0, 0, max_steps=6,
