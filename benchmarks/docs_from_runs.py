@@ -1,6 +1,6 @@
 """Write docs/results.md and docs/verification.md from the generated campaign and reports.
 
-    python benchmarks/docs_from_runs.py [--table1 docs/table1_v2] [--previous docs/table1] [--verification docs/verification]
+    python benchmarks/docs_from_runs.py [--table1 docs/table1_v3] [--previous docs/table1_v2] [--verification docs/verification]
 
 Nothing in those two files is typed by hand: the tables are the campaign's ``table1.md`` and
 the verification runs' ``report.md`` / ``recoverable_*.json``, with the commands that produced
@@ -14,6 +14,17 @@ import json
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+PREVIOUS_NOTES = {
+    "table1": "every row of Table I with the model of the other vehicles *before* the conformance changes "
+              "(docs/assumptions.md: no reversal, no chain bound, no slip, no crashed-vehicle model) and the layout rule "
+              "before it certified the backup — so its seeds start from different layouts.",
+    "table1_v2": "the corrected model of the other vehicles, the monitor before its decision pass was refactored, "
+                 "without the progress rule and the filter mode, the footprint premise checked on both sides and crashed "
+                 "vehicles given the chain bound of driving ones; every Simplex row with the dummy ACs, AVO and ppo-fast "
+                 "as AC.",
+}
 
 
 def results_md(t1: Path, previous: Path | None = None) -> str:
@@ -40,10 +51,9 @@ def results_md(t1: Path, previous: Path | None = None) -> str:
     if previous is not None and (previous / "table1.md").exists():
         prel = previous.relative_to(ROOT / "docs")
         lines += ["## The earlier campaign", "",
-                  f"[`{prel}/table1.md`]({prel}/table1.md) has every row of Table I run with the model of the other "
-                  "vehicles *before* the conformance changes (docs/assumptions.md: no reversal, no chain bound, no "
-                  "slip, no crashed-vehicle model) and the layout rule before it certified the backup — so its seeds "
-                  "start from different layouts. The rows not in the table above are there only.", ""]
+                  f"[`{prel}/table1.md`]({prel}/table1.md) has the rows run before this campaign: "
+                  + PREVIOUS_NOTES.get(prel.name, "an earlier version of the code.")
+                  + " The rows not in the table above are there only.", ""]
     return "\n".join(lines) + "\n"
 
 
@@ -108,8 +118,8 @@ def verification_md(v: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--table1", default=str(ROOT / "docs" / "table1_v2"))
-    ap.add_argument("--previous", default=str(ROOT / "docs" / "table1"),
+    ap.add_argument("--table1", default=str(ROOT / "docs" / "table1_v3"))
+    ap.add_argument("--previous", default=str(ROOT / "docs" / "table1_v2"),
                     help="an earlier campaign to point to (its rows are not merged)")
     ap.add_argument("--verification", default=str(ROOT / "docs" / "verification"))
     args = ap.parse_args(argv)
