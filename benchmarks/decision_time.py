@@ -1,7 +1,7 @@
 """The runtime monitor's decision time with every vehicle on the road considered (k = 4),
 against the environment's own step time measured in the same episodes.
 
-    python benchmarks/decision_time.py [--advanced dummy-slow] [--episodes 2] [--steps 100] [--json PATH]
+    python benchmarks/decision_time.py [--advanced dummy-slow] [--episodes 2] [--steps 100] [--intervention switch] [--json PATH]
 """
 
 from __future__ import annotations
@@ -26,13 +26,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--density", type=float, default=1.5)
     ap.add_argument("--horizon", type=int, default=4)
+    ap.add_argument("--intervention", default="switch", help="switch or filter")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     lim = ActuatorLimits()
     dec, env_ms, others = [], [], []
     for ep in range(args.episodes):
         env = make_env(args.density, seed=ep)
-        mon = RuntimeMonitor(CONTROLLERS[args.advanced](), OrcaDrive(), horizon_periods=args.horizon)
+        mon = RuntimeMonitor(CONTROLLERS[args.advanced](), OrcaDrive(), horizon_periods=args.horizon,
+                             intervention=args.intervention)
         for _ in range(args.steps):
             w = world_from_env(env)
             others.append(len(w.others))
@@ -45,7 +47,8 @@ def main(argv: list[str] | None = None) -> int:
             if term or trunc:
                 break
     out = {
-        "benchmark": "decision_time", "advanced": args.advanced, "horizon_periods": args.horizon, "decisions": len(dec),
+        "benchmark": "decision_time", "advanced": args.advanced, "horizon_periods": args.horizon,
+        "intervention": args.intervention, "decisions": len(dec),
         "vehicles_considered": int(np.max(others)), "decision_ms_median": float(np.median(dec)),
         "decision_ms_p99": float(np.percentile(dec, 99)), "env_step_ms_median": float(np.median(env_ms)),
         "ratio_decision_to_env_step": float(np.median(dec) / np.median(env_ms)),
