@@ -18,8 +18,8 @@ declared lane-change freedom of a lane-keeping vehicle); at the next decision
 * ``"band"``: the centre's y outside every lane the vehicle may be in: its band, and for a
   lane-keeping vehicle the adjacent lanes too (MOBIL may start a change at any time), except a
   lane the ego occupied, which only ``"cut-in"`` allows;
-* ``"cut-in"``: a lane-keeping vehicle entered a lane the ego occupied and was seen in, directly ahead of the ego
-  (no vehicle between). MOBIL's criterion refuses that while the ego moves (highway-env's ego has
+* ``"cut-in"``: a lane-keeping vehicle entered a lane the ego occupied and was seen in (at the
+  previous decision and now), directly ahead of the ego (no vehicle between). MOBIL's criterion refuses that while the ego moves (highway-env's ego has
   no desired speed, so IDM's free term for it is far below -2 m/s²); at a standstill the term is
   +3 m/s² and MOBIL lets a vehicle in from 7.75 m ahead (centres) — measured in Table I traffic,
   not in the model, reported here; ``amount`` is the distance ahead (m);
@@ -78,6 +78,7 @@ class Expectation:
     y_allowed: tuple[tuple[tuple[float, float], ...], ...]
     ego_lanes: frozenset[int]
     n_others: int
+    seen_m: float = 3.0  # a deciding vehicle sees the ego in a lane within this of its centre
 
 
 def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, period_s: float, *, substeps: int = 5,
@@ -96,8 +97,7 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
     # lane width plus the visibility margin: highway-env's neighbour_vehicles); into the others
     # (blind lanes) a lane-keeping vehicle may change (SafetySpec.blind_lanes)
     seen = spec.lane_width_m / 2 + A.lane_visibility_margin_m
-    ego_lanes = frozenset(ln for ln in spec.lanes_covered(ego.y_m - ego.width_m / 2, ego.y_m + ego.width_m / 2)
-                          if abs(ego.y_m - spec.lane_center(ln)) <= seen)
+    ego_lanes = _seen_lanes(world, spec, seen)
     tol = A.lane_tolerance_m + A.position_error_m
     allowed = []
     for i, o in enumerate(world.others):
@@ -112,7 +112,7 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
                     ivals.append((min(pred.bands[i][0], spec.lane_center(ln) - tol),
                                   max(pred.bands[i][1], spec.lane_center(ln) + tol)))
         allowed.append(tuple(ivals))
-    return Expectation(pred, tuple(allowed), ego_lanes, len(world.others))
+    return Expectation(pred, tuple(allowed), ego_lanes, len(world.others), seen)
 
 
 def check(expected: Expectation | None, world: WorldState, spec: SafetySpec) -> tuple[PremiseViolation, ...]:
@@ -165,12 +165,24 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec) -> 
         # the ego, only under MOBIL's criterion
         lane = spec.lane_of(o.y_m)
         was_in = band[0] <= spec.lane_center(lane) <= band[1]  # still in a lane of its band: no entry
-        if not was_in and lane in expected.ego_lanes:
+        # into a lane the ego was seen in at the previous decision and is still seen in now (a
+        # vehicle that decided while the ego was out of sight of that lane — changing away from
+        # it — is the blind-lane rule's, which the spec covers)
+        if not was_in and lane in expected.ego_lanes and lane in _seen_lanes(world, spec, expected.seen_m):
             if _directly_ahead(world, i, spec, lane):
                 out.append(PremiseViolation(i, "cut-in", o.x_m - ego.x_m,
                                             f"entered the ego's lane {lane} directly ahead of it ({o.x_m - ego.x_m:.1f} m, "
                                             f"ego at {ego.speed_mps:.2f} m/s): not in the model"))
     return tuple(out)
+
+
+def _seen_lanes(world: WorldState, spec: SafetySpec, seen_m: float) -> frozenset[int]:
+    """The lanes the ego occupies and is seen in by a deciding vehicle: its footprint overlaps
+    the lane and its centre is within ``seen_m`` of the lane's centre (highway-env's
+    ``neighbour_vehicles``: ``on_lane`` with a 1 m margin)."""
+    ego = world.ego
+    return frozenset(ln for ln in spec.lanes_covered(ego.y_m - ego.width_m / 2, ego.y_m + ego.width_m / 2)
+                     if abs(ego.y_m - spec.lane_center(ln)) <= seen_m)
 
 
 def _directly_ahead(world: WorldState, i: int, spec: SafetySpec, lane: int) -> bool:

@@ -82,3 +82,18 @@ def test_a_mismatched_world_is_not_compared() -> None:
     fewer = WorldState(BASE.ego, BASE.others[:1], 0.5)
     assert premises.check(_expect(BASE), fewer, SPEC) == ()
     assert premises.check(None, BASE, SPEC) == ()
+
+
+def test_a_cut_in_needs_the_ego_seen_in_that_lane_before_and_after() -> None:
+    """A vehicle ahead changes into lane 2 while the ego (seen in lanes 1 and 2: centre 2.9 m
+    from lane 2's) moves down into lane 1: MOBIL may have decided once the ego was out of
+    sight of lane 2 (the blind-lane rule covers it), so no cut-in; with the ego still seen in
+    lane 2 it is one."""
+    w = WorldState(VehicleState(0.0, 5.1, 0.0, 15.0), (VehicleState(40.0, 4.0, 0.0, 15.0),))
+    e = _expect(w)
+    assert e.ego_lanes == frozenset({1, 2})
+    changer = VehicleState(47.4, 6.2, 0.3, 15.0)
+    left = premises.check(e, WorldState(VehicleState(7.5, 4.3, -0.1, 15.0), (changer,), 0.5), SPEC)
+    stayed = premises.check(e, WorldState(VehicleState(7.5, 5.1, 0.0, 15.0), (changer,), 0.5), SPEC)
+    assert "cut-in" not in {v.premise for v in left}
+    assert [v.premise for v in stayed if v.premise == "cut-in"] == ["cut-in"]
