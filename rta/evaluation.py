@@ -246,6 +246,8 @@ def reason_class(reason: str) -> str:
     text = reason.split("): ", 1)[1] if reason.startswith("BC (") and "): " in reason else reason
     text = text.split("; ")[0]
     head, _, rest = text.partition(": ")
+    if head == "progress rule":
+        return head
     words = rest.split()
     return f"{head}: {words[0]}" if words and words[0].isalpha() else head
 
