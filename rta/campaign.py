@@ -40,6 +40,8 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("Simplex-Drive, speed-trained PPO as AC", "simplex/ppo-fast"),
     ("Simplex-Drive, filter mode", "simplex/ppo+filter"),
     ("Simplex-Drive, filter mode, speed-trained PPO as AC", "simplex/ppo-fast+filter"),
+    ("Simplex-Drive, shield-trained PPO as AC", "simplex/ppo-shield"),
+    ("Simplex-Drive, filter mode, shield-trained PPO as AC", "simplex/ppo-shield+filter"),
 )
 DUMMY_ROWS: tuple[tuple[str, str], ...] = (
     ("Simplex, dummy-slow AC", "simplex/dummy-slow"),
