@@ -174,9 +174,9 @@ def test_deept_is_tight_for_small_sets() -> None:
     assert (b.upper - b.lower)[1] < 0.2 * (dz.upper - dz.lower)[1]
 
 
-@pytest.mark.parametrize("loader,name", [("load_default", "ppo"), ("load_fast", "ppo-fast")])
+@pytest.mark.parametrize("loader,name", [("load_default", "ppo"), ("load_fast", "ppo-fast"), ("load_shield", "ppo-shield")])
 def test_shipped_policies_load_and_are_bounded(loader: str, name: str) -> None:
-    """Both shipped policies load weights-only, drive inside the actuator box, and their DeepZ
+    """Every shipped policy loads weights-only, drive inside the actuator box, and their DeepZ
     command bound holds every sampled command of a small world set."""
     from rta.highway import make_env
     from rta.learning.bounds import command_bounds
