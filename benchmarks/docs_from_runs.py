@@ -27,7 +27,7 @@ PREVIOUS_NOTES = {
 }
 
 
-def results_md(t1: Path, previous: Path | None = None) -> str:
+def results_md(t1: Path, previous: Path | None = None, blocked: Path | None = None) -> str:
     meta = json.loads((t1 / "campaign.json").read_text())
     rel = t1.relative_to(ROOT / "docs")
     cmd = (f"simplex-drive table1 --episodes {meta['episodes']} --densities {','.join(f'{d:g}' for d in meta['densities'])} "
@@ -49,6 +49,15 @@ def results_md(t1: Path, previous: Path | None = None) -> str:
              "Metrics are defined once in `rta/evaluation.py` and in [`evaluation.md`](evaluation.md).", "",
              body.strip(), "",
              f"![bars]({rel}/table1_bars.png)", "", f"![minimum gap]({rel}/min_gap.png)", ""]
+    if blocked is not None and (blocked / "table1.md").exists():
+        bm = json.loads((blocked / "campaign.json").read_text())
+        brel = blocked.relative_to(ROOT / "docs")
+        rows = ",".join(r[1] for r in bm["rows"])
+        lines += ["## The blocked-lane scenario", "",
+                  f"From [`{brel}`]({brel}), run with:", "",
+                  f"    simplex-drive table1 --scenario {bm['scenario']} --rows {rows} --episodes {bm['episodes']} "
+                  f"--densities {','.join(f'{d:g}' for d in bm['densities'])} --horizon {bm['horizon_periods']} --out {blocked.relative_to(ROOT)}",
+                  "", (blocked / "table1.md").read_text().split("\n", 1)[1].split("\n## ", 1)[1].split("\n", 1)[1].strip(), ""]
     if previous is not None and (previous / "table1.md").exists():
         prel = previous.relative_to(ROOT / "docs")
         lines += ["## The earlier campaign", "",
@@ -123,11 +132,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--previous", default=str(ROOT / "docs" / "table1_v2"),
                     help="an earlier campaign to point to (its rows are not merged)")
     ap.add_argument("--verification", default=str(ROOT / "docs" / "verification"))
+    ap.add_argument("--blocked", default=str(ROOT / "docs" / "table1_blocked_v3"))
     args = ap.parse_args(argv)
     t1, v = Path(args.table1).resolve(), Path(args.verification).resolve()
     prev = Path(args.previous).resolve() if args.previous else None
     if (t1 / "table1.md").exists():
-        (ROOT / "docs" / "results.md").write_text(results_md(t1, prev if prev != t1 else None))
+        blocked = Path(args.blocked).resolve() if args.blocked else None
+        (ROOT / "docs" / "results.md").write_text(results_md(t1, prev if prev != t1 else None, blocked))
         print("wrote docs/results.md")
     if v.exists():
         (ROOT / "docs" / "verification.md").write_text(verification_md(v))

@@ -33,14 +33,14 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("AVO", "avo"),
     ("Attention PPO", "ppo"),
     ("DQN & IDM", "dqn-idm"),
-    ("Simplex-Drive", "simplex/ppo"),
+    ("Simplex-Drive", "simplex/ppo-shield"),  # the headline: the shield-trained PPO beat the first one (docs/results.md)
+    ("Simplex-Drive, first shipped PPO as AC", "simplex/ppo"),
     ("IDM/MOBIL (highway-env)", "idm-mobil"),
     ("Simplex-Drive, AVO as AC", "simplex/avo"),
     ("Attention PPO, speed-trained", "ppo-fast"),
     ("Simplex-Drive, speed-trained PPO as AC", "simplex/ppo-fast"),
     ("Simplex-Drive, filter mode", "simplex/ppo+filter"),
     ("Simplex-Drive, filter mode, speed-trained PPO as AC", "simplex/ppo-fast+filter"),
-    ("Simplex-Drive, shield-trained PPO as AC", "simplex/ppo-shield"),
     ("Simplex-Drive, filter mode, shield-trained PPO as AC", "simplex/ppo-shield+filter"),
 )
 DUMMY_ROWS: tuple[tuple[str, str], ...] = (
