@@ -91,7 +91,8 @@ def verification_md(v: Path) -> str:
                          f"{r['falsified']} ({100 * r['falsified'] / n:.0f}%) | {r['open']} ({100 * r['open'] / n:.0f}%) |")
     lines += ["", "Proven: the whole cell by reachable sets. Falsified: a sampled state of the premise whose highway-env run "
               "leaves phi_safe or collides with the ego responsible (trace under `traces/`, replay with `simplex-drive replay`). "
-              "Open: neither. A black-box controller (unguarded BC, or an AC whose bound is vacuous) can only be falsified or "
+              "Open: neither. Error: the check raised — the controller crashed or answered the wrong type; `simplex-drive verify` "
+              "then exits 3 (1: falsified; 0: nothing falsified). A black-box controller (unguarded BC, or an AC whose bound is vacuous) can only be falsified or "
               "left open.", ""]
     for sub in sorted(p for p in v.iterdir() if p.is_dir() and (p / "report.md").exists()):
         rep = (sub / "report.md").read_text().split("\n", 1)[1].strip()

@@ -56,8 +56,8 @@ def _cell_job(job: tuple[str, dict[str, Any], dict[str, Any], int, dict[str, Any
             ok, detail = po4.prove_cell(cell, region, spec, opts["horizon"])
             trace = None if ok else po4.falsify_cell(cell, region, spec, opts["horizon"], samples=opts["samples"], seed=seed)
         status = "proven" if ok else ("falsified" if trace is not None else "open")
-    except Exception as exc:  # a cell whose check raised is open, with the error
-        status, detail, trace = "open", f"check raised {type(exc).__name__}: {exc}", None
+    except Exception as exc:  # a cell whose check raised (the controller crashed): an error, with the message
+        status, detail, trace = "error", f"check raised {type(exc).__name__}: {exc}", None
     return {"obligation": po, "region": region_d, "i": cell.i, "j": cell.j, "gap_m": list(cell.gap_m),
             "rel_speed_mps": list(cell.rel_speed_mps), "status": status, "detail": detail,
             "trace": None if trace is None else json.loads(trace.to_json()), "seconds": round(time.perf_counter() - t0, 3)}
@@ -132,8 +132,11 @@ def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str 
         if po in obs:
             mine = [c for c in cells if c["obligation"] == po]
             counts = Counter(c["status"] for c in mine)
+            errors = [c for c in mine if c["status"] == "error"]
             report["results"][po] = {"cells": len(mine), "proven": counts.get("proven", 0), "falsified": counts.get("falsified", 0),
-                                     "open": counts.get("open", 0), "holds": counts.get("falsified", 0) == 0 and counts.get("open", 0) == 0,
+                                     "open": counts.get("open", 0), "error": len(errors),
+                                     "first_error": errors[0]["detail"] if errors else None,
+                                     "holds": counts.get("proven", 0) == len(mine),
                                      "per_region": {}}
             for reg in regs:
                 rc = Counter(c["status"] for c in mine if c["region"] == reg.to_dict())
@@ -166,8 +169,11 @@ def _write_md(out: Path, rep: dict[str, Any]) -> None:
         if po in res:
             r = res[po]
             lines.append(f"* **{po}**: {r['cells']} cells — {r['proven']} proven ({100 * r['proven'] / max(r['cells'], 1):.0f}%), "
-                         f"{r['falsified']} falsified, {r['open']} open; by region: "
+                         f"{r['falsified']} falsified, {r['open']} open, {r.get('error', 0)} errors; by region: "
                          + "; ".join(f"{k}: {dict(v)}" for k, v in r["per_region"].items()))
+            if r.get("error"):
+                lines.append(f"  * **ERROR**: the check raised in {r['error']} cells (the controller, not the obligation); "
+                             f"the first: {r['first_error']}")
     lines += ["", "Maps: " + ", ".join(f"`{p.name}`" for p in sorted(out.glob("map_*.png"))), ""]
     fals = [c for c in rep["cells"] if c["status"] == "falsified"]
     if fals:
@@ -186,7 +192,7 @@ def _maps(out: Path, rep: dict[str, Any], regs: list[Region]) -> None:
     import numpy as np
     from matplotlib.colors import ListedColormap
 
-    code = {"proven": 2, "open": 1, "falsified": 0}
+    code = {"proven": 2, "open": 1, "falsified": 0, "error": 1}
     for po in ("PO3", "PO4"):
         if po not in rep["results"]:
             continue

@@ -265,6 +265,10 @@ def _verify(args: argparse.Namespace) -> int:
         return 2
     print(Path(args.out, "report.md").read_text())
     res = rep["results"]
+    errors = [(po, r["first_error"]) for po, r in res.items() if r.get("error")]
+    if errors:  # a controller that raises or answers the wrong type: exit 3, distinct from "falsified" (1)
+        print(f"simplex-drive verify: ERROR in {errors[0][0]}: {errors[0][1]}", file=sys.stderr)
+        return 3
     failed = any(not r.get("holds", True) and (po in ("PO1", "PO2") or r.get("falsified", 0)) for po, r in res.items())
     return 1 if failed else 0
 

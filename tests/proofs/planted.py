@@ -12,3 +12,12 @@ class IntoLeader:
 
     def command_set(self, world_set):
         return Interval([5.0, 0.0], [5.0, 0.0])
+
+
+class Broken:
+    """A controller whose ``command`` returns a bare float (a user's bug)."""
+
+    name = "broken"
+
+    def command(self, world):
+        return 5.0

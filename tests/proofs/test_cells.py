@@ -98,3 +98,20 @@ def test_cell_world_set_is_centred_where_a_speed_bound_is_clipped() -> None:
     assert box.lower[3] == 0.0
     assert o.speed_mps == pytest.approx(float(box.center[3])) and o.x_m == pytest.approx(float(box.center[0]))
     assert ws.nominal.ego.speed_mps == pytest.approx(float(ws.ego_set.center[3]))
+
+
+def test_a_crashing_controller_is_an_error_not_open(tmp_path) -> None:
+    """A controller that answers the wrong type: every cell is an error (not open), the report
+    names the first message, and the command line exits 3 (distinct from falsified, 1)."""
+    region = Region(kind="leader", gap_m=(20.0, 40.0, 1), rel_speed_mps=(0.0, 5.0, 1))
+    rep = verify({"kind": "import", "path": "tests.proofs.planted:Broken"}, ("PO3",), [region], tmp_path,
+                 guarded=False, samples=1, progress=False)
+    r = rep["results"]["PO3"]
+    assert r["error"] == r["cells"] == 1 and r["open"] == 0 and not r["holds"]
+    assert "TypeError" in r["first_error"] and "ERROR" in (tmp_path / "report.md").read_text()
+    (tmp_path / "region.json").write_text(json.dumps([region.to_dict()]))
+    cli = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "verify", "--controller", "tests.proofs.planted:Broken",
+                          "--obligation", "PO3", "--guard", "none", "--samples", "1", "--region", str(tmp_path / "region.json"),
+                          "--out", str(tmp_path / "cli")], capture_output=True, text=True, timeout=600)
+    assert cli.returncode == 3, (cli.returncode, cli.stderr[-800:])
+    assert "ERROR" in cli.stderr
