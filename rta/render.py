@@ -49,8 +49,8 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
     if steps < 1:
         raise InvalidInputError(f"render: expected steps >= 1, got {steps}")
     if controller == "simplex":
-        if advanced not in ADVANCED:
-            raise InvalidInputError(f"render: expected --advanced one of {list(ADVANCED)}, got {advanced!r}")
+        if advanced not in ADVANCED and ":" not in str(advanced):
+            raise InvalidInputError(f"render: expected --advanced one of {list(ADVANCED)} or module:attr, got {advanced!r}")
         name = f"simplex/{advanced}"
     else:
         name = controller

@@ -204,11 +204,11 @@ def _table1(args: argparse.Namespace) -> int:
     rows = None
     if args.rows:
         names = [x.strip() for x in args.rows.split(",") if x.strip()]
-        bad = [n for n in names if n not in known]
+        bad = [n for n in names if n not in known and ":" not in n]  # module:attr: a user's controller as a row
         if bad:
             print(f"simplex-drive table1: unknown rows {bad}; expected some of {sorted(known)}", file=sys.stderr)
             return 2
-        rows = [(known[n], n) for n in names]
+        rows = [(known.get(n, n), n) for n in names]
     if args.intervention not in (None, "switch", "filter"):
         print(f"simplex-drive table1: expected --intervention switch or filter, got {args.intervention!r}", file=sys.stderr)
         return 2
