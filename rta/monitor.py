@@ -626,6 +626,8 @@ class RuntimeMonitor:
         source = next_source(Mode.AC if (ac_ok or filtered is not None) else Mode.BC, bc_ok,
                              ac_certified=ac_ok, filtered=filtered is not None)
         mode = Mode.AC if source in (Source.AC, Source.FILTERED) else Mode.BC
+        # filter mode does not consult next_mode: in_phi_rec records whether a recoverable
+        # command was found for this state (every source but the backup's)
         verdicts = Verdicts(ac_reach_safe=ac_ok, in_phi_rec=source is not Source.BACKUP, ac_fault=fault is not None)
         if source is Source.AC:
             assert cmd_ac is not None
