@@ -602,14 +602,22 @@ class RuntimeMonitor:
             return mode, next_source(mode, None), cmd_ac, reason_ac, verdicts
         bc_ok, bc_cmd, bc_fault = self._bc_command(p)
         source = next_source(mode, bc_ok)
+        cmd, reason = self._bc_outcome(p, source, bc_cmd, bc_fault, reason_ac, "ORCA-Drive's command not recoverable",
+                                       "in BC, s not in phi_rec")
+        return mode, source, cmd, reason, verdicts
+
+    def _bc_outcome(self, p: _Pass, source: Source, bc_cmd: tuple[float, float], bc_fault: str | None, reason_ac: str,
+                    backup_why: str, default: str) -> tuple[tuple[float, float], str]:
+        """The command and the reason when the BC drives (``source`` ORCA-Drive's, filtered or
+        not, or the backup's)."""
         if bc_fault is not None:
             reason_ac = bc_fault + "; " + reason_ac
         elif source is Source.BACKUP:
-            reason_ac = (reason_ac + "; " if reason_ac else "") + "ORCA-Drive's command not recoverable"
+            reason_ac = (reason_ac + "; " if reason_ac else "") + backup_why
         elif source is Source.ORCA_FILTERED:
             reason_ac = (reason_ac + "; " if reason_ac else "") + f"ORCA-Drive's acceleration lowered to {bc_cmd[0]:.2f} m/s²"
         cmd = bc_cmd if source in (Source.ORCA, Source.ORCA_FILTERED) else self.backup.command(p.world)
-        return mode, source, cmd, f"BC ({source.value}): " + (reason_ac or "in BC, s not in phi_rec"), verdicts
+        return cmd, f"BC ({source.value}): " + (reason_ac or default)
 
     def _decide_filter(self, p: _Pass, cmd_ac: tuple[float, float] | None, ac_ok: bool, reason_ac: str,
                        fault: str | None) -> tuple[Mode, Source, tuple[float, float], str, Verdicts]:
@@ -636,14 +644,9 @@ class RuntimeMonitor:
             assert cmd_ac is not None and filtered is not None
             return mode, source, filtered, (f"filtered: acceleration {cmd_ac[0]:.2f} -> {filtered[0]:.2f} m/s² "
                                             f"(steering kept); {reason_ac}"), verdicts
-        if bc_fault is not None:
-            reason_ac = bc_fault + "; " + reason_ac
-        elif source is Source.BACKUP:
-            reason_ac = (reason_ac + "; " if reason_ac else "") + "no filtered command and ORCA-Drive's command not recoverable"
-        elif source is Source.ORCA_FILTERED:
-            reason_ac = (reason_ac + "; " if reason_ac else "") + f"ORCA-Drive's acceleration lowered to {bc_cmd[0]:.2f} m/s²"
-        cmd = bc_cmd if source in (Source.ORCA, Source.ORCA_FILTERED) else self.backup.command(p.world)
-        return mode, source, cmd, f"BC ({source.value}): " + (reason_ac or "no recoverable AC command"), verdicts
+        cmd, reason = self._bc_outcome(p, source, bc_cmd, bc_fault, reason_ac,
+                                       "no filtered command and ORCA-Drive's command not recoverable", "no recoverable AC command")
+        return mode, source, cmd, reason, verdicts
 
     def _progress_rule(self, p: _Pass, mode: Mode, source: Source, cmd: tuple[float, float],
                        reason: str) -> tuple[Mode, Source, tuple[float, float], str, bool]:

@@ -87,7 +87,6 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
     (``cache``: the decision's prediction cache of :meth:`SafetySpec.check`, reused)."""
     A = assumptions
     world = world_set.nominal
-    ego = world.ego
     times = np.linspace(0.0, period_s, substeps + 1)
     full = spec.predict(world_set, A, times, frozenset(), np.ones(len(world.others), dtype=bool), cache)
     pred = dataclasses.replace(full, times_s=full.times_s[-1:], centre_lo=full.centre_lo[:, -1:],
