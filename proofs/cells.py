@@ -50,6 +50,12 @@ class Region:
     lane_width_m: float = 4.0
     length_m: float = 5.0
     width_m: float = 2.0
+    # the coordinates a cell does not grid, as ranges every cell's world set covers (a box
+    # over all of them; sampled at their ends and uniformly): the ego's heading and lateral
+    # offset from its lane centre, the other vehicle's lateral offset from its lane centre
+    ego_heading_rad: tuple[float, float] = (0.0, 0.0)
+    ego_offset_m: tuple[float, float] = (0.0, 0.0)
+    other_offset_m: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         if self.kind not in ("leader", "follower"):
@@ -60,6 +66,10 @@ class Region:
                 raise InvalidInputError(f"Region: expected {name} (lo < hi, n >= 1), got {getattr(self, name)!r}")
         if self.gap_m[0] < 0 or self.ego_speed_mps < 0 or self.ego_speed_width_mps < 0:
             raise InvalidInputError("Region: expected gaps >= 0 and an ego speed >= 0")
+        for name in ("ego_heading_rad", "ego_offset_m", "other_offset_m"):
+            r = getattr(self, name)
+            if len(r) != 2 or not all(math.isfinite(x) for x in r) or r[0] > r[1]:
+                raise InvalidInputError(f"Region: expected {name} a range (lo <= hi), got {r!r}")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Region:
@@ -70,8 +80,18 @@ class Region:
         kw = dict(d)
         for name in ("gap_m", "rel_speed_mps"):
             if name in kw:
-                lo, hi, n = kw[name]
-                kw[name] = (float(lo), float(hi), int(n))
+                try:
+                    lo, hi, n = kw[name]
+                    kw[name] = (float(lo), float(hi), int(n))
+                except (TypeError, ValueError):
+                    raise InvalidInputError(f"Region: expected {name} as [lo, hi, number of cells], got {kw[name]!r}") from None
+        for name in ("ego_heading_rad", "ego_offset_m", "other_offset_m"):
+            if name in kw:
+                try:
+                    lo, hi = kw[name]
+                    kw[name] = (float(lo), float(hi))
+                except (TypeError, ValueError):
+                    raise InvalidInputError(f"Region: expected {name} as [lo, hi], got {kw[name]!r}") from None
         return cls(**kw)
 
     @classmethod
@@ -111,12 +131,14 @@ class Cell:
         L = region.length_m
         return EGO_X_M + L + gap if region.kind == "leader" else EGO_X_M - L - gap
 
-    def world(self, region: Region, gap: float, rel: float, ego_speed: float | None = None) -> WorldState:
-        """The concrete world of this cell at (gap, relative speed)."""
+    def world(self, region: Region, gap: float, rel: float, ego_speed: float | None = None,
+              fixed: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> WorldState:
+        """The concrete world of this cell at (gap, relative speed) and ``fixed`` = (ego
+        heading, ego offset, other offset)."""
         ve = region.ego_speed_mps if ego_speed is None else ego_speed
-        ye = region.lane * region.lane_width_m
-        yo = region.other_lane_index * region.lane_width_m
-        ego = VehicleState(EGO_X_M, ye, 0.0, ve, region.length_m, region.width_m, region.lane)
+        ye = region.lane * region.lane_width_m + fixed[1]
+        yo = region.other_lane_index * region.lane_width_m + fixed[2]
+        ego = VehicleState(EGO_X_M, ye, fixed[0], ve, region.length_m, region.width_m, region.lane)
         other = VehicleState(self._other_x(region, gap), yo, 0.0, max(ve - rel, 0.0), region.length_m, region.width_m,
                              region.other_lane_index)
         return WorldState(ego, (other,))
@@ -124,13 +146,17 @@ class Cell:
     def world_set(self, region: Region) -> WorldSet:
         """A box world set containing every world state of the cell."""
         ve, w = region.ego_speed_mps, region.ego_speed_width_mps
-        nominal = self.world(region, 0.5 * sum(self.gap_m), 0.5 * sum(self.rel_speed_mps))
+        mid = tuple(0.5 * sum(getattr(region, n)) for n in ("ego_heading_rad", "ego_offset_m", "other_offset_m"))
+        nominal = self.world(region, 0.5 * sum(self.gap_m), 0.5 * sum(self.rel_speed_mps), fixed=mid)  # type: ignore[arg-type]
         e, o = nominal.ego, nominal.others[0]
-        ego_box = Interval([e.x_m, e.y_m, 0.0, max(ve - w, 0.0)], [e.x_m, e.y_m, 0.0, ve + w])
+        ye = region.lane * region.lane_width_m
+        yo = region.other_lane_index * region.lane_width_m
+        (h0, h1), (eo0, eo1), (oo0, oo1) = region.ego_heading_rad, region.ego_offset_m, region.other_offset_m
+        ego_box = Interval([e.x_m, ye + eo0, h0, max(ve - w, 0.0)], [e.x_m, ye + eo1, h1, ve + w])
         xs = sorted(self._other_x(region, g) for g in self.gap_m)
         v_lo = max(ve - w - self.rel_speed_mps[1], 0.0)
         v_hi = max(ve + w - self.rel_speed_mps[0], 0.0)
-        other_box = Interval([xs[0], o.y_m, 0.0, v_lo], [xs[1], o.y_m, 0.0, max(v_hi, v_lo)])
+        other_box = Interval([xs[0], yo + oo0, 0.0, v_lo], [xs[1], yo + oo1, 0.0, max(v_hi, v_lo)])
         # the nominal world is the boxes' centres: the spec and the monitor read a world set as
         # nominal +- its largest half-widths, which then covers each box even where a speed
         # bound was clipped at 0
@@ -143,13 +169,19 @@ class Cell:
     def samples(self, region: Region, n_random: int, rng: np.random.Generator) -> list[WorldState]:
         """Corners, centre and ``n_random`` uniform points of the cell (ego speed nominal at the
         corners and centre, uniform in its band at the random points)."""
-        pts: list[tuple[float, float, float | None]] = [(g, r, None) for g in self.gap_m for r in self.rel_speed_mps]
-        pts.append((0.5 * sum(self.gap_m), 0.5 * sum(self.rel_speed_mps), None))
+        ranges = (region.ego_heading_rad, region.ego_offset_m, region.other_offset_m)
+        lo = tuple(r[0] for r in ranges)
+        hi = tuple(r[1] for r in ranges)
+        mid = tuple(0.5 * (r[0] + r[1]) for r in ranges)
+        pts: list[tuple[float, float, float | None, tuple[float, ...]]] = [
+            (g, r, None, f) for g in self.gap_m for r in self.rel_speed_mps for f in ({lo, hi} if lo != hi else {mid})]
+        pts.append((0.5 * sum(self.gap_m), 0.5 * sum(self.rel_speed_mps), None, mid))
         w = region.ego_speed_width_mps
         for _ in range(n_random):
             pts.append((float(rng.uniform(*self.gap_m)), float(rng.uniform(*self.rel_speed_mps)),
-                        float(rng.uniform(region.ego_speed_mps - w, region.ego_speed_mps + w))))
-        return [self.world(region, g, r, None if v is None else max(v, 0.0)) for g, r, v in pts]
+                        float(rng.uniform(region.ego_speed_mps - w, region.ego_speed_mps + w)),
+                        tuple(float(rng.uniform(*r)) if r[0] < r[1] else r[0] for r in ranges)))
+        return [self.world(region, g, r, None if v is None else max(v, 0.0), fixed=f) for g, r, v, f in pts]  # type: ignore[arg-type]
 
 
 class NeverAC:
@@ -177,18 +209,26 @@ class ControllerTrace:
     steps: int = 20
     obligation: str = ""
     first_command: tuple[float, float] | None = None  # applied in the first period instead (an AC's proposal)
+    violation: str = ""  # what the run that found it saw (informative; a replay recomputes it)
 
     def to_json(self) -> str:
         return json.dumps({"kind": "controller-trace", **asdict(self)}, separators=(",", ":"))
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ControllerTrace:
-        if d.get("kind") != "controller-trace":
-            raise InvalidInputError(f"ControllerTrace: expected kind 'controller-trace', got {d.get('kind')!r}")
+        if not isinstance(d, dict) or d.get("kind") != "controller-trace":
+            got = d.get("kind") if isinstance(d, dict) else type(d).__name__
+            raise InvalidInputError(f"ControllerTrace: expected kind 'controller-trace', got {got!r}")
+        missing = [k for k in ("world", "controller") if not isinstance(d.get(k), dict)]
+        if missing:
+            raise InvalidInputError(f"ControllerTrace: expected the keys {missing} (objects), got keys {sorted(d)}")
         first = d.get("first_command")
-        return cls(dict(d["world"]), dict(d["controller"]), bool(d.get("guarded", True)), dict(d.get("disturbance", {})),
-                   int(d.get("steps", 20)), str(d.get("obligation", "")),
-                   None if first is None else (float(first[0]), float(first[1])))
+        try:
+            return cls(dict(d["world"]), dict(d["controller"]), bool(d.get("guarded", True)), dict(d.get("disturbance", {})),
+                       int(d.get("steps", 20)), str(d.get("obligation", "")),
+                       None if first is None else (float(first[0]), float(first[1])), str(d.get("violation", "")))
+        except (TypeError, ValueError, IndexError) as exc:
+            raise InvalidInputError(f"ControllerTrace: a field has the wrong type: {exc}") from None
 
 
 @dataclass

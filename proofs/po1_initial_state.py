@@ -14,7 +14,7 @@ from typing import Any
 
 from rta.highway.adapter import world_from_env
 
-__all__ = ["PO1Result", "check_po1"]
+__all__ = ["PO1Result", "check_po1", "check_po1_cells"]
 
 
 @dataclass
@@ -51,3 +51,40 @@ def check_po1(densities: tuple[float, ...] = (1.0, 1.5, 2.0), seeds: range = ran
                                             "replay": f"rta.make_env({d}, seed={s})", "world": w.to_dict()})
             env.close()
     return res
+
+
+def check_po1_cells(regions: list[Any] | None = None, *, samples: int = 2, seed: int = 0) -> list[dict[str, Any]]:
+    """PO1 over cells of starts (sets, like PO3's): a cell is *proven* when every start in it
+    satisfies the base case of Theorem 1 as the monitor runs — ``s0 ∈ phi_safe`` and
+    ``R(s0, BK, ∞) ⊆ phi_safe`` over the cell's whole world set (one reachable-set check);
+    *falsified* when a sampled start of the cell fails ``SafetySpec.initial_state_ok`` or the
+    backup's check at its own point (such starts are outside the theorem: the scenario's
+    ``safe_initial_state`` rejects them); *open* otherwise. One dict per cell."""
+    import numpy as np
+
+    from proofs.cells import Region
+    from rta.controllers import DUMMY_SLOW, OrcaDrive
+    from rta.monitor import RuntimeMonitor
+
+    regs = list(regions) if regions is not None else [Region(kind="leader"), Region(kind="follower")]
+    mon = RuntimeMonitor(DUMMY_SLOW, OrcaDrive())
+    out = []
+    for reg in regs:
+        for cell in reg.cells():
+            ok, v, _ = mon.recoverable(cell.world_set(reg), None)
+            status, detail = ("proven", "s0 in phi_safe and R(s0, BK, inf) in phi_safe over the cell") if ok else ("open", "")
+            if not ok:
+                detail = f"not shown over the cell: {v.describe() if v.violation else 'the backup did not stop'}"
+                rng = np.random.default_rng([seed, 1, cell.i, cell.j])
+                for w in cell.samples(reg, samples, rng):
+                    vi = mon.spec.initial_state_ok(w)
+                    okb, vb, _ = mon.recoverable(mon.world_set(w), None)
+                    if not (vi.ok and okb):
+                        status = "falsified"
+                        detail = (f"a start outside the base case: gap {w.others[0].x_m - w.ego.x_m - w.ego.length_m:.2f} m, "
+                                  f"v_ego {w.ego.speed_mps:.2f}, v_other {w.others[0].speed_mps:.2f} m/s: "
+                                  + (vi.describe() if not vi.ok else vb.describe()))
+                        break
+            out.append({"obligation": "PO1", "region": reg.to_dict(), "i": cell.i, "j": cell.j, "gap_m": list(cell.gap_m),
+                        "rel_speed_mps": list(cell.rel_speed_mps), "status": status, "detail": detail})
+    return out

@@ -63,7 +63,8 @@ def check_po2(advanced: Any = None, episodes: int = 2, steps: int = 40, density:
                 break
     def stats(x: list[float]) -> dict[str, float]:
         a = 1e3 * np.array(x)
-        return {"max": float(a.max()), "p99": float(np.percentile(a, 99)), "median": float(np.median(a))}
+        return {"max": float(a.max()), "p99": float(np.percentile(a, 99)), "p90": float(np.percentile(a, 90)),
+                "median": float(np.median(a)), "n": int(a.size)}
     measured = {"advanced": stats(t_ac), "baseline": stats(t_bc), "monitor_decision": stats(t_mon)}
     holds = all(m["max"] < 1e3 * period_s for m in measured.values())
     return PO2Result(holds, period_s, measured, f"{platform.machine()} {platform.processor() or ''}".strip())

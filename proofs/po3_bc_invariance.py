@@ -7,8 +7,10 @@ For each cell of a :class:`~proofs.cells.Region`:
   ``R(cell, BK, ∞) ⊆ phi_safe`` holds by reachable sets over the cell's whole world set
   (``RuntimeMonitor.recoverable``): by the stopped-invariance lemma of docs/monitor.md the
   guarded BC then keeps every state of the cell in phi_safe for ever, under the assumptions.
-  An unguarded BC (a user's controller on its own) is a black box: its cells can be falsified
-  or left open, not proven;
+  The controller is read as well: when its ``command_set`` over the cell is recoverable the
+  cell's certificate *rests on the controller*, otherwise *on the backup* (the report says
+  which, per cell). An unguarded BC (a user's controller on its own) is a black box: its cells
+  can be falsified or left open, not proven;
 * **falsified** when a sampled state of the cell that satisfies the premise leaves phi_safe,
   or collides and is responsible, in highway-env under the BC with the other vehicle braking
   as hard as the assumptions allow (or cruising) — a :class:`~proofs.cells.ControllerTrace`;
@@ -26,6 +28,7 @@ a state the monitor would trust and the BC loses.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -44,16 +47,49 @@ BEHAVIOURS: tuple[dict[str, Any], ...] = (
 
 
 def prove_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], guarded: bool) -> tuple[bool, str]:
+    """Proven for the guarded BC when ``R(cell, BK, ∞) ⊆ phi_safe`` (the guard's fallback).
+    The controller is read too: its ``command_set`` over the cell, then BK, is checked the same
+    way — when that holds the certificate *rests on the controller* (the guard never overrides
+    it in the cell), otherwise *on the backup* (the guard overrides it where its command is not
+    recoverable). The detail starts with which one, and says why the controller's part failed."""
     if not guarded:
-        return False, "unguarded BC: a black box (no reachable-set proof)"
+        return False, "unguarded BC: a black box (invariance under it alone for ever has no reachable-set proof)"
     from rta.controllers import DUMMY_SLOW, OrcaDrive
     from rta.monitor import RuntimeMonitor
+    from rta.registry import controller_from_spec
 
     mon = RuntimeMonitor(DUMMY_SLOW, OrcaDrive())  # only its backup and reach machinery are used
-    ok, v, fp = mon.recoverable(cell.world_set(region), None)
-    if ok:
-        return True, f"R(cell, BK, inf) in phi_safe ({len(fp.step_sets)} sub-steps, stopped)"
-    return False, v.describe() if v.violation else "backup set did not stop within its horizon"
+    ws = cell.world_set(region)
+    ok, v, fp = mon.recoverable(ws, None)
+    if not ok:
+        return False, v.describe() if v.violation else "backup set did not stop within its horizon"
+    backup = f"R(cell, BK, inf) in phi_safe ({len(fp.step_sets)} sub-steps, stopped)"
+    own = _controller_part(mon, ws, controller_from_spec(controller_spec))
+    if own is None:
+        return True, f"rests on the controller: its command set over the cell, then BK, stays in phi_safe; {backup}"
+    return True, f"rests on the backup: {backup}; the controller alone not shown ({own})"
+
+
+def _controller_part(mon: Any, ws: Any, bc: Any) -> str | None:
+    """``None`` when ``R(R(cell, BC's command_set, Δt), BK, ∞) ⊆ phi_safe``; else why not."""
+    from reach import Interval, reach_bicycle
+
+    if not hasattr(bc, "command_set"):
+        return "no command_set: a black box"
+    try:
+        U = bc.command_set(ws)
+        U = Interval(np.asarray(U.lower, dtype=float), np.asarray(U.upper, dtype=float))
+    except Exception as exc:
+        return f"command_set raised {type(exc).__name__}: {exc}"
+    S0 = ws.ego_set
+    n = mon._stop_periods(float(S0.upper[3]) + max(float(U.upper[0]), 0.0) * mon.backup.period_s) + 1
+    fp = reach_bicycle(S0, lambda period, S: U if period == 0 else mon.backup.input_set(S), n, params=mon.params, order=6.0)
+    stopped = mon._stopped(fp)
+    v = mon.spec.check(fp, ws, mon.assumptions, standing_tail=stopped)
+    if v.ok and stopped:
+        return None
+    box = f"command set a [{U.lower[0]:.2f}, {U.upper[0]:.2f}] m/s², steering [{U.lower[1]:.3f}, {U.upper[1]:.3f}] rad"
+    return f"{box}: " + (v.describe() if v.violation else "the backup did not stop within its horizon")
 
 
 def in_premise(w: Any, premise: str) -> bool:
@@ -79,6 +115,7 @@ def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], gu
             continue  # outside PO3's premise
         for beh in BEHAVIOURS:
             tr = ControllerTrace(w.to_dict(), controller_spec, guarded, dict(beh), steps, "PO3")
-            if not run_controller_trace(tr).safe:
-                return tr
+            out = run_controller_trace(tr)
+            if not out.safe:
+                return dataclasses.replace(tr, violation=out.why)
     return None

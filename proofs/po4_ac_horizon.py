@@ -5,7 +5,8 @@ For each cell of a :class:`~proofs.cells.Region` and an AC with a sound ``comman
 * **proven** when ``R(cell, AC, kΔt) ⊆ phi_safe`` by reachable sets over the cell's whole
   world set — every period's inputs are the AC's ``command_set`` over the world set predicted
   for that period (the ego's reachable box, the other vehicle's box under the assumptions) —
-  which covers ``cell ∩ phi_rec`` a fortiori;
+  and the set it lands in is certified (``R(R(cell, AC, kΔt), BK, ∞) ⊆ phi_safe``, the
+  ``Cert`` of Theorem 1 as the monitor runs), which covers ``cell ∩ phi_rec`` a fortiori;
 * **falsified** when a sampled state of the cell that the monitor puts in phi_rec (Definition 1,
   computed with the monitor's own reachable sets) leaves phi_safe, or collides and is
   responsible, within ``k`` periods of the AC alone in highway-env (the other vehicle braking
@@ -15,6 +16,7 @@ For each cell of a :class:`~proofs.cells.Region` and an AC with a sound ``comman
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -26,6 +28,10 @@ __all__ = ["prove_cell", "falsify_cell"]
 
 
 def prove_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], horizon_periods: int) -> tuple[bool, str]:
+    """Proven when ``R(cell, AC, kΔt) ⊆ phi_safe`` and the set it lands in is certified,
+    ``R(R(cell, AC, kΔt), BK, ∞) ⊆ phi_safe`` (the set Theorem 1's invariant needs as the
+    monitor runs: ``Cert``): one flowpipe, the AC's ``command_set`` for ``k`` periods, then the
+    backup until it stands, checked with its standing tail."""
     from reach import Interval, Zonotope, reach_bicycle
     from rta.controllers import OrcaDrive
     from rta.monitor import RuntimeMonitor
@@ -35,22 +41,31 @@ def prove_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], hori
     ac = controller_from_spec(controller_spec)
     mon = RuntimeMonitor(ac, OrcaDrive(), horizon_periods=horizon_periods)
     ws = cell.world_set(region)
-    counter = {"k": 0}
+    k = horizon_periods
+    dt = mon.backup.period_s
 
-    def inputs(S: Zonotope) -> Any:
-        k = counter["k"]
-        counter["k"] += 1
+    def inputs(period: int, S: Zonotope) -> Any:
+        if period >= k:
+            return mon.backup.input_set(S)
         h = S.interval_hull()
-        others = ws.other_sets if getattr(ac, "command_set_ignores_world", False) or k == 0 \
-            else mon.predicted_other_sets(ws, k * mon.backup.period_s)
+        others = ws.other_sets if getattr(ac, "command_set_ignores_world", False) or period == 0 \
+            else mon.predicted_other_sets(ws, period * dt)
         return ac.command_set(WorldSet(ws.nominal, Interval(h.lower, h.upper), others))
 
+    v_max = float(ws.ego_set.upper[3]) + max(mon.limits.accel_max_mps2, 0.0) * k * dt
     try:
-        fp = reach_bicycle(ws.ego_set, inputs, horizon_periods, params=mon.params)
+        fp = reach_bicycle(ws.ego_set, inputs, k + mon._stop_periods(v_max), params=mon.params, order=6.0)
     except Exception as exc:  # the AC's bound failed: not provable
         return False, f"command_set failed: {type(exc).__name__}: {exc}"
-    v = mon.spec.check(fp, ws, mon.assumptions)
-    return (True, f"R(cell, AC, {horizon_periods}dt) in phi_safe") if v.ok else (False, v.describe())
+    stopped = mon._stopped(fp)
+    v = mon.spec.check(fp, ws, mon.assumptions, standing_tail=stopped)
+    m = fp.substeps * k  # the sub-step that ends the AC's k periods
+    if v.ok and stopped:
+        return True, f"R(cell, AC, {k}dt) in phi_safe and lands in the certified set (R(., BK, inf) in phi_safe)"
+    if v.violation is not None and v.violation.step <= m:
+        return False, f"R(cell, AC, {k}dt) leaves phi_safe: {v.describe()}"
+    why = v.describe() if v.violation is not None else "the backup did not stop within its horizon"
+    return False, f"R(cell, AC, {k}dt) in phi_safe but not certified: R(., BK, inf) leaves phi_safe: {why}"
 
 
 def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], horizon_periods: int, *,
@@ -70,6 +85,7 @@ def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], ho
             continue  # not in phi_rec: outside PO4's premise
         for beh in BEHAVIOURS:
             tr = ControllerTrace(w.to_dict(), controller_spec, False, dict(beh), horizon_periods, "PO4")
-            if not run_controller_trace(tr).safe:
-                return tr
+            out = run_controller_trace(tr)
+            if not out.safe:
+                return dataclasses.replace(tr, violation=out.why)
     return None

@@ -28,7 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["check_theorem1", "Result", "CONDITIONS"]
+__all__ = ["check_theorem1", "Result", "CONDITIONS", "PREMISES"]
 
 CONDITIONS = ("1", "2", "3", "4")
 
@@ -171,6 +171,150 @@ def _model_filter(check_filtered: bool = True, backup_closed: bool = True) -> tu
     return z3, goal
 
 
+def _model_monitor(intervention: str = "switch", *, base_cert: bool = True, check_orca: bool = True,
+                   backup_closed: bool = True) -> tuple[Any, Any, Any]:
+    """Theorem 1 instantiated for the monitor as it runs (``rta.RuntimeMonitor``, k = 1):
+    ``(z3, induction, base)``.
+
+    The state of the closed loop is ``(mode, certified flag, s)``. ``rec(u, s)``: every state
+    reachable within one period under ``u`` is in phi_safe with ``Cert`` (``R(s, BK, ∞) ⊆
+    phi_safe``) — what ``RuntimeMonitor.recoverable`` computes. The AC check ``ac_ok`` is
+    ``rec(ac, s)`` (for k = 1 it contains ``R(s, AC, Δt) ⊆ phi_safe``). Switching: Eq. (1)
+    with ``s ∈ phi_rec`` read as ``ac_ok`` and (in BC) the certified flag or ``Cert(s)``
+    (``_decide_switch``); in the decided BC mode the source table (ORCA-Drive's command if
+    recoverable, else its filtered command if recoverable, else the backup). Filter mode: the
+    AC's proposal, the filtered one, ORCA-Drive's, the backup (``_decide_filter``). The
+    progress rule may replace an AC command by ORCA-Drive's when that is recoverable (a free
+    Boolean: the rule's trigger plays no part in safety).
+
+    Invariant: ``Safe(s) ∧ Cert(s)`` and, at the decided mode, ``mode = BC ∨ R(s, AC, Δt) ⊆
+    phi_safe``. Base case: PO1's two checks at ``s0`` (``base_cert=False`` keeps only the
+    paper's ``s0 ∈ phi_safe``). ``check_orca=False`` applies ORCA-Drive's command unchecked;
+    ``backup_closed=False`` drops the backup's closure (the stopped-vehicle lemma's
+    consequence)."""
+    import z3
+
+    State = z3.DeclareSort("State")
+    Cmd = z3.DeclareSort("Cmd")
+    Mode = z3.Datatype("Mode")
+    Mode.declare("AC")
+    Mode.declare("BC")
+    Mode = Mode.create()
+    Safe = z3.Function("Safe", State, z3.BoolSort())
+    Cert = z3.Function("Cert", State, z3.BoolSort())
+    Step = z3.Function("Step", Cmd, State, State, z3.BoolSort())
+    ac, filt, orca, orca_filt, bk = z3.Consts("ac filtered orca orca_filtered backup", Cmd)
+    a, b = z3.Consts("a b", State)
+
+    def rec(u: Any, s: Any) -> Any:
+        x = z3.FreshConst(State, "x")
+        return z3.ForAll([x], z3.Implies(Step(u, s, x), z3.And(Safe(x), Cert(x))))
+
+    def reach_safe(u: Any, s: Any) -> Any:  # R(s, u, Δt) ⊆ phi_safe
+        x = z3.FreshConst(State, "x")
+        return z3.ForAll([x], z3.Implies(Step(u, s, x), Safe(x)))
+
+    axioms = [z3.ForAll([a], z3.Implies(Cert(a), Safe(a)))]  # the flowpipe starts at s
+    if backup_closed:
+        axioms.append(z3.ForAll([a, b], z3.Implies(z3.And(Cert(a), Step(bk, a, b)), Cert(b))))
+
+    def decide(m: Any, c: Any, s: Any, progress: Any) -> tuple[Any, Any, Any]:
+        """(decided mode, applied command, the certified flag after the decision)."""
+        ac_ok = rec(ac, s)
+        orca_ok = rec(orca, s) if check_orca else z3.BoolVal(True)
+        bc_cmd = z3.If(orca_ok, orca, z3.If(rec(orca_filt, s), orca_filt, bk))
+        if intervention == "switch":
+            in_rec = z3.And(ac_ok, z3.Or(m == Mode.AC, c, Cert(s)))
+            m2 = z3.If(in_rec, Mode.AC, Mode.BC)
+            cmd = z3.If(m2 == Mode.AC, ac, bc_cmd)
+        else:
+            m2 = z3.If(z3.Or(ac_ok, rec(filt, s)), Mode.AC, Mode.BC)
+            cmd = z3.If(ac_ok, ac, z3.If(rec(filt, s), filt, bc_cmd))
+        swap = z3.And(progress, m2 == Mode.AC, orca_ok)  # the progress rule
+        m2, cmd = z3.If(swap, Mode.BC, m2), z3.If(swap, orca, cmd)
+        c2 = z3.Or(cmd != bk, c, Cert(s))
+        return m2, cmd, c2
+
+    def inv(s: Any) -> Any:
+        return z3.And(Safe(s), Cert(s))
+
+    m = z3.Const("m", Mode)
+    c, progress, progress2 = z3.Bools("c progress progress2")
+    s, s2 = z3.Consts("s s2", State)
+    m2, cmd, c2 = decide(m, c, s, progress)
+    m3, cmd3, _ = decide(m2, c2, s2, progress2)
+    # the decided mode's reading: AC decided at s only with the applied AC command's (the
+    # proposal's, or in filter mode the filtered one's) R(s, u, Δt) ⊆ phi_safe checked at s
+    induction = z3.Implies(z3.And(*axioms, inv(s), Step(cmd, s, s2)),
+                           z3.And(z3.Or(m2 == Mode.BC, reach_safe(cmd, s)), inv(s2),
+                                  z3.Or(m3 == Mode.BC, reach_safe(cmd3, s2))))
+    s0 = z3.Const("s0", State)
+    base_premise = z3.And(Safe(s0), Cert(s0)) if base_cert else Safe(s0)
+    m0, cmd0, _ = decide(Mode.BC, z3.BoolVal(False), s0, progress)
+    base = z3.Implies(z3.And(*axioms, base_premise), z3.And(inv(s0), z3.Or(m0 == Mode.BC, reach_safe(cmd0, s0))))
+    return z3, induction, base
+
+
+def _lemma_stopped(lower_bound: bool = True, bands_fixed: bool = True) -> tuple[Any, Any]:
+    """The stopped-invariance lemma (docs/monitor.md) over the reals: an ego standing still
+    (its footprint a fixed box ``[ex0, ex1] × [ey0, ey1]``) and another vehicle ahead or beside
+    it (R2 applies) whose predicted occupancy at time ``t`` is ``[xlo(t), ∞) × [ylo(t), yhi(t)]``.
+    Premises, as ``proofs.po_stopped`` checks them on the prediction: from the stop ``ts`` on,
+    ``xlo(t) >= m`` where ``m`` is the lower of its values at ``ts`` and ``ts + T``
+    (``SafetySpec.STANDING_TAIL_S``), and the lateral range stays in ``[b0, b1]``, the hull of
+    the ranges at those two times. If the box clearance (the larger of the x and y gaps: the
+    separating axes of two boxes) against ``[m, ∞) × [b0, b1]`` is at least ``clr`` — the
+    standing-tail check of ``SafetySpec.check`` — then it is at least ``clr`` at every
+    ``t >= ts``. ``lower_bound=False`` or ``bands_fixed=False`` drop a premise."""
+    import z3
+
+    R = z3.RealSort()
+    xlo, ylo, yhi = (z3.Function(n, R, R) for n in ("xlo", "ylo", "yhi"))
+    ex0, ex1, ey0, ey1, b0, b1, m, clr, ts, t, t1 = z3.Reals("ex0 ex1 ey0 ey1 b0 b1 m clr ts t t1")
+
+    def gap(x0: Any, y0: Any, y1: Any) -> Any:
+        gx = x0 - ex1
+        gy = z3.If(y0 - ey1 > ey0 - y1, y0 - ey1, ey0 - y1)
+        return z3.If(gx > gy, gx, gy)
+
+    prem = [ex0 < ex1, ey0 < ey1, b0 <= b1, clr >= 0, ts >= 0]
+    if lower_bound:
+        prem.append(z3.ForAll([t1], z3.Implies(t1 >= ts, xlo(t1) >= m)))
+    if bands_fixed:
+        prem.append(z3.ForAll([t1], z3.Implies(t1 >= ts, z3.And(b0 <= ylo(t1), yhi(t1) <= b1))))
+    goal = z3.Implies(z3.And(*prem, gap(m, b0, b1) >= clr, t >= ts), gap(xlo(t), ylo(t), yhi(t)) >= clr)
+    return z3, goal
+
+
+#: Each premise of the instantiated theorem (:func:`_model_monitor`) and what discharges it:
+#: (premise, the function or test, the kind of evidence).
+PREMISES: tuple[tuple[str, str, str], ...] = (
+    ("base case: s0 ∈ phi_safe and R(s0, BK, ∞) ⊆ phi_safe (condition (1) strengthened)",
+     "proofs.po1_initial_state.check_po1 (each start's measured-state box) and check_po1_cells (cells of starts)",
+     "set-based proof (reachable sets)"),
+    ("rec(u, s): every state of R(R(s, u, Δt), BK, ∞) in phi_safe",
+     "rta.RuntimeMonitor.recoverable at every decision (reach.reach_bicycle + rta.SafetySpec.check)",
+     "set-based proof at run time, sound if reach is (tests/reach: containment of ODE solves and highway-env "
+     "trajectories, sampled) and the assumptions hold"),
+    ("the assumptions about other vehicles (rta.Assumptions)",
+     "tests/rta/test_conformance.py (highway-env's vehicles in adversarial situations); rta.spec.premises at run time",
+     "measurement (conformance), monitored at run time"),
+    ("Cert(s) ⇒ s ∈ phi_safe", "rta.SafetySpec.check checks sub-step 0 (the state set itself)", "by construction (unit test)"),
+    ("backup closure: Cert(s) and a BK step give Cert(s')",
+     "BK is a time-invariant state feedback (R(s', BK, ∞) ⊆ R(s, BK, ∞)); the stopped-invariance lemma makes ∞ "
+     "finite: _lemma_stopped (z3) and proofs.po_stopped.check_stopped (its premises on the prediction, cells)",
+     "z3 proof + set-based check on a time grid"),
+    ("condition (2): Δt > T_AC, T_BC", "proofs.po2_latency.check_po2; the monitor treats a late AC answer as a fault",
+     "measurement (decision-time distribution), enforced at run time for the AC"),
+    ("condition (3) for the composite BC (ORCA-Drive guarded by BK)",
+     "at run time by rec(orca, s) / the backup; offline over regions by proofs.po3_bc_invariance (PO3)",
+     "set-based proof per cell, or sampled falsification"),
+    ("condition (4): R(phi_rec, AC, kΔt) ⊆ phi_safe, landing in Cert",
+     "at run time by rec(ac, s); offline over regions by proofs.po4_ac_horizon (PO4)",
+     "set-based proof per cell, or sampled falsification"),
+)
+
+
 def _prove(z3: Any, goal: Any, name: str, timeout_ms: int = 20_000) -> Result:
     solver = z3.Solver()
     solver.set("timeout", timeout_ms)
@@ -225,6 +369,29 @@ def check_theorem1(timeout_ms: int = 20_000) -> list[Result]:
     r = _prove(z3, goal, "filter mode without the backup's closure keeps the invariant", timeout_ms)
     out.append(_necessary(r, "filter mode: the backup's closure (BK from a certified state stays certified) is necessary",
                           "filter mode: the backup's closure is NOT necessary in this model"))
+    for iv in ("switch", "filter"):
+        z3, induction, base = _model_monitor(iv)
+        out.append(_prove(z3, induction, f"monitor as it runs ({iv}, k = 1): Safe(s) ∧ Cert(s) is inductive and AC is "
+                                         "decided only with the applied R(s, u, Δt) ⊆ phi_safe", timeout_ms))
+        out.append(_prove(z3, base, f"monitor as it runs ({iv}): base case from PO1's checks at s0", timeout_ms))
+    z3, _, base = _model_monitor("switch", base_cert=False)
+    r = _prove(z3, base, "monitor: base case from s0 ∈ phi_safe alone", timeout_ms)
+    out.append(_necessary(r, "monitor: the base case needs R(s0, BK, ∞) ⊆ phi_safe (PO1's second check), not s0 ∈ "
+                             "phi_safe alone", "monitor: s0 ∈ phi_safe alone is enough"))
+    for kw, what in (({"check_orca": False}, "ORCA-Drive's recoverability check"),
+                     ({"backup_closed": False}, "the backup's closure (the stopped-invariance lemma)")):
+        z3, induction, _ = _model_monitor("switch", **kw)
+        r = _prove(z3, induction, f"monitor without {what} keeps the invariant", timeout_ms)
+        out.append(_necessary(r, f"monitor: {what} is necessary", f"monitor: {what} is NOT necessary in this model"))
+    z3, goal = _lemma_stopped()
+    out.append(_prove(z3, goal, "stopped-invariance lemma: a standing ego clear of every later occupancy at its stop stays clear",
+                      timeout_ms))
+    for kw, what in (({"lower_bound": False}, "the lower x bound after the stop"),
+                     ({"bands_fixed": False}, "the lane band")):
+        z3, goal = _lemma_stopped(**kw)
+        r = _prove(z3, goal, f"the lemma without {what}", timeout_ms)
+        out.append(_necessary(r, f"stopped-invariance lemma: {what} is necessary",
+                              f"stopped-invariance lemma: {what} is NOT necessary"))
     z3, induction, _ = _model(set(CONDITIONS), literal_invariant=True)
     r = _prove(z3, induction, "the paper's literal invariant is inductive", timeout_ms)
     out.append(_necessary(r, "the paper's literal invariant is not inductive (strengthening needed)",

@@ -22,11 +22,25 @@ from reach.errors import InvalidInputError
 
 __all__ = ["verify", "controller_spec_from_name", "DEFAULT_REGIONS", "OBLIGATIONS"]
 
-OBLIGATIONS = ("PO1", "PO2", "PO3", "PO4")
+OBLIGATIONS = ("PO1", "PO2", "PO3", "PO4", "LEMMA")
+
+#: what kind of evidence each obligation's "holds" / "proven" is
+EVIDENCE = {
+    "PO1": "set-based proof (reachable sets): each start's measured-state box, and cells of starts",
+    "PO2": "measurement on this machine (decision-time distribution), not a bound",
+    "PO3": "set-based proof per proven cell (reachable sets); sampled falsification (highway-env) per falsified cell",
+    "PO4": "set-based proof per proven cell (reachable sets); sampled falsification (highway-env) per falsified cell",
+    "LEMMA": "z3 proof of the lemma (simplex-drive prove theorem1) + set-based check of its premises on the prediction, "
+             "over cells, on a time grid",
+}
 
 DEFAULT_REGIONS: tuple[Region, ...] = (
     Region(kind="leader", gap_m=(0.0, 60.0, 12), rel_speed_mps=(-10.0, 15.0, 10)),
     Region(kind="follower", gap_m=(0.0, 40.0, 8), rel_speed_mps=(-10.0, 10.0, 8)),
+    # the coordinates the grids above fix (ego heading and lateral offset, the other's lateral
+    # offset), covered as ranges by every cell of a coarser grid
+    Region(kind="leader", gap_m=(0.0, 60.0, 6), rel_speed_mps=(-10.0, 15.0, 5), ego_heading_rad=(-0.05, 0.05),
+           ego_offset_m=(-0.4, 0.4), other_offset_m=(-0.5, 0.5)),
 )
 
 def controller_spec_from_name(name: str) -> dict[str, Any]:
@@ -58,8 +72,11 @@ def _cell_job(job: tuple[str, dict[str, Any], dict[str, Any], int, dict[str, Any
         status = "proven" if ok else ("falsified" if trace is not None else "open")
     except Exception as exc:  # a cell whose check raised (the controller crashed): an error, with the message
         status, detail, trace = "error", f"check raised {type(exc).__name__}: {exc}", None
+    rests_on = None
+    if status == "proven" and po == "PO3":
+        rests_on = "controller" if detail.startswith("rests on the controller") else "backup"
     return {"obligation": po, "region": region_d, "i": cell.i, "j": cell.j, "gap_m": list(cell.gap_m),
-            "rel_speed_mps": list(cell.rel_speed_mps), "status": status, "detail": detail,
+            "rel_speed_mps": list(cell.rel_speed_mps), "status": status, "detail": detail, "rests_on": rests_on,
             "trace": None if trace is None else json.loads(trace.to_json()), "seconds": round(time.perf_counter() - t0, 3)}
 
 
@@ -102,15 +119,34 @@ def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str 
                               "samples_per_cell": samples, "workers": workers, "backend": backend,
                               "regions": [r.to_dict() for r in regs], "results": {}}
     if "PO1" in obs:
-        from proofs.po1_initial_state import check_po1
+        from proofs.po1_initial_state import check_po1, check_po1_cells
 
         r1 = check_po1(seeds=range(po1_seeds))
-        report["results"]["PO1"] = {"holds": r1.holds, "checked": len(r1.checked), "counterexamples": r1.counterexamples}
+        c1 = check_po1_cells(regs, samples=min(samples, 2), seed=seed)
+        n1 = Counter(c["status"] for c in c1)
+        report["results"]["PO1"] = {"holds": r1.holds, "checked": len(r1.checked), "counterexamples": r1.counterexamples,
+                                    "cells": len(c1), "proven": n1.get("proven", 0), "falsified": n1.get("falsified", 0),
+                                    "open": n1.get("open", 0), "evidence": EVIDENCE["PO1"],
+                                    "per_region": _per_region(c1, regs)}
+        report.setdefault("po1_cells", c1)
     if "PO2" in obs:
         from proofs.po2_latency import check_po2
 
         r2 = check_po2(advanced=controller_from_spec(spec), episodes=1, steps=20)
-        report["results"]["PO2"] = r2.to_dict()
+        report["results"]["PO2"] = {**r2.to_dict(), "evidence": EVIDENCE["PO2"]}
+    if "LEMMA" in obs:
+        from proofs.po_stopped import check_stopped
+        from proofs.theorem1 import _lemma_stopped, _prove
+
+        rl = check_stopped()
+        try:
+            z3m, goal = _lemma_stopped()
+            z = _prove(z3m, goal, "stopped-invariance lemma")
+            z3_status = z.status
+        except ImportError:
+            z3_status = "not run (z3-solver missing: the 'proofs' extra)"
+        report["results"]["LEMMA"] = {**rl.to_dict(), "z3": z3_status, "holds": rl.holds and z3_status == "unsat",
+                                      "evidence": EVIDENCE["LEMMA"]}
     jobs: list[Any] = []
     opts = {"controller": spec, "guarded": guarded, "horizon": horizon_periods, "samples": samples, "premise": premise}
     for po in ("PO3", "PO4"):
@@ -138,9 +174,10 @@ def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str 
                                      "first_error": errors[0]["detail"] if errors else None,
                                      "holds": counts.get("proven", 0) == len(mine),
                                      "per_region": {}}
-            for reg in regs:
-                rc = Counter(c["status"] for c in mine if c["region"] == reg.to_dict())
-                report["results"][po]["per_region"][reg.kind] = dict(rc)
+            report["results"][po]["per_region"] = _per_region(mine, regs)
+            report["results"][po]["evidence"] = EVIDENCE[po]
+            if po == "PO3":
+                report["results"][po]["rests_on"] = dict(Counter(c["rests_on"] for c in mine if c["rests_on"]))
     report["cells"] = cells
     report["counterexample_traces"] = n_tr
     report["wall_s"] = round(time.perf_counter() - t0, 1)
@@ -148,6 +185,22 @@ def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str 
     _maps(out, report, regs)
     _write_md(out, report)
     return report
+
+
+def _region_name(reg: Region) -> str:
+    fixed = any(r != (0.0, 0.0) for r in (reg.ego_heading_rad, reg.ego_offset_m, reg.other_offset_m))
+    return f"{reg.kind} (off-centre)" if fixed else reg.kind
+
+
+def _per_region(cells: list[dict[str, Any]], regs: list[Region]) -> dict[str, dict[str, int]]:
+    out: dict[str, dict[str, int]] = {}
+    for reg in regs:
+        rc = Counter(c["status"] for c in cells if c["region"] == reg.to_dict())
+        name = _region_name(reg)
+        while name in out:
+            name += "'"
+        out[name] = dict(rc)
+    return out
 
 
 def _write_md(out: Path, rep: dict[str, Any]) -> None:
@@ -160,17 +213,31 @@ def _write_md(out: Path, rep: dict[str, Any]) -> None:
              f"{rep['workers']} worker(s), backend {rep['backend']}; {rep['wall_s']} s.", ""]
     res = rep["results"]
     if "PO1" in res:
-        lines.append(f"* **PO1** s0 in phi_safe: {'holds' if res['PO1']['holds'] else 'FAILS'} on {res['PO1']['checked']} initial states "
-                     f"({len(res['PO1']['counterexamples'])} counterexamples)")
+        r = res["PO1"]
+        lines.append(f"* **PO1** s0 in phi_safe and R(s0, BK, inf) in phi_safe (the base case): "
+                     f"{'holds' if r['holds'] else 'FAILS'} on {r['checked']} scenario starts "
+                     f"({len(r['counterexamples'])} counterexamples); cells of starts: {r['proven']} of {r['cells']} proven, "
+                     f"{r['falsified']} with a start outside the base case, {r['open']} open. Evidence: {r['evidence']}")
     if "PO2" in res:
-        lines.append(f"* **PO2** dt > T_AC, T_BC: {'holds' if res['PO2']['holds'] else 'FAILS'} (measured ms: "
-                     + ", ".join(f"{k} max {v['max']:.1f}" for k, v in res["PO2"]["measured_ms"].items()) + ")")
+        r = res["PO2"]
+        lines.append(f"* **PO2** dt > T_AC, T_BC: {'holds' if r['holds'] else 'FAILS'} as measured (ms: "
+                     + ", ".join(f"{k} median {v['median']:.1f} / p99 {v['p99']:.1f} / max {v['max']:.1f} over {v.get('n', '?')}"
+                                 for k, v in r["measured_ms"].items()) + f"). Evidence: {r['evidence']}")
+    if "LEMMA" in res:
+        r = res["LEMMA"]
+        lines.append(f"* **LEMMA** stopped invariance: {'holds' if r['holds'] else 'FAILS'} — z3 {r['z3']}; its premises on the "
+                     f"prediction over {r['cells']} cells: {len(r['violations'])} violations. Evidence: {r['evidence']}")
+        for v in r["violations"][:5]:
+            lines.append(f"  * violated: {v}")
     for po in ("PO3", "PO4"):
         if po in res:
             r = res[po]
             lines.append(f"* **{po}**: {r['cells']} cells — {r['proven']} proven ({100 * r['proven'] / max(r['cells'], 1):.0f}%), "
                          f"{r['falsified']} falsified, {r['open']} open, {r.get('error', 0)} errors; by region: "
-                         + "; ".join(f"{k}: {dict(v)}" for k, v in r["per_region"].items()))
+                         + "; ".join(f"{k}: {dict(v)}" for k, v in r["per_region"].items()) + f". Evidence: {r['evidence']}")
+            if r.get("rests_on"):
+                lines.append(f"  * proven cells' certificates rest on: {r['rests_on']} (controller: its own command set is "
+                             "recoverable over the cell; backup: the guard's fallback)")
             if r.get("error"):
                 lines.append(f"  * **ERROR**: the check raised in {r['error']} cells (the controller, not the obligation); "
                              f"the first: {r['first_error']}")
@@ -179,8 +246,17 @@ def _write_md(out: Path, rep: dict[str, Any]) -> None:
     if fals:
         lines += ["## Counterexamples (replay with `simplex-drive replay FILE`)", ""]
         for c in fals[:30]:
+            seen = (c.get("trace") or {}).get("violation") or "?"
             lines.append(f"* {c['obligation']} {c['region']['kind']} gap {c['gap_m']} m, rel. speed {c['rel_speed_mps']} m/s: "
-                         f"`{c['trace_file']}`")
+                         f"{seen} — `{c['trace_file']}`")
+    opened = [c for c in rep["cells"] if c["status"] == "open"]
+    if opened:
+        lines += ["", "## Open cells: the check that did not prove them", ""]
+        for c in opened[:30]:
+            lines.append(f"* {c['obligation']} {c['region']['kind']} gap {c['gap_m']} m, rel. speed {c['rel_speed_mps']} m/s: "
+                         f"{c['detail']}")
+        if len(opened) > 30:
+            lines.append(f"* ... {len(opened) - 30} more in report.json")
     (out / "report.md").write_text("\n".join(lines) + "\n")
 
 

@@ -350,8 +350,9 @@ class RuntimeMonitor:
         """Whether ``first`` (``None``: the backup from now) is recoverable at ``ws``:
         ``R(R(s, first, Δt), BK, ∞) ⊆ phi_safe``. ``cache``: a decision's prediction cache."""
         fp = self.recovery_flowpipe(ws, first)
-        v = self.spec.check(fp, ws, self.assumptions, cache=cache)
-        if v.ok and not self._stopped(fp):
+        stopped = self._stopped(fp)
+        v = self.spec.check(fp, ws, self.assumptions, cache=cache, standing_tail=stopped)
+        if v.ok and not stopped:
             return False, Verdict(False, None, v.checked_vehicles), fp
         return v.ok, v, fp
 

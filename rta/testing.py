@@ -125,7 +125,7 @@ def scenario_seeds(densities: tuple[float, ...] = (1.0, 1.5, 2.0), max_seed: int
     return st.tuples(st.sampled_from(list(densities)), st.integers(0, max_seed))
 
 
-_AC_KINDS = ("constant", "random", "bang-bang", "adversarial", "ppo", "ppo-noise")
+_AC_KINDS = ("constant", "random", "bang-bang", "adversarial", "ppo", "ppo-noise", "orca-drive")
 
 
 @st.composite
@@ -146,6 +146,8 @@ def advanced_controller_specs(draw: st.DrawFn, include: tuple[str, ...] = ("cons
                 "every": draw(st.integers(1, 4))}
     if kind == "adversarial":
         return {"kind": "toward-nearest"}
+    if kind == "orca-drive":
+        return {"kind": "orca-drive"}
     ppo: dict[str, Any] = {"kind": "ppo"} if ppo_weights is None else {"kind": "ppo", "weights": str(ppo_weights)}
     if kind == "ppo":
         return ppo
@@ -158,7 +160,8 @@ def advanced_controllers(draw: st.DrawFn, include: tuple[str, ...] = ("constant"
                          ppo_weights: str | None = None) -> Any:
     """An AC for the monitor. ``include`` names the kinds among ``constant``, ``random``,
     ``bang-bang``, ``adversarial`` (toward the nearest vehicle), ``ppo`` (the shipped weights,
-    or ``ppo_weights``) and ``ppo-noise`` (the PPO with bounded noise)."""
+    or ``ppo_weights``), ``ppo-noise`` (the PPO with bounded noise) and ``orca-drive``
+    (ORCA-Drive as the AC too)."""
     return controller_from_spec(draw(advanced_controller_specs(include, ppo_weights)))
 
 
@@ -255,13 +258,30 @@ class TraceResult:
         return not self.violations
 
 
+def _ac_reach(checker: Any, ac: Any, ws: WorldSet, command: tuple[float, float], k: int, params: Any) -> Any:
+    """``R(s, AC, kΔt)``: the applied command for the first period, the AC's ``command_set``
+    over the ego's reachable box and the other vehicles' predicted boxes for the later ones."""
+    from reach import reach_bicycle
+
+    def inputs(period: int, S: Any) -> Any:
+        if period == 0:
+            return Interval(list(command), list(command))
+        h = S.interval_hull()
+        others = ws.other_sets if getattr(ac, "command_set_ignores_world", False) else \
+            checker.predicted_other_sets(ws, period * checker.backup.period_s)
+        return ac.command_set(WorldSet(ws.nominal, Interval(h.lower, h.upper), others))
+
+    return reach_bicycle(ws.ego_set, inputs, k, params=params)
+
+
 def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
     """Run ``spec`` in highway-env behind the monitor (ORCA-Drive as BC) and check, at every
-    decision, Theorem 1's invariant on the true state — s ∈ phi_safe, and in AC,
-    R(s, AC, Δt) ⊆ phi_safe recomputed outside the monitor over the measured world set —,
+    decision and after the last step, Theorem 1's invariant on the true state — s ∈ phi_safe,
+    and in AC, R(s, AC, kΔt) ⊆ phi_safe recomputed outside the monitor over the measured world
+    set (the applied command, then the AC's command_set, for the monitor's k periods) —,
     that AC is kept only while its check passes, that no collision the ego is responsible for
     happens, and that a fresh monitor on the recorded (measured) worlds replays the modes."""
-    from reach import BicycleParams, reach_bicycle
+    from reach import BicycleParams
     from rta.controllers import OrcaDrive
     from rta.evaluation import _ego_caused
     from rta.highway import make_env
@@ -289,6 +309,11 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
         spec.disturbance.install(env, A)
         ac = controller_from_spec(spec.advanced)
         monitor = RuntimeMonitor(ac, OrcaDrive(lanes=spec.lanes), spec=spec_, assumptions=A, horizon_periods=spec.horizon_periods)
+        # the k-period reach is recomputed outside the deciding monitor, with a fresh AC (its
+        # command_set) and a second monitor used only for the other vehicles' predicted boxes
+        ac_check = controller_from_spec(spec.advanced)
+        checker = RuntimeMonitor(ac_check, OrcaDrive(lanes=spec.lanes), spec=spec_, assumptions=A,
+                                 horizon_periods=spec.horizon_periods)
         world = world_from_env(env)
         if not spec_.initial_state_ok(world).ok:
             violations.append(f"condition (1): s0 not in phi_safe: {spec_.initial_state_ok(world).describe()}")
@@ -305,9 +330,9 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
                 if d.mode is Mode.AC:
                     ws = WorldSet.around(measured, position_m=A.position_error_m, heading_rad=A.heading_error_rad,
                                          speed_mps=A.speed_error_mps)
-                    fp = reach_bicycle(ws.ego_set, Interval(list(d.command), list(d.command)), 1, params=params)
+                    fp = _ac_reach(checker, ac_check, ws, d.command, spec.horizon_periods, params)
                     if not spec_.check(fp, ws, A).ok:
-                        violations.append(f"t={world.time_s:.1f}: mode AC but R(s, AC, dt) not in phi_safe")
+                        violations.append(f"t={world.time_s:.1f}: mode AC but R(s, AC, {spec.horizon_periods}dt) not in phi_safe")
                     if not d.verdicts.ac_reach_safe or d.verdicts.ac_fault:
                         violations.append(f"t={world.time_s:.1f}: mode AC although the AC check failed ({d.reason})")
             before = world
@@ -320,6 +345,8 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
                 break
             if terminated or truncated:
                 break
+        if check_invariant and not collided and not spec_.is_safe(world):  # the state after the last step
+            violations.append(f"t={world.time_s:.1f} (after the last step): s not in phi_safe: {spec_.explain(world).describe()}")
         replay = RuntimeMonitor(controller_from_spec(spec.advanced), OrcaDrive(lanes=spec.lanes), spec=spec_, assumptions=A,
                                 horizon_periods=spec.horizon_periods)
         replay_modes = [replay.decide(h.world).mode.value for h in monitor.history if h.world is not None]

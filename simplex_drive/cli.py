@@ -181,14 +181,20 @@ def _prove(args: argparse.Namespace) -> int:
         print(f"simplex-drive prove: unknown theorem {args.theorem!r}; expected 'theorem1'", file=sys.stderr)
         return 2
     try:
-        from proofs.theorem1 import check_theorem1
-        results = check_theorem1()
+        from proofs.theorem1 import PREMISES, check_theorem1
+        results = check_theorem1(timeout_ms=args.timeout_ms)
     except ImportError as exc:
         print(f"simplex-drive prove: needs the optional extra 'proofs' (z3-solver): {exc}", file=sys.stderr)
         return 2
     for r in results:
         print(r.line())
-    return 0 if results[0].proved and results[1].proved else 1
+    print("\nWhat discharges each premise of the theorem as the monitor runs (proofs/theorem1.md):")
+    for premise, by, kind in PREMISES:
+        print(f"* {premise}\n    by: {by}\n    evidence: {kind}")
+    unknown = [r for r in results if r.status == "unknown"]
+    if unknown:
+        print(f"\n{len(unknown)} queries answered unknown (timeout {args.timeout_ms} ms): neither proved nor refuted")
+    return 0 if all(r.proved for r in results) else 1
 
 
 def _table1(args: argparse.Namespace) -> int:
@@ -269,7 +275,7 @@ def _verify(args: argparse.Namespace) -> int:
     if errors:  # a controller that raises or answers the wrong type: exit 3, distinct from "falsified" (1)
         print(f"simplex-drive verify: ERROR in {errors[0][0]}: {errors[0][1]}", file=sys.stderr)
         return 3
-    failed = any(not r.get("holds", True) and (po in ("PO1", "PO2") or r.get("falsified", 0)) for po, r in res.items())
+    failed = any(not r.get("holds", True) and (po in ("PO1", "PO2", "LEMMA") or r.get("falsified", 0)) for po, r in res.items())
     return 1 if failed else 0
 
 
@@ -410,6 +416,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.set_defaults(func=_train)
     pv = sub.add_parser("prove", help="machine-check a theorem (z3)")
     pv.add_argument("theorem", help="theorem1")
+    pv.add_argument("--timeout-ms", type=int, default=20_000,
+                    help="z3's budget per query, in ms (default 20000); a query that runs out is 'unknown', never a proof")
     pv.set_defaults(func=_prove)
     t1 = sub.add_parser("table1", help="every row of Table I on the same seeds, resumable, with a report")
     t1.add_argument("--episodes", type=int, default=50)
@@ -435,9 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--scenario", default="table2", help="table2 or blocked-lane")
     rn.add_argument("--out", default="out/episode.gif")
     rn.set_defaults(func=_render)
-    vf = sub.add_parser("verify", help="proof obligations PO1-PO4 for a controller over cells of relative states, with a report")
+    vf = sub.add_parser("verify", help="proof obligations PO1-PO4 and the stopped-invariance lemma for a controller, with a report")
     vf.add_argument("--controller", required=True, help="orca-drive, ppo, dummy-slow, dummy-aggressive, toward-nearest or module:attr")
-    vf.add_argument("--obligation", default="all", help="PO1, PO2, PO3, PO4 (comma-separated) or all")
+    vf.add_argument("--obligation", default="all", help="PO1, PO2, PO3, PO4, LEMMA (comma-separated) or all (default)")
     vf.add_argument("--region", default=None, help="a JSON file with a region or a list of regions (default: leader and follower grids)")
     vf.add_argument("--out", default="out/verify")
     vf.add_argument("--workers", type=int, default=1)

@@ -144,6 +144,36 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/rta/test_monitor.py"],
     ),
     (
+        "k periods (property test): the AC's first command held for every period",
+        "rta/monitor.py",
+        "            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n",
+        "            self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n"
+        "            return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])\n",
+        ["tests/rta/test_simplex_properties.py::test_invariant_holds_at_every_decision"],
+    ),
+    (
+        "k periods (PPO property test): the AC's first command held for every period",
+        "rta/monitor.py",
+        "            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n",
+        "            self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n"
+        "            return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])\n",
+        ["tests/rta/test_simplex_properties.py::test_invariant_with_the_ppo_and_the_noisy_ppo"],
+    ),
+    (
+        "next_mode never leaves AC (disturbance property test)",
+        "rta/mode_manager.py",
+        "    return TRANSITIONS[(mode, ok, bool(verdicts.in_phi_rec))]",
+        "    return mode if mode is Mode.AC else TRANSITIONS[(mode, ok, bool(verdicts.in_phi_rec))]",
+        ["tests/rta/test_simplex_properties.py::test_no_ego_caused_collision_under_disturbances"],
+    ),
+    (
+        "next_mode never leaves AC (drawn-traffic property test)",
+        "rta/mode_manager.py",
+        "    return TRANSITIONS[(mode, ok, bool(verdicts.in_phi_rec))]",
+        "    return mode if mode is Mode.AC else TRANSITIONS[(mode, ok, bool(verdicts.in_phi_rec))]",
+        ["tests/rta/test_simplex_properties.py::test_invariant_on_drawn_traffic_scenarios"],
+    ),
+    (
         "lane-change heading bound 0.5 rad",
         "rta/spec/assumptions.py",
         "    lane_change_heading_max_rad: float = math.pi / 4\n",
@@ -221,6 +251,35 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "        if False:\n            c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)\n",
         ["tests/rta/test_conformance.py::test_reversing_leader_is_avoided",
          "tests/rta/test_conformance.py::test_reversing_queues_stay_in_the_prediction"],
+    ),
+    (
+        "standing tail: the lateral range read at the stop only",
+        "rta/spec/safety.py",
+        "            lo = np.array([x_inf, min(pred.occ_lo[i, 1, 1], pred.occ_lo[i, 2, 1])])\n"
+        "            hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, 1, 1], pred.occ_hi[i, 2, 1])])\n",
+        "            lo = np.array([x_inf, pred.occ_lo[i, 1, 1]])\n            hi = np.array([x_inf + 1e6, pred.occ_hi[i, 1, 1]])\n",
+        ["tests/proofs/test_stopped.py"],
+    ),
+    (
+        "standing tail: a crashed vehicle's roll-back after the stop ignored",
+        "rta/spec/safety.py",
+        "            x_inf = min(pred.occ_lo[i, 1, 0], pred.occ_lo[i, 2, 0])",
+        "            x_inf = pred.occ_lo[i, 1, 0]",
+        ["tests/proofs/test_stopped.py"],
+    ),
+    (
+        "PO4: the landing set not required to be certified",
+        "proofs/po4_ac_horizon.py",
+        "    if v.ok and stopped:\n",
+        "    if (v.ok and stopped) or v.violation is None or v.violation.step > m:\n",
+        ["tests/proofs/test_cells.py::test_po4_needs_the_landing_set_certified"],
+    ),
+    (
+        "theorem1: the monitor's base case without R(s0, BK, inf) checked",
+        "proofs/theorem1.py",
+        "    base_premise = z3.And(Safe(s0), Cert(s0)) if base_cert else Safe(s0)\n",
+        "    base_premise = Safe(s0)\n",
+        ["tests/proofs/test_theorem1.py"],
     ),
 ]
 

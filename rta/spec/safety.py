@@ -298,8 +298,13 @@ class SafetySpec:
         return dataclasses.replace(p, times_s=p.times_s[:T], centre_lo=p.centre_lo[:, :T], centre_hi=p.centre_hi[:, :T],
                                    occ_lo=p.occ_lo[:, :T], occ_hi=p.occ_hi[:, :T], speed_lo=p.speed_lo[:, :T],
                                    speed_hi=p.speed_hi[:, :T])
+    #: how long after the stop the standing tail's prediction is read (:meth:`check`,
+    #: ``standing_tail``): every predicted lateral range has reached its lane band by then
+    #: (checked by ``proofs.po_stopped``)
+    STANDING_TAIL_S = 60.0
+
     def check(self, ego_flowpipe: Flowpipe, world_set: WorldSet | WorldState, assumptions: Assumptions | None = None,
-              *, cache: dict[Any, Any] | None = None) -> Verdict:
+              *, cache: dict[Any, Any] | None = None, standing_tail: bool = False) -> Verdict:
         """Whether every ego set of ``ego_flowpipe`` stays in phi_safe at every sub-step,
         against the other vehicles' occupancies predicted from ``world_set`` under
         ``assumptions``. Sound under the assumptions: a ``True`` verdict means no run of the
@@ -307,6 +312,15 @@ class SafetySpec:
         (sub-step, vehicle, kind) otherwise. ``cache``: a dict kept for one decision, in which
         the other vehicles' prediction (:func:`rta.spec.prediction.predict_others`) is shared
         between the checks on the same world set.
+
+        ``standing_tail``: the flowpipe ends with the ego standing (the backup's stop), and the
+        check covers every time after it too — the stopped-invariance lemma's premise
+        (``proofs/theorem1.md``): the last set against each front vehicle's occupancy over all
+        later times: ``x`` above the lower of its lower x bounds at the stop and
+        ``STANDING_TAIL_S`` later (a crashed vehicle may still roll back after the stop; the
+        bound never goes below both), ``y`` in the hull of its lateral ranges at those two times
+        (its lane band, which the range at the stop may not have reached yet). A violation there is reported at the last sub-step
+        with the kind ``"standing"``.
         """
         if not isinstance(ego_flowpipe, Flowpipe):
             raise InvalidInputError(f"SafetySpec.check: expected a reach.Flowpipe, got {type(ego_flowpipe).__name__}")
@@ -394,7 +408,27 @@ class SafetySpec:
                         first = Violation(j, float(times[j]), i, "cut-in", gap, need)
                         horizon = j
                         break
+        if first is None and standing_tail:
+            first = self._standing_tail(step_sets[-1], float(times[-1]), len(step_sets) - 1, world_set, A, blind, front)
         if first is not None:
             return Verdict(False, first, n)
         return Verdict(True, None, n)
+
+    def _standing_tail(self, final: Any, t_stop: float, step: int, world_set: WorldSet, A: Assumptions,
+                       blind: frozenset[int], front: np.ndarray) -> Violation | None:
+        """The standing ego's last set against every front vehicle for all times after
+        ``t_stop`` (see :meth:`check`)."""
+        ego = world_set.nominal.ego
+        # t = 0 on the grid: the chain's "lowest so far" is taken over the grid's times
+        times = np.array([0.0, t_stop, t_stop + self.STANDING_TAIL_S])
+        pred = predict_others(world_set, self, A, times, blind_lanes=blind, blind_mask=front)
+        occ = ego_occupancy(final, ego.length_m, ego.width_m)
+        for i in np.nonzero(front)[0].tolist():
+            x_inf = min(pred.occ_lo[i, 1, 0], pred.occ_lo[i, 2, 0])  # a crashed vehicle may still roll back
+            lo = np.array([x_inf, min(pred.occ_lo[i, 1, 1], pred.occ_lo[i, 2, 1])])
+            hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, 1, 1], pred.occ_hi[i, 2, 1])])
+            gap = clearance(occ, Interval._trusted_bounds(lo, hi)).gap_lower_bound_m
+            if gap < self.clearance_m:
+                return Violation(step, t_stop, i, "standing", gap, self.clearance_m)
+        return None
 

@@ -51,11 +51,54 @@ def test_po3_literal_premise_is_falsified_for_every_bc() -> None:
 
 def test_po4_proves_a_constant_ac_far_from_the_leader_and_falsifies_full_throttle() -> None:
     slow = {"kind": "constant", "name": "dummy-slow", "accel": 0.5, "steering": 0.0}
-    ok, detail = po4.prove_cell(FAR, LEADER, slow, horizon_periods=4)
-    assert ok, detail
+    at15 = Region(kind="leader", gap_m=(0.0, 60.0, 6), rel_speed_mps=(-5.0, 15.0, 4), ego_speed_mps=15.0)
+    ok, detail = po4.prove_cell(FAR, at15, slow, horizon_periods=4)
+    assert ok and "lands in the certified set" in detail, detail
     # full throttle from states the monitor puts in phi_rec with k = 1 stays safe for one
     # period (PO4 holds by construction for k = 1) ...
     assert po4.falsify_cell(Cell(3, 1, (30.0, 40.0), (0.0, 5.0)), LEADER, BAD, horizon_periods=1, samples=1) is None
+
+
+def test_po4_needs_the_landing_set_certified() -> None:
+    """Theorem 1 as the monitor runs needs R(cell, AC, kΔt) to land in Cert, not only in
+    phi_safe: full throttle for two periods 20-30 m behind a leader is safe for those periods
+    and not certified after them."""
+    at15 = Region(kind="leader", gap_m=(0.0, 60.0, 6), rel_speed_mps=(-5.0, 15.0, 4), ego_speed_mps=15.0)
+    full = {"kind": "constant", "name": "full", "accel": 5.0, "steering": 0.0}
+    ok, detail = po4.prove_cell(Cell(2, 1, (20.0, 30.0), (0.0, 5.0)), at15, full, horizon_periods=2)
+    assert not ok and "in phi_safe but not certified" in detail, detail
+
+
+def test_po3_says_which_part_a_certificate_rests_on() -> None:
+    """The controller is read: a constant braking BC whose command set is recoverable carries
+    its own certificate; ORCA-Drive's structural command set does not, the backup does."""
+    brake = {"kind": "constant", "name": "brake", "accel": -5.0, "steering": 0.0}
+    ok, detail = po3.prove_cell(FAR, LEADER, brake, guarded=True)
+    assert ok and detail.startswith("rests on the controller"), detail
+    ok, detail = po3.prove_cell(FAR, LEADER, {"kind": "orca-drive"}, guarded=True)
+    assert ok and detail.startswith("rests on the backup") and "command set a [" in detail, detail
+
+
+def test_off_centre_cells_cover_their_ranges() -> None:
+    """A region's fixed coordinates given as ranges: the cell's world set covers every sampled
+    world, the samples reach the range ends, and bad ranges are typed errors."""
+    reg = Region(kind="leader", gap_m=(10.0, 30.0, 1), rel_speed_mps=(0.0, 5.0, 1), ego_heading_rad=(-0.05, 0.05),
+                 ego_offset_m=(-0.4, 0.4), other_offset_m=(-0.5, 0.5))
+    cell = reg.cells()[0]
+    ws = cell.world_set(reg)
+    ws_pad = ws.position_error_m
+    worlds = cell.samples(reg, 6, __import__("numpy").random.default_rng(0))
+    headings = {round(w.ego.heading_rad, 3) for w in worlds}
+    assert {-0.05, 0.05} <= headings
+    for w in worlds:
+        e, o = w.ego, w.others[0]
+        assert ws.ego_set.lower[1] - 1e-9 <= e.y_m <= ws.ego_set.upper[1] + 1e-9
+        assert ws.ego_set.lower[2] - 1e-9 <= e.heading_rad <= ws.ego_set.upper[2] + 1e-9
+        assert abs(o.y_m - ws.nominal.others[0].y_m) <= ws_pad + 1e-9 and abs(o.x_m - ws.nominal.others[0].x_m) <= ws_pad + 1e-9
+    with pytest.raises(InvalidInputError, match="ego_offset_m"):
+        Region(ego_offset_m=(0.4, -0.4))
+    with pytest.raises(InvalidInputError, match="other_offset_m"):
+        Region.from_dict({"other_offset_m": [0.5]})
 
 
 def test_verify_writes_the_report_and_replayable_traces(tmp_path) -> None:
@@ -65,6 +108,8 @@ def test_verify_writes_the_report_and_replayable_traces(tmp_path) -> None:
     assert r["cells"] == 4 and r["falsified"] >= 1 and not r["holds"]
     for name in ("report.json", "report.md", "map_PO3_leader.png"):
         assert (tmp_path / name).exists()
+    md = (tmp_path / "report.md").read_text()
+    assert "collision with vehicle" in md and "Evidence: set-based proof per proven cell" in md  # the violation is named
     trace = sorted((tmp_path / "traces").glob("*.json"))[0]
     cli = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", str(trace)], capture_output=True, text=True)
     assert cli.returncode == 1 and "VIOLATION" in cli.stdout and "collision" in cli.stdout

@@ -66,3 +66,34 @@ def test_horizon_one_is_enough_when_the_decided_mode_acts(results) -> None:
     assert decided.proved and not decided.detail
     pre = next(r for r in results if "before the decision" in r.name)
     assert pre.proved and "not inductive" in pre.name and pre.detail
+
+
+def test_the_theorem_as_the_monitor_runs(results) -> None:
+    """The instantiated theorem (both interventions): induction and base case proved; the base
+    case needs PO1's backup check, ORCA-Drive's check and the backup's closure are necessary."""
+    for iv in ("switch", "filter"):
+        ind = next(r for r in results if r.name.startswith(f"monitor as it runs ({iv}, k = 1)"))
+        base = next(r for r in results if r.name.startswith(f"monitor as it runs ({iv}): base case"))
+        assert ind.proved and ind.status == "unsat" and base.proved and base.status == "unsat"
+    for what in ("the base case needs R(s0, BK, ∞)", "ORCA-Drive's recoverability check is necessary",
+                 "the backup's closure (the stopped-invariance lemma) is necessary"):
+        r = next(r for r in results if what in r.name)
+        assert r.proved and r.status == "sat" and r.detail, r.name
+
+
+def test_the_stopped_invariance_lemma(results) -> None:
+    lemma = next(r for r in results if r.name.startswith("stopped-invariance lemma: a standing ego"))
+    assert lemma.proved and lemma.status == "unsat"
+    for what in ("the lower x bound after the stop is necessary", "the lane band is necessary"):
+        r = next(r for r in results if what in r.name)
+        assert r.proved and r.status == "sat", r.name
+
+
+def test_every_premise_names_what_discharges_it(capsys) -> None:
+    from proofs.theorem1 import PREMISES
+    from simplex_drive.cli import main
+
+    assert len(PREMISES) >= 8 and all(by and kind for _, by, kind in PREMISES)
+    assert main(["prove", "theorem1"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("evidence:") == len(PREMISES) and "measurement" in out and "set-based proof" in out

@@ -13,12 +13,15 @@ from __future__ import annotations
 import json
 import os
 import time
+from typing import Any
 
-from hypothesis import assume, given, note, settings
+from hypothesis import assume, example, given, note, settings
 from hypothesis import strategies as st
 
+from rta.highway.disturbance import Disturbance
 from rta.testing import (
     TraceSpec,
+    TrafficScenario,
     advanced_controller_specs,
     disturbances,
     run_trace,
@@ -33,7 +36,7 @@ def budget(ci: int) -> int:
     return ci * int(os.environ.get("RTA_SLOW_FACTOR", "20"))
 
 
-def check(spec: TraceSpec) -> None:
+def check(spec: TraceSpec) -> Any:
     note(f"trace: {spec.to_json()}")
     note(f"replay: {spec.replay_command()}")
     t0 = time.perf_counter()
@@ -44,10 +47,23 @@ def check(spec: TraceSpec) -> None:
             f.write(json.dumps({"spec": json.loads(spec.to_json()), "decisions": len(res.modes), "ok": res.ok,
                                 "bc": res.modes.count("BC"), "seconds": round(time.perf_counter() - t0, 3)}) + "\n")
     assert res.ok, "; ".join(res.violations) + f"\nreplay with: {spec.replay_command()}"
+    return res
+
+
+# Explicit examples run in every profile before the drawn ones (the derandomized CI profile's
+# few draws alone reach neither the PPO at k >= 2, nor ORCA-Drive as the AC, nor a disturbance
+# or drawn traffic that does anything): the PPO at k = 1 (it drives) and k = 2 (its bound is
+# vacuous at these widths, so the BC drives: the k-period path), ORCA-Drive as the AC, a braking
+# leader with measurement error, and a drawn road with traffic around the ego.
+_BRAKING = Disturbance(position_error_m=0.1, heading_error_rad=0.005, speed_error_mps=0.1, brake_rank=0, brake_start_step=2,
+                       brake_steps=6, brake_accel_mps2=-6.0, jitter_mps2=0.5, seed=1)
 
 
 @settings(max_examples=budget(3), deadline=None)
-@given(scenario_seeds(), advanced_controller_specs(), st.sampled_from([4, 1]))
+@given(scenario_seeds(), advanced_controller_specs(include=("constant", "random", "bang-bang", "adversarial", "orca-drive")),
+       st.sampled_from([4, 1]))
+@example((1.5, 3), {"kind": "orca-drive"}, 1)
+@example((1.0, 7), {"kind": "bang-bang", "first": [5.0, 0.1], "second": [-5.0, -0.1], "every": 2}, 4)
 def test_invariant_holds_at_every_decision(scenario, ac, k) -> None:
     density, seed = scenario
     check(TraceSpec(density, seed, ac, horizon_periods=k, decisions=16))
@@ -55,20 +71,38 @@ def test_invariant_holds_at_every_decision(scenario, ac, k) -> None:
 
 @settings(max_examples=budget(2), deadline=None)
 @given(scenario_seeds(), advanced_controller_specs(include=("ppo", "ppo-noise")), st.sampled_from([1, 4]))
+@example((1.0, 7), {"kind": "ppo"}, 1)
+@example((1.5, 11), {"kind": "ppo"}, 2)
 def test_invariant_with_the_ppo_and_the_noisy_ppo(scenario, ac, k) -> None:
     density, seed = scenario
-    check(TraceSpec(density, seed, ac, horizon_periods=k, decisions=16))
+    res = check(TraceSpec(density, seed, ac, horizon_periods=k, decisions=16))
+    if (scenario, ac, k) == ((1.0, 7), {"kind": "ppo"}, 1):  # the explicit example: the PPO does drive
+        assert "AC" in res.modes and "BC" in res.modes, res.modes
 
 
 @settings(max_examples=budget(2), deadline=None)
 @given(scenario_seeds(), advanced_controller_specs(include=("constant", "bang-bang", "adversarial", "ppo-noise")), disturbances())
+@example((2.0, 5), {"kind": "toward-nearest"}, _BRAKING)
 def test_no_ego_caused_collision_under_disturbances(scenario, ac, dist) -> None:
     density, seed = scenario
-    check(TraceSpec(density, seed, ac, disturbance=dist, horizon_periods=1, decisions=16))
+    res = check(TraceSpec(density, seed, ac, disturbance=dist, horizon_periods=1, decisions=16))
+    if dist is _BRAKING:  # the explicit example: the adversarial AC is overridden
+        assert "BC" in res.modes, res.modes
+
+
+def _drawn_road() -> TrafficScenario:
+    from rta.world import VehicleState, WorldState
+
+    ego = VehicleState(200.0, 4.0, 0.0, 18.0, lane=1)
+    others = (VehicleState(235.0, 4.0, 0.0, 12.0, lane=1), VehicleState(170.0, 4.0, 0.0, 20.0, lane=1),
+              VehicleState(205.0, 0.0, 0.0, 15.0, lane=0), VehicleState(190.0, 8.0, 0.0, 19.0, lane=2),
+              VehicleState(250.0, 8.0, 0.0, 14.0, lane=2))
+    return TrafficScenario(3, 1.5, WorldState(ego, others))
 
 
 @settings(max_examples=budget(2), deadline=None)
 @given(traffic_scenarios(max_vehicles=8), advanced_controller_specs(include=("constant", "bang-bang", "adversarial")))
+@example(_drawn_road(), {"kind": "constant", "name": "constant", "accel": 5.0, "steering": 0.0})
 def test_invariant_on_drawn_traffic_scenarios(scenario, ac) -> None:
     from rta.spec import SafetySpec
 
