@@ -50,7 +50,8 @@ def prove_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], hori
         h = S.interval_hull()
         others = ws.other_sets if getattr(ac, "command_set_ignores_world", False) or period == 0 \
             else mon.predicted_other_sets(ws, period * dt)
-        return ac.command_set(WorldSet(ws.nominal, Interval(h.lower, h.upper), others))
+        wsk = WorldSet(ws.nominal, Interval(h.lower, h.upper), others)
+        return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)
 
     v_max = float(ws.ego_set.upper[3]) + max(mon.limits.accel_max_mps2, 0.0) * k * dt
     try:

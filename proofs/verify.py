@@ -192,10 +192,15 @@ def _region_name(reg: Region) -> str:
     return f"{reg.kind} (off-centre)" if fixed else reg.kind
 
 
+def _same(region_d: dict[str, Any], reg: Region) -> bool:
+    """A cell's region (a dict, from this run or read back from JSON) is ``reg``."""
+    return json.dumps(region_d, sort_keys=True) == json.dumps(reg.to_dict(), sort_keys=True)
+
+
 def _per_region(cells: list[dict[str, Any]], regs: list[Region]) -> dict[str, dict[str, int]]:
     out: dict[str, dict[str, int]] = {}
     for reg in regs:
-        rc = Counter(c["status"] for c in cells if c["region"] == reg.to_dict())
+        rc = Counter(c["status"] for c in cells if _same(c["region"], reg))
         name = _region_name(reg)
         while name in out:
             name += "'"
@@ -269,11 +274,18 @@ def _maps(out: Path, rep: dict[str, Any], regs: list[Region]) -> None:
     from matplotlib.colors import ListedColormap
 
     code = {"proven": 2, "open": 1, "falsified": 0, "error": 1}
-    for po in ("PO3", "PO4"):
+    po1 = rep.get("po1_cells", [])
+    for po in ("PO1", "PO3", "PO4"):
         if po not in rep["results"]:
             continue
+        seen: set[str] = set()
         for reg in regs:
-            mine = [c for c in rep["cells"] if c["obligation"] == po and c["region"] == reg.to_dict()]
+            slug = _region_name(reg).replace(" (off-centre)", "-off-centre")
+            while slug in seen:
+                slug += "-2"
+            seen.add(slug)
+            pool = po1 if po == "PO1" else rep["cells"]
+            mine = [c for c in pool if c["obligation"] == po and _same(c["region"], reg)]
             if not mine:
                 continue
             grid = np.full((int(reg.rel_speed_mps[2]), int(reg.gap_m[2])), np.nan)
@@ -286,8 +298,12 @@ def _maps(out: Path, rep: dict[str, Any], regs: list[Region]) -> None:
             ax.set_xlabel(f"gap to the {reg.kind} (m)")
             ax.set_ylabel(f"v_ego - v_{reg.kind} (m/s)")
             counts = Counter(c["status"] for c in mine)
-            ax.set_title(f"{po}, {reg.kind}: green proven {counts.get('proven', 0)}, red falsified {counts.get('falsified', 0)}, "
-                         f"grey open {counts.get('open', 0)}", fontsize=9)
+            ax.set_title(f"{po}, {_region_name(reg)}: green proven {counts.get('proven', 0)}, red falsified "
+                         f"{counts.get('falsified', 0)}, grey open {counts.get('open', 0)}", fontsize=9)
+            from matplotlib.patches import Patch
+
+            ax.legend(handles=[Patch(color="#2ca02c", label="proven"), Patch(color="#d62728", label="falsified"),
+                               Patch(color="#bbbbbb", label="open")], loc="upper right", fontsize=7, framealpha=0.85)
             fig.tight_layout()
-            fig.savefig(out / f"map_{po}_{reg.kind}.png", dpi=110)
+            fig.savefig(out / f"map_{po}_{slug}.png", dpi=110)
             plt.close(fig)

@@ -370,6 +370,8 @@ class RuntimeMonitor:
                 others = ws.other_sets  # its bound does not read the world (declared)
             else:
                 others = self.predicted_other_sets(ws, period * self.backup.period_s, cache=cache)
+            if hasattr(self.advanced, "input_set"):  # a bound that shares the state set's generators
+                return self.advanced.input_set(S, WorldSet(ws.nominal, ego_box, others))
             return self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))
 
         return reach_bicycle(S0, inputs, self.k, params=self.params)

@@ -18,6 +18,7 @@ import importlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -139,12 +140,17 @@ def controller_from_spec(spec: dict[str, Any]) -> Any:
             from rta.controllers import OrcaDrive
 
             return OrcaDrive()
+        if kind == "mlp":
+            from rta.learning.mlp_policy import MLPPolicy
+
+            return MLPPolicy.load(spec["weights"], method=spec.get("method"))
         if kind == "import":
             return import_object(str(spec["path"]), "controller_from_spec")
     except KeyError as exc:
         raise InvalidInputError(f"controller_from_spec: spec {spec!r} lacks key {exc}") from None
     raise InvalidInputError(
-        f"controller_from_spec: unknown kind {kind!r}; expected constant, bang-bang, toward-nearest, ppo, noisy, orca-drive, import"
+        f"controller_from_spec: unknown kind {kind!r}; expected constant, bang-bang, toward-nearest, ppo, noisy, orca-drive, "
+        "mlp, import"
     )
 
 
@@ -165,6 +171,8 @@ def controller_spec(ctrl: Any) -> dict[str, Any]:
         return {"kind": "ppo"} if w is None or str(w) == str(DEFAULT_WEIGHTS) else {"kind": "ppo", "weights": str(w)}
     if type(ctrl).__name__ == "OrcaDrive":
         return {"kind": "orca-drive"}
+    if type(ctrl).__name__ == "MLPPolicy" and getattr(ctrl, "weights_path", None) is not None:
+        return {"kind": "mlp", "weights": str(ctrl.weights_path), "method": ctrl.method}
     raise InvalidInputError(f"controller_spec: no spec for {type(ctrl).__name__}; use kind 'import' with module:attr")
 
 
@@ -267,13 +275,17 @@ def make(name: str, horizon_periods: int = 4, intervention: str | None = None) -
 
         adv, plus, mode = name.split("/", 1)[1].partition("+")
         mode = intervention or (mode if plus else "switch")
-        if mode not in INTERVENTIONS or (adv not in ADVANCED and ":" not in adv):
-            raise InvalidInputError(f"make_controller: expected simplex/<one of {list(ADVANCED)} or module:attr>[+filter], "
-                                    f"got {name!r}")
-        ac = BUILTINS[adv]() if adv in BUILTINS else import_object(adv, "make_controller")
+        if mode not in INTERVENTIONS or (adv not in ADVANCED and ":" not in adv and not _mlp_weights(adv)):
+            raise InvalidInputError(f"make_controller: expected simplex/<one of {list(ADVANCED)}, an MLP policy's .pt "
+                                    f"or module:attr>[+filter], got {name!r}")
+        ac = make(adv) if adv not in BUILTINS else BUILTINS[adv]()
         return SimplexController(ac, horizon_periods=horizon_periods, intervention=mode)
     if name in BUILTINS:
         return BUILTINS[name]()
+    if _mlp_weights(name):
+        from rta.learning.mlp_policy import MLPPolicy
+
+        return MLPPolicy.load(name)
     if ":" in name:
         return import_object(name, "make_controller")
     raise InvalidInputError(f"make_controller: expected one of {sorted(BUILTINS)}, simplex/<ac> or module:attr, got {name!r}")
@@ -288,11 +300,21 @@ _NAMED_SPECS: dict[str, dict[str, Any]] = {
 }
 
 
+def _mlp_weights(name: str) -> bool:
+    """Whether ``name`` is the weights file of an :class:`~rta.learning.mlp_policy.MLPPolicy`
+    (a ``.pt`` file with its ``.pt.json`` description beside it)."""
+    return name.endswith(".pt") and Path(name + ".json").exists()
+
+
 def spec_from_name(name: str, where: str = "verify") -> dict[str, Any]:
     """The spec dict of a named controller: one of ``orca-drive``, ``ppo``, ``dummy-slow``,
-    ``dummy-aggressive``, ``toward-nearest``, or ``module:attr``."""
+    ``dummy-aggressive``, ``toward-nearest``, a user's MLP policy (``path/policy.pt``, saved by
+    ``MLPPolicy.save``), or ``module:attr``."""
     if name in _NAMED_SPECS:
         return dict(_NAMED_SPECS[name])
+    if _mlp_weights(name):
+        return {"kind": "mlp", "weights": name}
     if ":" in name:
         return {"kind": "import", "path": name}
-    raise InvalidInputError(f"{where}: expected --controller one of {sorted(_NAMED_SPECS)} or module:attr, got {name!r}")
+    raise InvalidInputError(f"{where}: expected --controller one of {sorted(_NAMED_SPECS)}, an MLP policy's .pt file "
+                            f"(with its .pt.json) or module:attr, got {name!r}")

@@ -269,7 +269,8 @@ def _ac_reach(checker: Any, ac: Any, ws: WorldSet, command: tuple[float, float],
         h = S.interval_hull()
         others = ws.other_sets if getattr(ac, "command_set_ignores_world", False) else \
             checker.predicted_other_sets(ws, period * checker.backup.period_s)
-        return ac.command_set(WorldSet(ws.nominal, Interval(h.lower, h.upper), others))
+        wsk = WorldSet(ws.nominal, Interval(h.lower, h.upper), others)
+        return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)
 
     return reach_bicycle(ws.ego_set, inputs, k, params=params)
 

@@ -1,0 +1,99 @@
+"""Sound bounds of a user's torch network (rta.learning.crown): every tier against dense
+sampling on hypothesis-drawn networks and boxes, CROWN's linear bounds at every sample, typed
+errors for unsupported layers and bad boxes."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+torch = pytest.importorskip("torch")
+nn = torch.nn
+
+from reach.errors import InvalidInputError  # noqa: E402
+from rta.learning import crown as cr  # noqa: E402
+
+ACTS = {"relu": nn.ReLU, "tanh": nn.Tanh, "sigmoid": nn.Sigmoid, "leaky": lambda: nn.LeakyReLU(0.1),
+        "clip": lambda: nn.Hardtanh(-0.5, 0.5), "identity": nn.Identity}
+
+
+@st.composite
+def networks_and_boxes(draw):
+    n_in = draw(st.integers(1, 5))
+    widths = draw(st.lists(st.integers(1, 12), min_size=1, max_size=3))
+    n_out = draw(st.integers(1, 3))
+    acts = draw(st.lists(st.sampled_from(sorted(ACTS)), min_size=len(widths), max_size=len(widths)))
+    final = draw(st.sampled_from(["none", "tanh", "clip"]))
+    torch.manual_seed(draw(st.integers(0, 2**16)))
+    scale = draw(st.sampled_from([0.3, 1.0, 3.0]))
+    mods: list = []
+    d = n_in
+    for w, a in zip(widths, acts, strict=True):
+        lin = nn.Linear(d, w)
+        with torch.no_grad():
+            lin.weight.mul_(scale)
+            lin.bias.mul_(scale)
+        mods += [lin, ACTS[a]()]
+        d = w
+    mods.append(nn.Linear(d, n_out))
+    if final == "tanh":
+        mods.append(nn.Tanh())
+    elif final == "clip":
+        mods.append(nn.Hardtanh(-1.0, 1.0))
+    c = np.array(draw(st.lists(st.floats(-2.0, 2.0), min_size=n_in, max_size=n_in)))
+    r = np.array(draw(st.lists(st.sampled_from([0.0, 0.01, 0.1, 0.5, 1.5]), min_size=n_in, max_size=n_in)))
+    return nn.Sequential(*mods), c - r, c + r
+
+
+def _samples(lo: np.ndarray, hi: np.ndarray, n: int = 1500, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    pts = [rng.uniform(lo, hi, size=(n, lo.shape[0]))]
+    if lo.shape[0] <= 6:
+        pts.append(np.array(list(itertools.product(*zip(lo, hi, strict=True)))))
+    return np.vstack(pts)
+
+
+@settings(max_examples=40, deadline=None)
+@given(networks_and_boxes())
+def test_every_tier_contains_the_sampled_outputs(nb) -> None:
+    net, lo, hi = nb
+    X = _samples(lo, hi)
+    with torch.no_grad():
+        Y = net(torch.as_tensor(X, dtype=torch.float32)).double().numpy()
+    layers = cr.layers_of(net)
+    for method in cr.METHODS:
+        a, b = cr.bound(layers, lo, hi, method)
+        assert np.all(Y >= a - 1e-9) and np.all(Y <= b + 1e-9), (method, Y.min(0), a, Y.max(0), b)
+    lb = cr.crown(layers, lo, hi)
+    tol = 1e-4 * (1 + np.abs(Y))
+    assert np.all(X @ lb.A_l.T + lb.c_l <= Y + tol) and np.all(X @ lb.A_u.T + lb.c_u >= Y - tol)
+
+
+def test_crown_is_tighter_than_ibp_on_a_policy_sized_network() -> None:
+    """4-32-32-2 with each activation: CROWN's widths are below IBP's (measured: auto_LiRPA's
+    CROWN 0.65 / IBP 2.3 on a ReLU net of this size)."""
+    torch.manual_seed(0)
+    lo, hi = np.array([-0.5, -0.3, 0.0, -1.0]), np.array([0.5, 0.3, 0.4, 1.0])
+    for act in ("relu", "tanh", "sigmoid", "leaky"):
+        net = nn.Sequential(nn.Linear(4, 32), ACTS[act](), nn.Linear(32, 32), ACTS[act](), nn.Linear(32, 2))
+        layers = cr.layers_of(net)
+        w = {m: float(np.mean(np.subtract(*cr.bound(layers, lo, hi, m)[::-1]))) for m in cr.METHODS}
+        assert w["crown"] < w["deepz"] <= w["ibp"] * 1.0001 and w["crown"] < 0.6 * w["ibp"], (act, w)
+
+
+def test_unsupported_layers_and_bad_boxes_are_typed_errors() -> None:
+    with pytest.raises(InvalidInputError, match="Softplus"):
+        cr.layers_of(nn.Sequential(nn.Linear(2, 2), nn.Softplus()))
+    with pytest.raises(InvalidInputError, match="Linear"):
+        cr.layers_of(nn.Sequential(nn.ReLU()))
+    layers = cr.layers_of(nn.Sequential(nn.Linear(2, 3), nn.ReLU(), nn.Linear(3, 1)))
+    with pytest.raises(InvalidInputError, match="length 2"):
+        cr.bound(layers, [0.0], [1.0])
+    with pytest.raises(InvalidInputError, match="lower <= upper"):
+        cr.bound(layers, [1.0, 0.0], [0.0, 0.0])
+    with pytest.raises(InvalidInputError, match="method"):
+        cr.bound(layers, [0.0, 0.0], [1.0, 1.0], "alpha")
