@@ -99,16 +99,7 @@ def ours(w: dict[str, np.ndarray], splits: int, substeps: int) -> tuple[np.ndarr
                            accel_max_mps2=100.0, steering_max_rad=1.5)
 
     def inputs(period: int, S: Zonotope) -> CorrelatedInputSet:
-        h = S.interval_hull()
-        lo, hi = np.asarray(h.lower, dtype=float), np.asarray(h.upper, dtype=float)
-        lb = crown.crown(layers, lo, hi)
-        A, c = 0.5 * (lb.A_l + lb.A_u), 0.5 * (lb.c_l + lb.c_u)
-        D, e = lb.A_u - lb.A_l, lb.c_u - lb.c_l
-        gap = D @ (0.5 * (lo + hi)) + e + np.abs(D) @ (0.5 * (hi - lo))
-        G = np.asarray(S.generators, dtype=float)
-        centre = A @ np.asarray(S.center, dtype=float) + c
-        own = 0.5 * np.maximum(gap, 0.0) + crown.PAD * (1.0 + np.abs(centre) + np.abs(A @ G).sum(axis=1))
-        return CorrelatedInputSet(Zonotope(centre, np.hstack([A @ G, np.diag(own)])), G.shape[1])
+        return crown.state_feedback_input(layers, S)
 
     grids = [np.linspace(-1.0, 1.0, splits + 1)] * 4
     t0 = time.perf_counter()

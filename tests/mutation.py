@@ -174,6 +174,27 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/rta/test_simplex_properties.py::test_invariant_on_drawn_traffic_scenarios"],
     ),
     (
+        "CROWN: Tanh/Sigmoid line offsets without the stationary points",
+        "rta/learning/crown.py",
+        "        cand = [l, u] + [np.where((x >= l) & (x <= u), x, l) for x in _stationary(kind, k)]\n",
+        "        cand = [l, u]\n",
+        ["tests/rta/test_crown.py"],
+    ),
+    (
+        "closed-loop input through a network: CROWN's gap dropped",
+        "rta/learning/crown.py",
+        "    own = 0.5 * np.maximum(gap, 0.0) + PAD * (1.0 + np.abs(centre) + np.abs(shared).sum(axis=1))\n",
+        "    own = 0.0 * gap + 1e-12\n",
+        ["tests/rta/test_crown.py"],
+    ),
+    (
+        "MLP observation: the leader counted only when certainly ahead",
+        "rta/learning/mlp_policy.py",
+        "            maybe = bool(lanes & ego_lanes) and bhi[0] > elo[0]\n",
+        "            maybe = bool(lanes & ego_lanes) and bhi[0] > elo[0] and len(lanes) > 99\n",
+        ["tests/rta/test_mlp_policy.py"],
+    ),
+    (
         "lane-change heading bound 0.5 rad",
         "rta/spec/assumptions.py",
         "    lane_change_heading_max_rad: float = math.pi / 4\n",

@@ -34,7 +34,6 @@ drawn by hypothesis, and against auto_LiRPA where it is installed (``benchmarks/
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,7 +41,7 @@ import numpy as np
 
 from reach.errors import InvalidInputError
 
-__all__ = ["Layer", "layers_of", "ibp", "deepz", "crown", "LinearBound", "bound", "METHODS"]
+__all__ = ["Layer", "layers_of", "ibp", "deepz", "crown", "LinearBound", "bound", "METHODS", "state_feedback_input"]
 
 METHODS = ("ibp", "deepz", "crown")
 PAD = 1e-5  # relative margin for float32 evaluation (eps32 = 1.2e-7, a few hundred terms)
@@ -345,5 +344,21 @@ def bound(module_or_layers: Any, lower: Any, upper: Any, method: str = "crown") 
     raise InvalidInputError(f"bound: expected method one of {list(METHODS)}, got {method!r}")
 
 
-def _count(layers: list[Layer]) -> int:  # pragma: no cover - debugging aid
-    return sum(math.prod(layer.W.shape) for layer in layers if layer.W is not None)
+def state_feedback_input(layers: list[Layer], S: Any) -> Any:
+    """For a network ``u = f(s)`` of the state itself: a :class:`reach.CorrelatedInputSet`
+    containing ``f(s)`` for every ``s`` of the zonotope ``S``, sharing ``S``'s generators (the
+    midline of CROWN's two linear bounds over ``S``'s box applied to ``S``; their gap, and the
+    float32 margin, as the input's own term) — the input of one period of a closed-loop
+    ``reach_bicycle`` through the network."""
+    from reach import CorrelatedInputSet, Zonotope
+
+    h = S.interval_hull()
+    lo, hi = np.asarray(h.lower, dtype=float), np.asarray(h.upper, dtype=float)
+    lb = crown(layers, lo, hi)
+    A, c = 0.5 * (lb.A_l + lb.A_u), 0.5 * (lb.c_l + lb.c_u)
+    gap = _concretize(lb.A_u - lb.A_l, lb.c_u - lb.c_l, lo, hi)[1]  # upper - lower, its max over the box
+    G = np.asarray(S.generators, dtype=float)
+    centre = A @ np.asarray(S.center, dtype=float) + c
+    shared = A @ G
+    own = 0.5 * np.maximum(gap, 0.0) + PAD * (1.0 + np.abs(centre) + np.abs(shared).sum(axis=1))
+    return CorrelatedInputSet(Zonotope(centre, np.hstack([shared, np.diag(own)])), G.shape[1])

@@ -97,3 +97,43 @@ def test_unsupported_layers_and_bad_boxes_are_typed_errors() -> None:
         cr.bound(layers, [1.0, 0.0], [0.0, 0.0])
     with pytest.raises(InvalidInputError, match="method"):
         cr.bound(layers, [0.0, 0.0], [1.0, 1.0], "alpha")
+
+
+def test_closed_loop_reach_through_a_network_contains_the_held_control_solutions() -> None:
+    """reach_bicycle (continuous time) with each period's input CROWN's correlated set over the
+    state set: every exact held-control solution (RK4, fine steps) from the corners and uniform
+    starts lies in the set at every period."""
+    from reach import BicycleParams, Interval, reach_bicycle
+
+    torch.manual_seed(1)
+    net = nn.Sequential(nn.Linear(4, 16), nn.ReLU(), nn.Linear(16, 16), nn.ReLU(), nn.Linear(16, 2))
+    with torch.no_grad():
+        net[-1].weight.mul_(0.3)
+        net[-1].bias.mul_(0.3)
+    layers = cr.layers_of(net)
+    c0, r0 = np.array([8.0, 7.0, -2.0, 2.0]), np.array([0.1, 0.1, 0.01, 0.01])
+    dt, periods = 0.125, 6
+    params = BicycleParams(length_m=2.0, width_m=1.0, min_speed_mps=-50.0, max_speed_mps=50.0, accel_min_mps2=-50.0,
+                           accel_max_mps2=50.0, steering_max_rad=1.5)
+    fp = reach_bicycle(Interval(c0 - r0, c0 + r0), lambda k, S: cr.state_feedback_input(layers, S), periods,
+                       policy_period_s=dt, substeps=4, params=params, integration="continuous", order=20.0)
+    rng = np.random.default_rng(0)
+    x = c0 + r0 * np.vstack([np.array(list(itertools.product(*[[-1.0, 1.0]] * 4))), rng.uniform(-1, 1, (300, 4))])
+
+    def f(x, u):
+        b = np.arctan(np.tan(u[:, 1]) / 2.0)
+        return np.stack([x[:, 3] * np.cos(x[:, 2] + b), x[:, 3] * np.sin(x[:, 2] + b), x[:, 3] * np.sin(b), u[:, 0]], 1)
+
+    h = dt / 100
+    for k in range(periods):
+        with torch.no_grad():
+            u = net(torch.as_tensor(x, dtype=torch.float32)).double().numpy()
+        for _ in range(100):
+            k1 = f(x, u)
+            k2 = f(x + 0.5 * h * k1, u)
+            k3 = f(x + 0.5 * h * k2, u)
+            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + f(x + h * k3, u))
+        box = fp.step_sets[(k + 1) * 4].interval_hull()
+        assert np.all(x >= np.asarray(box.lower) - 1e-9) and np.all(x <= np.asarray(box.upper) + 1e-9), k
+    ratio = (np.asarray(box.upper) - np.asarray(box.lower)) / (x.max(0) - x.min(0))
+    assert np.all(ratio < 1.2), ratio  # measured 1.00-1.03 on immrax's benchmark (docs/neural_bounds.md)
