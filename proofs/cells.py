@@ -73,7 +73,13 @@ class Region:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Region:
+        from rta.schemas import validate
+
+        if not isinstance(d, dict):
+            raise InvalidInputError(f"Region: expected an object, got {type(d).__name__}")
         known = set(cls.__dataclass_fields__)
+        if not set(d) - known:
+            validate(d, "region", "Region")
         unknown = set(d) - known
         if unknown:
             raise UnknownOptionError(f"Region: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
@@ -102,7 +108,7 @@ class Region:
             raise InvalidInputError(f"Region.load: expected a JSON file, got {str(p)!r} (missing)")
         try:
             d = json.loads(p.read_text())
-        except json.JSONDecodeError as exc:
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise InvalidInputError(f"Region.load: {p} is not JSON: {exc}") from None
         return [cls.from_dict(x) for x in (d if isinstance(d, list) else [d])]
 
@@ -219,9 +225,9 @@ class ControllerTrace:
         if not isinstance(d, dict) or d.get("kind") != "controller-trace":
             got = d.get("kind") if isinstance(d, dict) else type(d).__name__
             raise InvalidInputError(f"ControllerTrace: expected kind 'controller-trace', got {got!r}")
-        missing = [k for k in ("world", "controller") if not isinstance(d.get(k), dict)]
-        if missing:
-            raise InvalidInputError(f"ControllerTrace: expected the keys {missing} (objects), got keys {sorted(d)}")
+        from rta.schemas import validate
+
+        validate(d, "controller-trace", "ControllerTrace")
         first = d.get("first_command")
         try:
             return cls(dict(d["world"]), dict(d["controller"]), bool(d.get("guarded", True)), dict(d.get("disturbance", {})),

@@ -118,11 +118,20 @@ def _plot(path: Path, res: dict[str, Any], G: np.ndarray, R: np.ndarray) -> None
         dg, dr = (G[1] - G[0]) / 2, (R[1] - R[0]) / 2
         ax.imshow(grid, origin="lower", aspect="auto", vmin=-1, vmax=1, cmap=ListedColormap(["#444444", "#d62728", "#2ca02c"]),
                   extent=(G[0] - dg, G[-1] + dg, R[0] - dr, R[-1] + dr))
+        ax.set_xlim(G[0] - dg, G[-1] + dg)  # the axes end where the grid does
+        ax.set_ylim(R[0] - dr, R[-1] + dr)
         ax.set_title(title, fontsize=9)
         ax.set_xlabel(f"gap to the {kind} (m)")
     axes[0].set_ylabel(f"v_ego - v_{kind} (m/s)")
+    from matplotlib.patches import Patch
+
+    axes[1].legend(handles=[Patch(color="#2ca02c", label="recoverable / recovered"), Patch(color="#d62728", label="not"),
+                            Patch(color="#444444", label="outside phi_safe")], loc="upper right", fontsize=7, framealpha=0.85)
     comp = res["completeness"]
-    fig.suptitle(f"{kind}: green recoverable, red not, dark outside phi_safe; unsound points {res['unsound_points']}, "
+    ac = res["advanced"]
+    ac_name = ac.get("name") or ac.get("path") or ac.get("kind")
+    reg = res["region"]
+    fig.suptitle(f"{kind}, ego at {reg['ego_speed_mps']:.1f} m/s, AC {ac_name}: unsound points {res['unsound_points']}, "
                  f"completeness {'n/a' if comp is None else f'{100 * comp:.0f}%'}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -23,6 +23,8 @@ def pytest_addoption(parser: Any) -> None:
 
 @pytest.fixture
 def rta_examples(request: Any) -> int:
+    """The number of examples (scenarios) asked for with ``--rta-examples N`` (default 5): for
+    ``hypothesis.settings(max_examples=...)`` or a loop over seeds."""
     n = int(request.config.getoption("--rta-examples"))
     if n < 1:
         raise pytest.UsageError(f"--rta-examples: expected >= 1, got {n}")
@@ -31,6 +33,11 @@ def rta_examples(request: Any) -> int:
 
 @pytest.fixture
 def simplex_shield() -> Any:
+    """A factory ``simplex_shield(density=1.5, seed=0, advanced=None, horizon_periods=1,
+    **scenario_overrides)`` returning a reset :class:`rta.SimplexShield` around the Table II
+    scenario with ORCA-Drive as the baseline; ``shield.step(action)`` takes the agent's
+    normalised action in ``[-1, 1]^2`` and returns gymnasium's 5-tuple with the decision in
+    ``info["rta"]``. Every shield made is closed after the test."""
     from rta.controllers import OrcaDrive
     from rta.highway import SimplexShield, make_env
 

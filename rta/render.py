@@ -30,6 +30,39 @@ def _hull_rects(fp: Any, every: int = 2) -> list[tuple[float, float, float, floa
     return out
 
 
+_KEY = (("R(s, AC, k dt)", (40, 160, 40)), ("AC then backup", (40, 90, 200)), ("ORCA-Drive then backup", (200, 120, 30)))
+
+
+def _frame(img: Any, surf: Any, mode: str | None, label: str, with_sets: bool) -> Any:
+    """The frame cropped to the road (with a margin), a header with the mode (green AC, red BC)
+    and the command with units, and a key of the reachable-set colours."""
+    from PIL import Image, ImageDraw
+
+    if surf is not None:  # the road's pixel rows: lanes at y = 0, 4, 8, 12 m, 2 m either side of a centre
+        ys = [surf.pos2pix(0.0, y)[1] for y in (-2.0 - 3.0, 14.0 + 3.0)]
+        top, bot = max(min(ys), 0), min(max(ys), img.height)
+        if bot - top > 20:
+            img = img.crop((0, top, img.width, bot))
+    out = Image.new("RGB", (img.width, img.height + 32), (255, 255, 255))
+    out.paste(img, (0, 16))
+    draw = ImageDraw.Draw(out, "RGBA")
+    draw.rectangle([0, 0, out.width, 16], fill=((30, 130, 30, 230) if mode == "AC" else (170, 30, 30, 230) if mode == "BC"
+                                                else (40, 40, 40, 230)))
+    draw.text((4, 2), label, fill=(255, 255, 255, 255))
+    y = out.height - 15
+    if with_sets:
+        x = 4
+        draw.text((x, y), "reachable sets (box hulls):", fill=(0, 0, 0, 255))
+        x += 170
+        for name, colour in _KEY:
+            draw.rectangle([x, y + 2, x + 12, y + 11], fill=colour + (120,), outline=colour + (255,))
+            draw.text((x + 16, y), name, fill=(0, 0, 0, 255))
+            x += 22 + 7 * len(name)
+    else:
+        draw.text((4, y), "controller without a monitor: no reachable sets", fill=(0, 0, 0, 255))
+    return out
+
+
 def render_episode(controller: str, seed: int, out: str | Path, *, density: float = 1.5, advanced: str = "ppo",
                    horizon_periods: int = 1, steps: int = 60, scenario: str = "table2", fps: int = 4) -> dict[str, Any]:
     """Render ``steps`` policy steps of one episode to ``out`` (a ``.gif``); returns a summary."""
@@ -49,7 +82,7 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
     if steps < 1:
         raise InvalidInputError(f"render: expected steps >= 1, got {steps}")
     if controller == "simplex":
-        if advanced not in ADVANCED and ":" not in str(advanced):
+        if advanced not in ADVANCED and ":" not in str(advanced) and not str(advanced).endswith(".pt"):
             raise InvalidInputError(f"render: expected --advanced one of {list(ADVANCED)} or module:attr, got {advanced!r}")
         name = f"simplex/{advanced}"
     else:
@@ -90,10 +123,8 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
                     draw.rectangle([min(p0[0], p1[0]), min(p0[1], p1[1]), max(p0[0], p1[0]), max(p0[1], p1[1])],
                                    outline=colour[:3] + (160,), fill=colour)
         m = getattr(mode, "value", None)
-        label = f"t={0.5 * k:5.1f}s  {m or name}  [{source}]  a={cmd[0]:+.1f}  delta={cmd[1]:+.2f}"
-        draw.rectangle([0, 0, img.width, 16], fill=((30, 130, 30, 200) if m == "AC" else (170, 30, 30, 200) if m == "BC"
-                                                    else (40, 40, 40, 200)))
-        draw.text((4, 2), label, fill=(255, 255, 255, 255))
+        img = _frame(img, surf, m, f"t={0.5 * k:5.1f} s  {m or name}  [{source}]  v={world.ego.speed_mps:4.1f} m/s  "
+                                   f"accel {cmd[0]:+.1f} m/s^2  steering {cmd[1]:+.3f} rad", bool(fps_sets))
         frames.append(img)
         modes.append(m or "")
         _, _, terminated, truncated, _ = env.step(lim.to_action(*cmd))

@@ -21,9 +21,11 @@ Every strategy validates its arguments up front.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from hypothesis import strategies as st
 
 from reach import Interval
@@ -210,6 +212,7 @@ class TraceSpec:
     decisions: int = 16
     world: dict[str, Any] | None = None
     lanes: int = 3
+    monitored: bool = True  # False: the controller drives alone (no monitor, no BC)
 
     def to_json(self) -> str:
         import json
@@ -219,6 +222,8 @@ class TraceSpec:
                              "decisions": self.decisions}
         if self.world is not None:
             d["world"], d["lanes"] = self.world, self.lanes
+        if not self.monitored:
+            d["monitored"] = False
         return json.dumps(d, separators=(",", ":"))
 
     @classmethod
@@ -231,8 +236,12 @@ class TraceSpec:
             raise InvalidInputError(f"TraceSpec.from_json: expected JSON, got {text[:60]!r}: {exc}") from None
         if not isinstance(d, dict) or d.get("kind") != "simplex-trace":
             raise InvalidInputError(f"TraceSpec.from_json: expected an object with kind 'simplex-trace', got {str(d)[:80]}")
+        from rta.schemas import validate
+
+        validate(d, "trace", "TraceSpec.from_json")
         return cls(float(d["density"]), int(d["seed"]), dict(d["advanced"]), Disturbance(**d.get("disturbance", {})),
-                   int(d.get("horizon_periods", 4)), int(d.get("decisions", 16)), d.get("world"), int(d.get("lanes", 3)))
+                   int(d.get("horizon_periods", 4)), int(d.get("decisions", 16)), d.get("world"), int(d.get("lanes", 3)),
+                   bool(d.get("monitored", True)))
 
     def replay_command(self) -> str:
         return f"simplex-drive replay '{self.to_json()}'"
@@ -275,8 +284,82 @@ def _ac_reach(checker: Any, ac: Any, ws: WorldSet, command: tuple[float, float],
     return reach_bicycle(ws.ego_set, inputs, k, params=params)
 
 
-def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
-    """Run ``spec`` in highway-env behind the monitor (ORCA-Drive as BC) and check, at every
+def _run_alone(spec: TraceSpec, env: Any, ac: Any, spec_: Any, lim: ActuatorLimits, world: WorldState,
+               violations: list[str], frames: Any = None) -> TraceResult:
+    """The controller driving alone: its command (clipped to the actuator box, as highway-env
+    does) every period; unsafe when the true state leaves phi_safe or the ego collides
+    responsibly; a controller that raises or answers garbage is a violation (nothing falls
+    back)."""
+    from rta.evaluation import _ego_caused
+
+    cmds: list[tuple[float, float]] = []
+    collided = caused = False
+    for k in range(spec.decisions):
+        measured = spec.disturbance.measure(world, k)
+        try:
+            a, s = (float(x) for x in ac.command(measured))
+            if not (math.isfinite(a) and math.isfinite(s)):
+                raise ValueError(f"non-finite command ({a}, {s})")
+        except Exception as exc:
+            violations.append(f"t={world.time_s:.1f}: controller fault: {type(exc).__name__}: {exc}")
+            break
+        a = min(max(a, lim.accel_min_mps2), lim.accel_max_mps2)
+        s = min(max(s, -lim.steering_max_rad), lim.steering_max_rad)
+        cmds.append((a, s))
+        if frames is not None:
+            frames.add(env, None, f"t={world.time_s:5.1f} s  alone  v={world.ego.speed_mps:4.1f} m/s  accel {a:+.1f} m/s^2  "
+                                  f"steering {s:+.3f} rad", False)
+        if not spec_.is_safe(world):
+            violations.append(f"t={world.time_s:.1f}: s not in phi_safe: {spec_.explain(world).describe()}")
+        before = world
+        _, _, terminated, truncated, _ = env.step(lim.to_action(a, s))
+        world = world_from_env(env)
+        if world.ego.crashed:
+            collided = True
+            caused, other = _ego_caused(before, world)
+            violations.append(f"t={world.time_s:.1f}: collision with vehicle {other} ({'ego' if caused else 'other'} responsible)")
+            break
+        if terminated or truncated:
+            break
+    n = len(cmds)
+    return TraceResult(spec, ["alone"] * n, cmds, ["ac"] * n, [""] * n, violations, collided, caused, ["alone"] * n)
+
+
+_RENDER = {"render_mode": "rgb_array", "offscreen_rendering": True, "screen_width": 900, "screen_height": 220, "scaling": 5.0,
+           "centering_position": [0.35, 0.5]}
+
+
+class _Frames:
+    """Frames of a replayed trace for a GIF (``run_trace(..., gif=PATH)``)."""
+
+    def __init__(self, path: Any) -> None:
+        import os
+        from pathlib import Path
+
+        if os.environ.get("SDL_VIDEODRIVER") in (None, "dummy"):
+            os.environ["SDL_VIDEODRIVER"] = "offscreen"
+        self.path = Path(path)
+        if self.path.suffix.lower() != ".gif":
+            raise InvalidInputError(f"run_trace: expected a gif path ending in .gif, got {str(self.path)!r}")
+        self.frames: list[Any] = []
+
+    def add(self, env: Any, mode: str | None, label: str, with_sets: bool) -> None:
+        from PIL import Image
+
+        from rta.render import _frame
+
+        img = Image.fromarray(np.asarray(env.render())).convert("RGB")
+        self.frames.append(_frame(img, getattr(env.unwrapped.viewer, "sim_surface", None), mode, label, with_sets))
+
+    def save(self) -> None:
+        if self.frames:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.frames[0].save(self.path, save_all=True, append_images=self.frames[1:], duration=250, loop=0)
+
+
+def run_trace(spec: TraceSpec, *, check_invariant: bool = True, gif: Any = None) -> TraceResult:
+    """Run ``spec`` in highway-env behind the monitor (ORCA-Drive as BC) — or, with
+    ``spec.monitored = False``, the controller alone — and check, at every
     decision and after the last step, Theorem 1's invariant on the true state — s ∈ phi_safe,
     and in AC, R(s, AC, kΔt) ⊆ phi_safe recomputed outside the monitor over the measured world
     set (the applied command, then the AC's command_set, for the monitor's k periods) —,
@@ -296,9 +379,10 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
     if spec.world is not None:
         from rta.highway import env_from_world
 
-        env = env_from_world(WorldState.from_dict(spec.world), lanes_count=spec.lanes)
+        env = env_from_world(WorldState.from_dict(spec.world), lanes_count=spec.lanes, **(_RENDER if gif else {}))
     else:
-        env = make_env(spec.density, seed=spec.seed)
+        env = make_env(spec.density, seed=spec.seed, **(_RENDER if gif else {}))
+    frames = _Frames(gif) if gif else None
     lim = ActuatorLimits()
     violations: list[str] = []
     modes: list[str] = []
@@ -318,10 +402,18 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
         world = world_from_env(env)
         if not spec_.initial_state_ok(world).ok:
             violations.append(f"condition (1): s0 not in phi_safe: {spec_.initial_state_ok(world).describe()}")
+        if not spec.monitored:
+            res = _run_alone(spec, env, ac, spec_, lim, world, violations, frames)
+            if frames is not None:
+                frames.save()
+            return res
         for k in range(spec.decisions):
             measured = spec.disturbance.measure(world, k)
             d = monitor.decide(measured)
             modes.append(d.mode.value)
+            if frames is not None:
+                frames.add(env, d.mode.value, f"t={world.time_s:5.1f} s  {d.mode.value}  [{d.source}]  v={world.ego.speed_mps:4.1f} m/s  "
+                                              f"accel {d.command[0]:+.1f} m/s^2  steering {d.command[1]:+.3f} rad", True)
             cmds.append((float(d.command[0]), float(d.command[1])))
             sources.append(str(d.source))
             reasons.append(str(d.reason))
@@ -353,6 +445,8 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True) -> TraceResult:
         replay_modes = [replay.decide(h.world).mode.value for h in monitor.history if h.world is not None]
         if replay_modes != modes:
             violations.append(f"replay differs: {modes} vs {replay_modes}")
+        if frames is not None:
+            frames.save()
     finally:
         env.close()
     return TraceResult(spec, modes, cmds, sources, reasons, violations, collided, caused, replay_modes)

@@ -89,15 +89,15 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     name = args.controller
     if name == "simplex":
-        if args.advanced not in ADVANCED and ":" not in args.advanced:
-            print(f"simplex-drive evaluate: expected --advanced one of {list(ADVANCED)} or module:attr, got {args.advanced!r}",
-                  file=sys.stderr)
+        if args.advanced not in ADVANCED and ":" not in args.advanced and not args.advanced.endswith(".pt"):
+            print(f"simplex-drive evaluate: expected --advanced one of {list(ADVANCED)}, an MLP policy's .pt or module:attr, "
+                  f"got {args.advanced!r}", file=sys.stderr)
             return 2
         name = f"simplex/{args.advanced}"
     elif args.intervention is not None:
         print("simplex-drive evaluate: --intervention applies to --controller simplex", file=sys.stderr)
         return 2
-    elif name not in CONTROLLERS and ":" not in name:
+    elif name not in CONTROLLERS and ":" not in name and not name.endswith(".pt"):
         print(f"simplex-drive evaluate: unknown controller {name!r}; expected one of {sorted(CONTROLLERS)}, simplex "
               "or module:attr", file=sys.stderr)
         return 2
@@ -106,8 +106,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     except SimplexDriveError as exc:
         print(f"simplex-drive evaluate: {exc}", file=sys.stderr)
         return 2
-    if args.episodes < 1 or args.density <= 0:
-        print("simplex-drive evaluate: expected --episodes >= 1 and --density > 0", file=sys.stderr)
+    bad = _bad_options(args, episodes=(1, "an integer >= 1"), density=(0.0, "a number > 0"), max_steps=(1, "an integer >= 1"),
+                       workers=(1, "an integer >= 1"), horizon=(1, "an integer >= 1"))
+    if bad:
+        print(f"simplex-drive evaluate: {bad}", file=sys.stderr)
         return 2
     if args.horizon < 1:
         print("simplex-drive evaluate: expected --horizon >= 1", file=sys.stderr)
@@ -310,7 +312,7 @@ def _recoverable_region(args: argparse.Namespace) -> int:
 def _replay_controller_trace(text: str) -> int:
     from proofs.cells import ControllerTrace, run_controller_trace
 
-    tr = ControllerTrace.from_dict(json.loads(text))
+    tr = ControllerTrace.from_dict(json.loads(text))  # validated: a malformed one is a typed error
     out = run_controller_trace(tr)
     print(f"{tr.obligation or 'trace'}: controller {tr.controller} ({'guarded by the backup' if tr.guarded else 'alone'}), "
           f"{tr.steps} steps, disturbance {tr.disturbance}")
@@ -346,7 +348,11 @@ def _replay(args: argparse.Namespace) -> int:
             if not p.exists():
                 print(f"simplex-drive replay: expected a trace file or its JSON text, got {text!r} (no such file)", file=sys.stderr)
                 return 2
-            text = p.read_text()
+            try:
+                text = p.read_text()
+            except (UnicodeDecodeError, OSError) as exc:
+                print(f"simplex-drive replay: {p} is not a JSON text file: {exc}", file=sys.stderr)
+                return 2
         try:
             kind = json.loads(text).get("kind")
         except (json.JSONDecodeError, AttributeError):
@@ -354,53 +360,76 @@ def _replay(args: argparse.Namespace) -> int:
         if kind == "controller-trace":
             return _replay_controller_trace(text)
         spec = TraceSpec.from_json(text)
-        res = run_trace(spec)
+        res = run_trace(spec, gif=args.gif)
     except SimplexDriveError as exc:
         print(f"simplex-drive replay: {exc}", file=sys.stderr)
         return 2
-    print(f"trace: density {spec.density}, seed {spec.seed}, AC {spec.advanced}, k = {spec.horizon_periods}, "
-          f"disturbance {spec.disturbance.to_dict()}")
+    who = f"AC {spec.advanced}, k = {spec.horizon_periods}" if spec.monitored else f"controller {spec.advanced} alone"
+    print(f"trace: density {spec.density}, seed {spec.seed}, {who}, disturbance {spec.disturbance.to_dict()}")
     for i, (m, c, src, why) in enumerate(zip(res.modes, res.commands, res.sources, res.reasons, strict=True)):
         print(f"  t={0.5 * i:5.1f}s  {m}  a={c[0]:+.2f} m/s2  delta={c[1]:+.3f} rad  [{src}]  {why}")
     if res.ok:
-        print(f"ok: {len(res.modes)} decisions, invariant held, no collision, replay identical")
+        print(f"ok: {len(res.modes)} decisions, " + ("invariant held, no collision, replay identical" if spec.monitored
+                                                        else "s in phi_safe throughout, no collision"))
         return 0
     for v in res.violations:
         print(f"VIOLATION: {v}")
     return 1
 
 
+def _bad_options(args: argparse.Namespace, **limits: tuple[float, str]) -> str:
+    """The first option below its limit, as 'expected --NAME to be WHAT, got VALUE' ('' if none).
+    A limit of 0.0 is exclusive (> 0), an integer limit inclusive."""
+    for name, (low, what) in limits.items():
+        v = getattr(args, name, None)
+        if v is None:
+            continue
+        if (isinstance(low, float) and not v > low) or (isinstance(low, int) and v < low):
+            return f"expected --{name.replace('_', '-')} to be {what}, got {v}"
+    return ""
+
+
+class _Fmt(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's help with its default (``--help``), unless the help names it already."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS) or action.required:
+            return text
+        return text + " (default: %(default)s)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="simplex-drive", description="Runtime safety assurance toolkit for highway-env driving policies.")
     sub = ap.add_subparsers(dest="command", required=True)
-    rd = sub.add_parser("reach-demo", help="compute a flowpipe and draw sampled trajectories over it")
+    rd = sub.add_parser("reach-demo", help="compute a flowpipe and draw sampled trajectories over it", description="compute a flowpipe and draw sampled trajectories over it", formatter_class=_Fmt)
     rd.add_argument("--out", default="out/reach-demo", help="output folder (PNG + JSON)")
     rd.add_argument("--periods", type=int, default=4, help="policy periods of 0.5 s")
     rd.add_argument("--samples", type=int, default=300, help="sampled trajectories")
-    rd.add_argument("--seed", type=int, default=0)
+    rd.add_argument("--seed", type=int, default=0, help="random seed of the sampled trajectories")
     rd.set_defaults(func=_reach_demo)
-    ev = sub.add_parser("evaluate", help="seeded episodes of the Table II scenario with one controller")
+    ev = sub.add_parser("evaluate", help="seeded episodes of the Table II scenario with one controller", description="seeded episodes of the Table II scenario with one controller", formatter_class=_Fmt)
     ev.add_argument("--controller", default="orca-drive", help="orca-drive, avo, ppo, ppo-fast, ppo-shield, dqn-idm, idm-mobil, dummy-slow, dummy-aggressive, simplex, or module:attr (your own; the current directory is on the import path)")
     ev.add_argument("--advanced", default="dummy-slow", help="with --controller simplex: the AC (dummy-slow, dummy-aggressive, ppo, ppo-fast, ppo-shield, avo, toward-nearest, or module:attr)")
-    ev.add_argument("--density", type=float, default=1.5)
-    ev.add_argument("--episodes", type=int, default=5)
-    ev.add_argument("--seed", type=int, default=0)
-    ev.add_argument("--workers", type=int, default=1)
-    ev.add_argument("--max-steps", type=int, default=200)
+    ev.add_argument("--density", type=float, default=1.5, help="vehicles_density of the Table II scenario (> 0)")
+    ev.add_argument("--episodes", type=int, default=5, help="number of seeded episodes (>= 1)")
+    ev.add_argument("--seed", type=int, default=0, help="seed of the first episode (episodes use seed, seed+1, ...)")
+    ev.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    ev.add_argument("--max-steps", type=int, default=200, help="policy steps per episode (one every 0.5 s: 200 = 100 s)")
     ev.add_argument("--horizon", type=int, default=1, help="with --controller simplex: k of Eq. (1), periods (docs/evaluation.md)")
     ev.add_argument("--scenario", default="table2", help="table2 or blocked-lane (crashed vehicles in the ego's lane)")
     ev.add_argument("--intervention", default=None,
                     help="with --controller simplex: switch (the paper's, default) or filter (minimal intervention)")
     ev.add_argument("--json", default=None, help="write metrics and per-episode records here")
     ev.set_defaults(func=_evaluate)
-    tr = sub.add_parser("train", help="train the attention PPO or the DQN & IDM baseline (weights-only checkpoints, resumable)")
+    tr = sub.add_parser("train", help="train the attention PPO or the DQN & IDM baseline (weights-only checkpoints, resumable)", description="train the attention PPO or the DQN & IDM baseline (weights-only checkpoints, resumable)", formatter_class=_Fmt)
     tr.add_argument("algo", help="ppo or dqn-idm")
     tr.add_argument("--timesteps", type=int, required=True, help="total timesteps (including those already trained)")
-    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--seed", type=int, default=0, help="training seed")
     tr.add_argument("--out", required=True, help="checkpoint folder")
     tr.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
-    tr.add_argument("--envs", type=int, default=2)
-    tr.add_argument("--checkpoint-every", type=int, default=10_000)
+    tr.add_argument("--envs", type=int, default=2, help="parallel training environments")
+    tr.add_argument("--checkpoint-every", type=int, default=10_000, help="timesteps between checkpoints in --out")
     tr.add_argument("--init-from", default=None, help="ppo: start from this checkpoint's policy weights (fine-tuning)")
     tr.add_argument("--speed-scale", type=float, default=None, help="ppo: s of the speed term -0.2|v-20|/s (default 20)")
     tr.add_argument("--alive-bonus", type=float, default=None,
@@ -414,15 +443,15 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--lane-penalty", type=float, default=None,
                     help="ppo: reward on every step outside the target lane (default 0)")
     tr.set_defaults(func=_train)
-    pv = sub.add_parser("prove", help="machine-check a theorem (z3)")
+    pv = sub.add_parser("prove", help="machine-check a theorem (z3)", description="machine-check a theorem (z3)", formatter_class=_Fmt)
     pv.add_argument("theorem", help="theorem1")
     pv.add_argument("--timeout-ms", type=int, default=20_000,
                     help="z3's budget per query, in ms (default 20000); a query that runs out is 'unknown', never a proof")
     pv.set_defaults(func=_prove)
-    t1 = sub.add_parser("table1", help="every row of Table I on the same seeds, resumable, with a report")
-    t1.add_argument("--episodes", type=int, default=50)
-    t1.add_argument("--densities", default="1,1.5,2")
-    t1.add_argument("--workers", type=int, default=1)
+    t1 = sub.add_parser("table1", help="every row of Table I on the same seeds, resumable, with a report", description="every row of Table I on the same seeds, resumable, with a report", formatter_class=_Fmt)
+    t1.add_argument("--episodes", type=int, default=50, help="episodes per (row, density), seeds 0..N-1")
+    t1.add_argument("--densities", default="1,1.5,2", help="comma-separated vehicles_density values")
+    t1.add_argument("--workers", type=int, default=1, help="parallel worker processes")
     t1.add_argument("--backend", default="local", help="local (process pool) or ray")
     t1.add_argument("--ray-address", default=None, help="with --backend ray: the cluster address (default: a local Ray)")
     t1.add_argument("--horizon", type=int, default=1, help="k of Eq. (1) for the Simplex rows")
@@ -430,51 +459,52 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--no-dummy", action="store_true", help="leave out the dummy-AC experiment")
     t1.add_argument("--scenario", default="table2", help="table2 or blocked-lane (crashed vehicles in the ego's lane)")
     t1.add_argument("--intervention", default=None, help="switch (default) or filter: the Simplex rows' intervention")
-    t1.add_argument("--max-steps", type=int, default=200)
-    t1.add_argument("--out", default="out/table1")
+    t1.add_argument("--max-steps", type=int, default=200, help="policy steps per episode")
+    t1.add_argument("--out", default="out/table1", help="output folder (records, report.md, plots; a run resumes from it)")
     t1.set_defaults(func=_table1)
-    rn = sub.add_parser("render", help="an episode as a GIF: highway-env's frames with the mode and the reachable sets")
+    rn = sub.add_parser("render", help="an episode as a GIF: highway-env's frames with the mode and the reachable sets", description="an episode as a GIF: highway-env's frames with the mode and the reachable sets", formatter_class=_Fmt)
     rn.add_argument("--controller", default="simplex", help="simplex or any evaluate controller")
-    rn.add_argument("--advanced", default="ppo")
-    rn.add_argument("--seed", type=int, default=0)
-    rn.add_argument("--density", type=float, default=1.5)
-    rn.add_argument("--horizon", type=int, default=1)
+    rn.add_argument("--advanced", default="ppo", help="with --controller simplex: the AC (a built-in name or module:attr)")
+    rn.add_argument("--seed", type=int, default=0, help="episode seed")
+    rn.add_argument("--density", type=float, default=1.5, help="vehicles_density of the scenario")
+    rn.add_argument("--horizon", type=int, default=1, help="with --controller simplex: k of Eq. (1)")
     rn.add_argument("--steps", type=int, default=60, help="policy steps to render")
     rn.add_argument("--scenario", default="table2", help="table2 or blocked-lane")
-    rn.add_argument("--out", default="out/episode.gif")
+    rn.add_argument("--out", default="out/episode.gif", help="the GIF to write")
     rn.set_defaults(func=_render)
-    vf = sub.add_parser("verify", help="proof obligations PO1-PO4 and the stopped-invariance lemma for a controller, with a report")
-    vf.add_argument("--controller", required=True, help="orca-drive, ppo, dummy-slow, dummy-aggressive, toward-nearest or module:attr")
-    vf.add_argument("--obligation", default="all", help="PO1, PO2, PO3, PO4, LEMMA (comma-separated) or all (default)")
+    vf = sub.add_parser("verify", help="proof obligations PO1-PO4 and the stopped-invariance lemma for a controller, with a report", description="proof obligations PO1-PO4 and the stopped-invariance lemma for a controller, with a report", formatter_class=_Fmt)
+    vf.add_argument("--controller", required=True, help="orca-drive, ppo, dummy-slow, dummy-aggressive, toward-nearest, an MLP policy's .pt file (MLPPolicy.save), or module:attr (the current directory is on the import path)")
+    vf.add_argument("--obligation", default="all", help="PO1, PO2, PO3, PO4, LEMMA (comma-separated) or all (the default)")
     vf.add_argument("--region", default=None, help="a JSON file with a region or a list of regions (default: leader and follower grids)")
-    vf.add_argument("--out", default="out/verify")
-    vf.add_argument("--workers", type=int, default=1)
+    vf.add_argument("--out", default="out/verify", help="output folder (report.json, report.md, maps, traces/)")
+    vf.add_argument("--workers", type=int, default=1, help="parallel worker processes over cells")
     vf.add_argument("--backend", default="local", help="local or ray")
     vf.add_argument("--guard", default="backup", help="PO3: 'backup' (the toolkit's BC) or 'none' (the controller alone)")
     vf.add_argument("--premise", default="certified", help="PO3 falsification premise: certified (phi_inv) or phi_safe (literal)")
     vf.add_argument("--horizon", type=int, default=1, help="PO4: k periods")
     vf.add_argument("--samples", type=int, default=4, help="random samples per cell for falsification (besides corners, centre)")
     vf.set_defaults(func=_verify)
-    rr = sub.add_parser("recoverable-region", help="phi_rec over grids of relative states, beside simulated recovery")
+    rr = sub.add_parser("recoverable-region", help="phi_rec over grids of relative states, beside simulated recovery", description="phi_rec over grids of relative states, beside simulated recovery", formatter_class=_Fmt)
     rr.add_argument("--region", default=None, help="a JSON file with a region or a list (default: leader and follower grids)")
     rr.add_argument("--advanced", default=None, help="the AC of Definition 1 (default: dummy-slow ahead, a lane change beside)")
-    rr.add_argument("--gaps", type=int, default=13)
-    rr.add_argument("--rel-speeds", type=int, default=11)
+    rr.add_argument("--gaps", type=int, default=13, help="grid points along the gap axis")
+    rr.add_argument("--rel-speeds", type=int, default=11, help="grid points along the relative-speed axis")
     rr.add_argument("--steps", type=int, default=24, help="simulated periods of the ground truth")
-    rr.add_argument("--workers", type=int, default=1)
-    rr.add_argument("--out", default="out/recoverable-region")
+    rr.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    rr.add_argument("--out", default="out/recoverable-region", help="output folder (PNG and JSON per region)")
     rr.set_defaults(func=_recoverable_region)
-    sn = sub.add_parser("snapshot", help="one step drawn from above (reachable sets) and in ORCA's velocity space")
-    sn.add_argument("--scenario", default="blocked-lane")
-    sn.add_argument("--seed", type=int, default=0)
-    sn.add_argument("--step", type=int, default=6)
-    sn.add_argument("--density", type=float, default=1.5)
-    sn.add_argument("--advanced", default="ppo")
-    sn.add_argument("--horizon", type=int, default=1)
-    sn.add_argument("--out", default="out/snapshot.png")
+    sn = sub.add_parser("snapshot", help="one step drawn from above (reachable sets) and in ORCA's velocity space", description="one step drawn from above (reachable sets) and in ORCA's velocity space", formatter_class=_Fmt)
+    sn.add_argument("--scenario", default="blocked-lane", help="table2 or blocked-lane")
+    sn.add_argument("--seed", type=int, default=0, help="episode seed")
+    sn.add_argument("--step", type=int, default=6, help="the policy step to draw")
+    sn.add_argument("--density", type=float, default=1.5, help="vehicles_density of the scenario")
+    sn.add_argument("--advanced", default="ppo", help="the AC behind the monitor (a built-in name or module:attr)")
+    sn.add_argument("--horizon", type=int, default=1, help="k of Eq. (1)")
+    sn.add_argument("--out", default="out/snapshot.png", help="the PNG to write")
     sn.set_defaults(func=_snapshot)
-    rp = sub.add_parser("replay", help="replay a trace (a failing property's or a counterexample) in highway-env")
+    rp = sub.add_parser("replay", help="replay a trace (a failing property's or a counterexample) in highway-env", description="replay a trace (a failing property's or a counterexample) in highway-env", formatter_class=_Fmt)
     rp.add_argument("trace", help="a trace JSON file, or the JSON text itself")
+    rp.add_argument("--gif", default=None, help="also draw the replay to this GIF (property-test traces)")
     rp.set_defaults(func=_replay)
     return ap
 

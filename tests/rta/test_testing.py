@@ -142,3 +142,35 @@ def test_a_trace_from_a_drawn_world_round_trips_and_runs() -> None:
     assert TraceSpec.from_json(spec.to_json()) == spec
     res = run_trace(spec)
     assert res.ok and len(res.modes) == 3
+
+
+def test_a_controller_alone_is_traced_and_replayed(tmp_path) -> None:
+    """monitored=False: the controller drives alone (no monitor, no BC); full throttle in
+    dense traffic leaves phi_safe or collides, and the trace replays from its JSON."""
+    import subprocess
+    import sys
+
+    from rta.testing import TraceSpec, run_trace
+
+    spec = TraceSpec(2.0, 5, {"kind": "constant", "name": "full", "accel": 5.0, "steering": 0.0}, decisions=40, monitored=False)
+    res = run_trace(spec)
+    assert set(res.modes) == {"alone"} and not res.ok, res.violations
+    back = TraceSpec.from_json(spec.to_json())
+    assert back == spec and '"monitored":false' in spec.to_json()
+    f = tmp_path / "alone.json"
+    f.write_text(spec.to_json())
+    cli = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", str(f), "--gif", str(tmp_path / "alone.gif")],
+                         capture_output=True, text=True)
+    assert cli.returncode == 1 and "alone" in cli.stdout and "VIOLATION" in cli.stdout, cli.stdout[-600:]
+    assert (tmp_path / "alone.gif").stat().st_size > 1000  # replay --gif draws it
+
+
+def test_replay_draws_a_monitored_trace_to_a_gif(tmp_path) -> None:
+    from PIL import Image
+
+    from rta.testing import TraceSpec, run_trace
+
+    spec = TraceSpec(1.5, 2, {"kind": "constant", "name": "c", "accel": 0.5, "steering": 0.0}, horizon_periods=1, decisions=3)
+    res = run_trace(spec, gif=tmp_path / "t.gif")
+    im = Image.open(tmp_path / "t.gif")
+    assert res.ok and im.n_frames == 3 and im.size[0] == 900
