@@ -96,10 +96,13 @@ class TrafficScenario:
 @st.composite
 def traffic_scenarios(draw: st.DrawFn, density: tuple[float, float] = (0.5, 2.0), lanes: tuple[int, int] = (2, 4),
                       max_vehicles: int = 12, lane_width_m: float = 4.0) -> TrafficScenario:
-    """A lane layout, then traffic consistent with it: the lane count, the density, the ego in
-    some lane at 10-20 m/s, then per lane a queue of vehicles whose gaps are drawn around the
-    density's spacing (at least 8 m between centres, none overlapping the ego), at 10-20 m/s,
-    heading along the road. Shrinks toward fewer lanes, lower density, fewer vehicles, lower
+    """A lane layout, then traffic consistent with it: the lane count, the density (the
+    scenario's label and highway-env's setting), the ego at x = 200 m in some lane at 10-20
+    m/s, then up to ``max_vehicles`` vehicles, each its own draw — a lane, a position 60 m
+    behind to 120 m ahead of the ego, a speed of 10-20 m/s, heading along the road — dropped
+    when it would come within 8 m of the ego or of a vehicle already placed in its lane.
+    Each vehicle being one element of a list, shrinking removes any vehicle that is irrelevant
+    to a failure (not only the last drawn), and moves the rest toward the ego, lane 0, lower
     speeds."""
     if not (0 < density[0] <= density[1]) or not (1 <= lanes[0] <= lanes[1]) or max_vehicles < 0:
         raise InvalidInputError(f"traffic_scenarios: expected 0 < density lo <= hi, 1 <= lanes lo <= hi, max_vehicles >= 0, "
@@ -108,15 +111,16 @@ def traffic_scenarios(draw: st.DrawFn, density: tuple[float, float] = (0.5, 2.0)
     d = draw(st.floats(*density))
     ego_lane = draw(st.integers(0, n_lanes - 1))
     ego = VehicleState(200.0, ego_lane * lane_width_m, 0.0, draw(st.floats(10.0, 20.0)), lane=ego_lane)
-    spacing = 100.0 / (3.0 * d)  # highway-env's create_random spacing scale for this density
+    drawn = draw(st.lists(st.tuples(st.integers(0, n_lanes - 1), st.floats(-60.0, 120.0), st.floats(10.0, 20.0)),
+                          max_size=max_vehicles))
     others: list[VehicleState] = []
-    budget = draw(st.integers(0, max_vehicles))
-    for lane in range(n_lanes):
-        x = 200.0 - 60.0 + draw(st.floats(0.0, spacing))
-        while len(others) < budget and x < 200.0 + 120.0:
-            if abs(x - 200.0) >= 8.0 or lane != ego_lane:
-                others.append(VehicleState(x, lane * lane_width_m, 0.0, draw(st.floats(10.0, 20.0)), lane=lane))
-            x += 8.0 + draw(st.floats(0.0, 2.0 * spacing))
+    taken: dict[int, list[float]] = {ln: ([200.0] if ln == ego_lane else []) for ln in range(n_lanes)}
+    for lane, dx, v in drawn:
+        x = 200.0 + dx
+        if any(abs(x - t) < 8.0 for t in taken[lane]):
+            continue
+        taken[lane].append(x)
+        others.append(VehicleState(x, lane * lane_width_m, 0.0, v, lane=lane))
     return TrafficScenario(n_lanes, d, WorldState(ego, tuple(others)))
 
 

@@ -32,3 +32,25 @@ def test_a_bad_action_is_a_fault_that_names_the_value(shield, action, named) -> 
 def test_step_none_without_an_ac_raises(shield) -> None:
     with pytest.raises(InvalidInputError, match="expected a proposed action"):
         shield.step(None)
+
+
+def test_an_sb3_agent_drives_through_the_shield() -> None:
+    """A stable-baselines3 agent (an untrained MlpPolicy PPO: small, near-zero actions) acts on
+    the shield like on any gymnasium env: its normalised actions go through the monitor, the
+    decision is in info["rta"], and a few of its steps of learning run through it too."""
+    from stable_baselines3 import PPO
+
+    sh = rta.SimplexShield(rta.make_env(1.5, seed=1), baseline=OrcaDrive())
+    model = PPO("MlpPolicy", sh, n_steps=16, batch_size=16, n_epochs=1, seed=0, device="cpu")
+    obs, _ = sh.reset(seed=1)
+    modes = []
+    for _ in range(12):
+        action, _ = model.predict(obs, deterministic=True)
+        obs, _, terminated, truncated, info = sh.step(action)
+        modes.append(info["rta"]["mode"])
+        assert not sh.env.unwrapped.vehicle.crashed, info["rta"]["reason"]
+        if terminated or truncated:
+            break
+    assert "AC" in modes, modes
+    model.learn(total_timesteps=16)  # learning through the shield: rollouts step the monitor
+    sh.close()

@@ -174,3 +174,18 @@ def test_replay_draws_a_monitored_trace_to_a_gif(tmp_path) -> None:
     res = run_trace(spec, gif=tmp_path / "t.gif")
     im = Image.open(tmp_path / "t.gif")
     assert res.ok and im.n_frames == 3 and im.size[0] == 900
+
+
+def test_traffic_scenarios_shrink_to_the_vehicles_that_matter() -> None:
+    """The minimal drawn road with a vehicle within 30 m ahead of the ego in its lane holds
+    that vehicle alone: every other vehicle is shrunk away, and it sits next to the ego."""
+    from hypothesis import find, settings
+
+    from rta.testing import traffic_scenarios
+
+    def close_ahead(sc) -> bool:
+        e = sc.world.ego
+        return any(o.lane == e.lane and 0.0 < o.x_m - e.x_m < 30.0 for o in sc.world.others)
+
+    minimal = find(traffic_scenarios(max_vehicles=10), close_ahead, settings=settings(max_examples=400, database=None))
+    assert len(minimal.world.others) == 1 and minimal.lanes == 2, minimal
