@@ -21,6 +21,12 @@ solver shows both: a proof of the strengthened step, a countermodel of the liter
 
 Each of the four conditions is shown necessary by a model the solver finds when that
 condition is dropped (for (1): of the base case).
+
+Beside the paper's statement: the theorem **as the monitor runs** (:func:`_model_monitor`,
+both interventions: the invariant ``Safe(s) ∧ Cert(s)``, its base case from PO1's two checks,
+each premise shown necessary), the **stopped-invariance lemma** over the reals
+(:func:`_lemma_stopped`) that makes the backup's finite flowpipe cover ∞, and
+:data:`PREMISES`: what discharges each premise and with which kind of evidence.
 """
 
 from __future__ import annotations

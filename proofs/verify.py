@@ -253,7 +253,7 @@ def _write_md(out: Path, rep: dict[str, Any]) -> None:
         for c in fals[:30]:
             seen = (c.get("trace") or {}).get("violation") or "?"
             lines.append(f"* {c['obligation']} {c['region']['kind']} gap {c['gap_m']} m, rel. speed {c['rel_speed_mps']} m/s: "
-                         f"{seen} — `{c['trace_file']}`")
+                         f"{seen} — replay: `simplex-drive replay {out / c['trace_file']}`")
     opened = [c for c in rep["cells"] if c["status"] == "open"]
     if opened:
         lines += ["", "## Open cells: the check that did not prove them", ""]

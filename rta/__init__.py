@@ -46,6 +46,8 @@ __all__ = [
     "DUMMY_AGGRESSIVE",
     "RuntimeMonitor",
     "SimplexShield",
+    "AttentionPPO",
+    "MLPPolicy",
 ]
 
 
@@ -62,4 +64,12 @@ def __getattr__(name: str) -> Any:
         from rta.highway.shield import SimplexShield
 
         return SimplexShield
+    if name == "AttentionPPO":  # torch and stable-baselines3 load only when asked for
+        from rta.learning.controller import AttentionPPO
+
+        return AttentionPPO
+    if name == "MLPPolicy":
+        from rta.learning.mlp_policy import MLPPolicy
+
+        return MLPPolicy
     raise AttributeError(f"module 'rta' has no attribute {name!r}")

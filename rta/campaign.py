@@ -42,6 +42,7 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("Simplex-Drive, filter mode", "simplex/ppo+filter"),
     ("Simplex-Drive, filter mode, speed-trained PPO as AC", "simplex/ppo-fast+filter"),
     ("Simplex-Drive, filter mode, shield-trained PPO as AC", "simplex/ppo-shield+filter"),
+    ("Simplex-Drive, the BC's guard filtering ORCA-Drive's command", "simplex/ppo-shield+bcfilter"),
 )
 DUMMY_ROWS: tuple[tuple[str, str], ...] = (
     ("Simplex, dummy-slow AC", "simplex/dummy-slow"),
@@ -342,6 +343,8 @@ def _plots(out: Path, report: dict[str, Any]) -> None:
             ax.bar(np.arange(len(dens)) + i * w, vals, w, label=lab)
         ax.set_xticks(np.arange(len(dens)) + 0.4 - w / 2, [f"density {d:g}" for d in dens])
         ax.set_title(title + (" (%)" if pct else ""))
+        if pct:  # a rate axis from 0 (an all-zero row draws as no bar on a 0-100 axis, not around 0)
+            ax.set_ylim(0.0, 105.0)
         if key == "avg_speed_mps":
             # the traffic's pace (mean speed of the other vehicles, over the rows that recorded it)
             line = None
@@ -354,7 +357,10 @@ def _plots(out: Path, report: dict[str, Any]) -> None:
                 ax.legend([line], ["traffic speed (mean of the other vehicles)"], loc="lower right", fontsize=7)
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=min(len(names), 5), fontsize=8)
-    fig.tight_layout(rect=(0, 0.12, 1, 1))
+    n_ep = meta.get("episodes")
+    fig.suptitle(f"Table I on the Table II scenario: {n_ep if n_ep is not None else '?'} seeded episodes per row and density"
+                 f", {meta.get('max_steps', 200) * 0.5:.0f} s each", fontsize=10)
+    fig.tight_layout(rect=(0, 0.12, 1, 0.95))
     fig.savefig(out / "table1_bars.png", dpi=120)
     plt.close(fig)
     fig, axes = plt.subplots(1, len(dens), figsize=(5 * len(dens), 4.5), squeeze=False)

@@ -341,12 +341,14 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
 class SimplexController:
     """The monitor as a controller (for ``run_episode``): counts modes and switches."""
 
-    def __init__(self, advanced: Any, horizon_periods: int = 4, intervention: str = "switch") -> None:
+    def __init__(self, advanced: Any, horizon_periods: int = 4, intervention: str = "switch", bc_filter: bool = False) -> None:
         from rta.controllers import OrcaDrive
         from rta.monitor import RuntimeMonitor
 
-        self.name = f"simplex/{getattr(advanced, 'name', 'ac')}" + ("" if intervention == "switch" else f"+{intervention}")
-        self.monitor = RuntimeMonitor(advanced, OrcaDrive(), horizon_periods=horizon_periods, intervention=intervention)
+        self.name = (f"simplex/{getattr(advanced, 'name', 'ac')}" + ("" if intervention == "switch" else f"+{intervention}")
+                     + ("+bcfilter" if bc_filter else ""))
+        self.monitor = RuntimeMonitor(advanced, OrcaDrive(), horizon_periods=horizon_periods, intervention=intervention,
+                                      bc_filter=bc_filter)
         self.modes: list[str] = []
 
     def reset(self) -> None:

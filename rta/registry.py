@@ -189,7 +189,38 @@ def import_object(path: str, where: str = "make") -> Any:
     except (ImportError, AttributeError) as exc:
         raise InvalidInputError(f"{where}: cannot import {path!r} (expected module:attr on the Python path): "
                                 f"{type(exc).__name__}: {exc}") from None
-    return obj() if isinstance(obj, type) or (callable(obj) and not hasattr(obj, "command")) else obj
+    try:
+        ctrl = obj() if isinstance(obj, type) or (callable(obj) and not hasattr(obj, "command")) else obj
+    except Exception as exc:
+        raise InvalidInputError(f"{where}: {path!r}: building the controller raised {type(exc).__name__}: {exc}") from None
+    check_controller(ctrl, path, where)
+    return ctrl
+
+
+def check_controller(ctrl: Any, name: str = "controller", where: str = "make") -> None:
+    """The controller protocol (docs/your_controller.md) checked on load: ``command`` (and
+    ``command_set``, ``reset`` where present) callable; a controller that drives the
+    environment itself (``decide``) needs no ``command``. One typed error naming the method."""
+    if hasattr(ctrl, "decide") and callable(ctrl.decide):
+        return
+    if not callable(getattr(ctrl, "command", None)):
+        raise InvalidInputError(f"{where}: {name!r} is not a controller: expected a method command(world) -> "
+                                f"(accel_mps2, steering_rad), got {type(ctrl).__name__} without it")
+    for meth in ("command_set", "reset"):
+        if hasattr(ctrl, meth) and not callable(getattr(ctrl, meth)):
+            raise InvalidInputError(f"{where}: {name!r}: expected {meth} to be a method, got {type(getattr(ctrl, meth)).__name__}")
+    # one probe call on a plain world: a wrong return type is caught here, not deep in a run
+    from rta.world import VehicleState
+
+    probe = WorldState(VehicleState(200.0, 4.0, 0.0, 15.0, lane=1), (VehicleState(240.0, 4.0, 0.0, 12.0, lane=1),))
+    try:
+        out = ctrl.command(probe)
+        a, s = (float(x) for x in out)
+    except Exception as exc:
+        raise InvalidInputError(f"{where}: {name!r}: command(world) on a plain world (ego at 15 m/s, a leader 40 m "
+                                f"ahead) must return (accel_mps2, steering_rad), got {type(exc).__name__}: {exc}") from None
+    if hasattr(ctrl, "reset") and callable(ctrl.reset):
+        ctrl.reset()  # the probe leaves no state behind
 
 
 def _orca() -> Any:
@@ -265,21 +296,25 @@ ADVANCED = ("dummy-slow", "dummy-aggressive", "ppo", "ppo-fast", "ppo-shield", "
 
 def make(name: str, horizon_periods: int = 4, intervention: str | None = None) -> Any:
     """A controller by name (module docstring); ``simplex/<ac>`` is the monitor with that AC
-    (horizon k), ``simplex/<ac>+filter`` in filter mode (``intervention`` overrides); ``<ac>`` is
-    a built-in AC or ``module:attr``."""
+    (horizon k), ``simplex/<ac>+filter`` in filter mode (``intervention`` overrides),
+    ``+bcfilter`` with the composite BC's guard filtering ORCA-Drive's command (its steering,
+    the largest recoverable acceleration) before falling back to the backup; ``<ac>`` is a
+    built-in AC, an MLP policy's ``.pt`` or ``module:attr``."""
     if not isinstance(name, str):
         raise InvalidInputError(f"make: expected a controller name, got {type(name).__name__}")
     if name.startswith("simplex/"):
         from rta.evaluation import SimplexController
         from rta.monitor import INTERVENTIONS
 
-        adv, plus, mode = name.split("/", 1)[1].partition("+")
-        mode = intervention or (mode if plus else "switch")
-        if mode not in INTERVENTIONS or (adv not in ADVANCED and ":" not in adv and not _mlp_weights(adv)):
+        adv, *opts = name.split("/", 1)[1].split("+")
+        bc_filter = "bcfilter" in opts
+        rest = [o for o in opts if o != "bcfilter"]
+        mode = intervention or (rest[0] if rest else "switch")
+        if mode not in INTERVENTIONS or len(rest) > 1 or (adv not in ADVANCED and ":" not in adv and not _mlp_weights(adv)):
             raise InvalidInputError(f"make_controller: expected simplex/<one of {list(ADVANCED)}, an MLP policy's .pt "
-                                    f"or module:attr>[+filter], got {name!r}")
+                                    f"or module:attr>[+filter][+bcfilter], got {name!r}")
         ac = make(adv) if adv not in BUILTINS else BUILTINS[adv]()
-        return SimplexController(ac, horizon_periods=horizon_periods, intervention=mode)
+        return SimplexController(ac, horizon_periods=horizon_periods, intervention=mode, bc_filter=bc_filter)
     if name in BUILTINS:
         return BUILTINS[name]()
     if _mlp_weights(name):

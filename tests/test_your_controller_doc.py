@@ -47,7 +47,7 @@ def _blocks(text: str) -> tuple[dict[str, str], list[str]]:
 
 def test_the_worked_example_runs(tmp_path) -> None:
     files, commands = _blocks(DOC.read_text())
-    assert {"mybc.py", "region.json", "test_mybc.py"} <= set(files) and len(commands) >= 5
+    assert {"mybc.py", "region.json", "trace.json", "test_mybc.py"} <= set(files) and len(commands) >= 7
     for name, body in files.items():
         (tmp_path / name).write_text(body)
     for cmd in commands:
@@ -61,3 +61,5 @@ def test_the_worked_example_runs(tmp_path) -> None:
     report = (tmp_path / "out" / "verify" / "report.md").read_text()
     assert "**PO3**" in report and "certificates rest on" in report
     assert (tmp_path / "out" / "episode.gif").stat().st_size > 1000
+    assert (tmp_path / "out" / "trace.gif").stat().st_size > 1000
+    assert "mybc:BrakeIfClose" in (tmp_path / "out" / "table1" / "table1.md").read_text()
