@@ -5,8 +5,10 @@ The package sees numbers and sets, never an environment. Public API:
 * sets: :class:`Zonotope`, :class:`Interval` (a box is a zonotope);
 * the plant: :class:`BicycleParams`, :func:`simulate_bicycle` (highway-env's ``Vehicle.step``
   to the letter);
-* reachability: :func:`reach_bicycle` -> :class:`Flowpipe` (zonotopes); :func:`reach_bicycle_taylor`
-  -> :class:`TaylorFlowpipe` (Taylor models: tighter where the heading spreads);
+* reachability: :class:`ReachProblem` solved by ``reach.solve.solve`` with :class:`ZonotopeMethod` or
+  :class:`TaylorMethod`; behind them :func:`reach_bicycle` -> :class:`Flowpipe` (zonotopes) and
+  :func:`reach_bicycle_taylor` -> :class:`TaylorFlowpipe` (Taylor models: tighter where the
+  heading spreads), one protocol (:class:`FlowpipeLike`);
 * occupancy: :func:`ego_occupancy` (and its boxes, :func:`ego_occupancy_hulls`), :func:`other_vehicle_occupancy`, :func:`clearance`.
 """
 
@@ -35,7 +37,11 @@ from reach.solve import (
     INTEGRATIONS,
     CorrelatedInputSet,
     Flowpipe,
+    FlowpipeLike,
+    ReachProblem,
     TaylorFlowpipe,
+    TaylorMethod,
+    ZonotopeMethod,
     reach_bicycle,
     reach_bicycle_taylor,
 )
@@ -43,6 +49,10 @@ from reach.solve import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "ReachProblem",
+    "ZonotopeMethod",
+    "TaylorMethod",
+    "FlowpipeLike",
     "Zonotope",
     "Interval",
     "BicycleParams",

@@ -288,13 +288,26 @@ def _ac_reach(checker: Any, ac: Any, ws: WorldSet, command: tuple[float, float],
     return reach_bicycle(ws.ego_set, inputs, k, params=params)
 
 
+def _env_step(env: Any, action: Any, world: WorldState, violations: list[str]) -> tuple[WorldState, bool, bool, bool]:
+    """One environment step: ``(world after, collided, ego responsible, episode over)``; a
+    collision is recorded in ``violations``."""
+    from rta.evaluation import _ego_caused
+
+    _, _, terminated, truncated, _ = env.step(action)
+    after = world_from_env(env)
+    if after.ego.crashed:
+        caused, other = _ego_caused(world, after)
+        violations.append(f"t={after.time_s:.1f}: collision with vehicle {other} ({'ego' if caused else 'other'} responsible)")
+        return after, True, caused, True
+    return after, False, False, bool(terminated or truncated)
+
+
 def _run_alone(spec: TraceSpec, env: Any, ac: Any, spec_: Any, lim: ActuatorLimits, world: WorldState,
                violations: list[str], frames: Any = None) -> TraceResult:
     """The controller driving alone: its command (clipped to the actuator box, as highway-env
     does) every period; unsafe when the true state leaves phi_safe or the ego collides
     responsibly; a controller that raises or answers garbage is a violation (nothing falls
     back)."""
-    from rta.evaluation import _ego_caused
 
     cmds: list[tuple[float, float]] = []
     collided = caused = False
@@ -315,15 +328,8 @@ def _run_alone(spec: TraceSpec, env: Any, ac: Any, spec_: Any, lim: ActuatorLimi
                                   f"steering {s:+.3f} rad", False)
         if not spec_.is_safe(world):
             violations.append(f"t={world.time_s:.1f}: s not in phi_safe: {spec_.explain(world).describe()}")
-        before = world
-        _, _, terminated, truncated, _ = env.step(lim.to_action(a, s))
-        world = world_from_env(env)
-        if world.ego.crashed:
-            collided = True
-            caused, other = _ego_caused(before, world)
-            violations.append(f"t={world.time_s:.1f}: collision with vehicle {other} ({'ego' if caused else 'other'} responsible)")
-            break
-        if terminated or truncated:
+        world, collided, caused, done = _env_step(env, lim.to_action(a, s), world, violations)
+        if done:
             break
     n = len(cmds)
     return TraceResult(spec, ["alone"] * n, cmds, ["ac"] * n, [""] * n, violations, collided, caused, ["alone"] * n)
@@ -371,7 +377,6 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True, gif: Any = None)
     happens, and that a fresh monitor on the recorded (measured) worlds replays the modes."""
     from reach import BicycleParams
     from rta.controllers import OrcaDrive
-    from rta.evaluation import _ego_caused
     from rta.highway import make_env
     from rta.mode_manager import Mode
     from rta.monitor import RuntimeMonitor
@@ -432,15 +437,8 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True, gif: Any = None)
                         violations.append(f"t={world.time_s:.1f}: mode AC but R(s, AC, {spec.horizon_periods}dt) not in phi_safe")
                     if not d.verdicts.ac_reach_safe or d.verdicts.ac_fault:
                         violations.append(f"t={world.time_s:.1f}: mode AC although the AC check failed ({d.reason})")
-            before = world
-            _, _, terminated, truncated, _ = env.step(lim.to_action(*d.command))
-            world = world_from_env(env)
-            if world.ego.crashed:
-                collided = True
-                caused, other = _ego_caused(before, world)
-                violations.append(f"t={world.time_s:.1f}: collision with vehicle {other} ({'ego' if caused else 'other'} responsible)")
-                break
-            if terminated or truncated:
+            world, collided, caused, done = _env_step(env, lim.to_action(*d.command), world, violations)
+            if done:
                 break
         if check_invariant and not collided and not spec_.is_safe(world):  # the state after the last step
             violations.append(f"t={world.time_s:.1f} (after the last step): s not in phi_safe: {spec_.explain(world).describe()}")

@@ -67,7 +67,7 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ),
     (
         "reach remainder term dropped",
-        "reach/solve/bicycle_reach.py",
+        "reach/solve/substep.py",
         "_REMAINDER_SCALE = 1.0\n",
         "_REMAINDER_SCALE = 0.0\n",
         ["tests/reach/test_soundness.py::test_euler_sets_contain_highway_env_trajectories"],

@@ -15,6 +15,7 @@ import pytest
 from hypothesis import given, settings
 
 import reach.solve.bicycle_reach as br
+import reach.solve.substep as substep
 from reach import BicycleParams, Interval, reach_bicycle
 
 from .oracle import count_escapes, sample_cases
@@ -131,7 +132,7 @@ def test_closed_loop_correlated_input() -> None:
 
 def test_canary_without_remainder_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
     """The same soundness check must fail when the Lagrange remainder is dropped."""
-    monkeypatch.setattr(br, "_REMAINDER_SCALE", 0.0)
+    monkeypatch.setattr(substep, "_REMAINDER_SCALE", 0.0)
     init = Interval.from_center_radius([0, 0, 0, 20.0], [0.5, 0.2, 0.02, 0.5])
     u = Interval([-2.0, -0.05], [2.0, 0.05])
     fp = reach_bicycle(init, u, 4, params=PARAMS)
@@ -141,7 +142,7 @@ def test_canary_without_remainder_is_caught(monkeypatch: pytest.MonkeyPatch) -> 
 
 
 def test_canary_continuous_without_remainder_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(br, "_REMAINDER_SCALE", 0.0)
+    monkeypatch.setattr(substep, "_REMAINDER_SCALE", 0.0)
     init = Interval.from_center_radius([0, 0, 0, 20.0], [0.5, 0.2, 0.02, 0.5])
     u = Interval([-2.0, -0.05], [2.0, 0.05])
     fp = reach_bicycle(init, u, 4, params=PARAMS, integration="continuous")
@@ -153,7 +154,7 @@ def test_max_linear_given_matches_an_lp() -> None:
     """The exact one-constraint LP behind the speed-saturation bound, against HiGHS."""
     from scipy.optimize import linprog
 
-    from reach.solve.bicycle_reach import _max_linear_given
+    from reach.solve.substep import _max_linear_given
 
     rng = np.random.default_rng(7)
     for _ in range(300):
