@@ -30,6 +30,7 @@ import numpy as np
 
 from reach import Interval
 from reach.errors import InvalidInputError, UnknownOptionError
+from rta.constants import LANE_WIDTH_M
 from rta.highway.adapter import world_from_env
 from rta.world import VehicleState, WorldSet, WorldState
 
@@ -47,7 +48,7 @@ class Region:
     ego_speed_width_mps: float = 0.25
     lane: int = 1
     other_lane: int | None = None  # follower kind: default lane + 1
-    lane_width_m: float = 4.0
+    lane_width_m: float = LANE_WIDTH_M
     length_m: float = 5.0
     width_m: float = 2.0
     # the coordinates a cell does not grid, as ranges every cell's world set covers (a box

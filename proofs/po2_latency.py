@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from rta.constants import POLICY_PERIOD_S
 from rta.highway.adapter import world_from_env
 
 __all__ = ["PO2Result", "check_po2"]
@@ -34,7 +35,7 @@ class PO2Result:
                 "measured_ms": self.measured, "machine": self.machine}
 
 
-def check_po2(advanced: Any = None, episodes: int = 2, steps: int = 40, density: float = 1.5, period_s: float = 0.5) -> PO2Result:
+def check_po2(advanced: Any = None, episodes: int = 2, steps: int = 40, density: float = 1.5, period_s: float = POLICY_PERIOD_S) -> PO2Result:
     from rta.controllers import DUMMY_SLOW, ActuatorLimits, OrcaDrive
     from rta.highway import make_env
     from rta.monitor import RuntimeMonitor

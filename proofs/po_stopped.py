@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from reach import Interval
+from rta.constants import LANE_WIDTH_M
 from rta.world import VehicleState, WorldSet, WorldState
 
 __all__ = ["StoppedResult", "check_stopped", "HORIZON_S", "SATURATED_BY_S"]
@@ -55,9 +56,9 @@ class StoppedResult:
 
 def _cell_world(x: tuple[float, float], v: tuple[float, float], lane: int, heading: float, ahead: str | None,
                 ego_lane: int = 1) -> WorldSet:
-    ego = VehicleState(0.0, 4.0 * ego_lane, 0.0, 0.0, lane=ego_lane)
+    ego = VehicleState(0.0, LANE_WIDTH_M * ego_lane, 0.0, 0.0, lane=ego_lane)
     xc, vc = 0.5 * (x[0] + x[1]), 0.5 * (v[0] + v[1])
-    other = VehicleState(xc, 4.0 * lane, heading, vc, lane=lane)
+    other = VehicleState(xc, LANE_WIDTH_M * lane, heading, vc, lane=lane)
     boxes = [Interval([x[0], other.y_m, heading, v[0]], [x[1], other.y_m, heading, v[1]])]
     others = [other]
     if ahead is not None:  # a vehicle 12 m ahead of the cell's in its lane, standing or crashed

@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 
 from reach import Interval
 from reach.errors import InvalidInputError
+from rta.constants import LANE_WIDTH_M
 from rta.controllers.base import ActuatorLimits
 from rta.highway.adapter import world_from_env
 from rta.highway.disturbance import Disturbance
@@ -57,7 +58,7 @@ __all__ = [
 
 
 @st.composite
-def world_states(draw: st.DrawFn, lanes: int = 3, max_others: int = 6, lane_width_m: float = 4.0,
+def world_states(draw: st.DrawFn, lanes: int = 3, max_others: int = 6, lane_width_m: float = LANE_WIDTH_M,
                  max_speed_mps: float = 25.0) -> WorldState:
     """A world: the ego centred in some lane, then up to ``max_others`` vehicles in lanes of
     the layout, none overlapping the ego or each other (centres at least 7 m apart in a
@@ -95,7 +96,7 @@ class TrafficScenario:
 
 @st.composite
 def traffic_scenarios(draw: st.DrawFn, density: tuple[float, float] = (0.5, 2.0), lanes: tuple[int, int] = (2, 4),
-                      max_vehicles: int = 12, lane_width_m: float = 4.0) -> TrafficScenario:
+                      max_vehicles: int = 12, lane_width_m: float = LANE_WIDTH_M) -> TrafficScenario:
     """A lane layout, then traffic consistent with it: the lane count, the density (the
     scenario's label and highway-env's setting), the ego at x = 200 m in some lane at 10-20
     m/s, then up to ``max_vehicles`` vehicles, each its own draw — a lane, a position 60 m

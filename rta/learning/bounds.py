@@ -55,8 +55,8 @@ def observation_bounds(ws: WorldSet, target_lane: int = 1) -> tuple[np.ndarray, 
     ce, se = icos((epsi, Epsi)), isin((epsi, Epsi))
     evx = _imul((np.array(ev), np.array(Ev)), (np.array(ce[0]), np.array(ce[1])))
     evy = _imul((np.array(ev), np.array(Ev)), (np.array(se[0]), np.array(se[1])))
-    lo_rows = [[1.0, ey / 8.0, (ey - 4.0 * target_lane) / 4.0, float(evx[0]) / 20.0, float(evy[0]) / 20.0, ce[0], se[0]]]
-    hi_rows = [[1.0, Ey / 8.0, (Ey - 4.0 * target_lane) / 4.0, float(evx[1]) / 20.0, float(evy[1]) / 20.0, ce[1], se[1]]]
+    lo_rows = [[1.0, ey / 8.0, (ey - LANE_W * target_lane) / LANE_W, float(evx[0]) / 20.0, float(evy[0]) / 20.0, ce[0], se[0]]]
+    hi_rows = [[1.0, Ey / 8.0, (Ey - LANE_W * target_lane) / LANE_W, float(evx[1]) / 20.0, float(evy[1]) / 20.0, ce[1], se[1]]]
     maybe = [False]
     # distance intervals of every other vehicle
     dmin, dmax = [], []

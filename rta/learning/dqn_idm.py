@@ -25,6 +25,7 @@ import gymnasium as gym
 import numpy as np
 
 from reach import Interval
+from rta.constants import LANE_WIDTH_M, LANES
 from rta.controllers.base import ActuatorLimits
 from rta.highway.adapter import world_from_env
 from rta.learning.obs import OBS_SHAPE, observe
@@ -53,15 +54,15 @@ DQN_KWARGS: dict[str, Any] = {
 class IdmLane:
     """IDM acceleration and lane-centre steering toward ``target_lane`` (see the module doc)."""
 
-    a_max: float = 3.0
-    b: float = 5.0
-    s0: float = 10.0
-    T: float = 1.5
-    delta: float = 4.0
+    accel_max_mps2: float = 3.0  # IDM's a
+    comfort_decel_mps2: float = 5.0  # IDM's b
+    jam_distance_m: float = 10.0  # IDM's s0, between centres
+    time_headway_s: float = 1.5  # IDM's T
+    accel_exponent: float = 4.0  # IDM's delta
 
-    def __init__(self, v_target_mps: float = 20.0, lanes: int = 3, lane_width_m: float = 4.0, lr_m: float = 2.5,
+    def __init__(self, v_target_mps: float = 20.0, lanes: int = LANES, lane_width_m: float = LANE_WIDTH_M, lr_m: float = 2.5,
                  limits: ActuatorLimits | None = None) -> None:
-        self.v0 = float(v_target_mps)
+        self.v_target_mps = float(v_target_mps)
         self.lanes = lanes
         self.lane_width_m = lane_width_m
         self.lr_m = lr_m
@@ -75,13 +76,13 @@ class IdmLane:
 
     def _idm(self, ego: VehicleState, leader: VehicleState | None) -> float:
         v = max(ego.speed_mps, 0.0)
-        free = self.a_max * (1.0 - (v / self.v0) ** self.delta)
+        free = self.accel_max_mps2 * (1.0 - (v / self.v_target_mps) ** self.accel_exponent)
         if leader is None:
             return free
         d = max(leader.x_m - ego.x_m, 1e-3)  # centre to centre, as highway-env's IDM
         dv = v - leader.speed_mps
-        s_star = self.s0 + v * self.T + v * dv / (2.0 * math.sqrt(self.a_max * self.b))
-        return free - self.a_max * (max(s_star, 0.0) / d) ** 2
+        s_star = self.jam_distance_m + v * self.time_headway_s + v * dv / (2.0 * math.sqrt(self.accel_max_mps2 * self.comfort_decel_mps2))
+        return free - self.accel_max_mps2 * (max(s_star, 0.0) / d) ** 2
 
     def command(self, world: WorldState, target_lane: int) -> tuple[float, float]:
         ego = world.ego
@@ -118,7 +119,7 @@ class DiscreteLaneWrapper(gym.Wrapper):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         world = world_from_env(self.env)
-        lane = int(np.clip(round(world.ego.y_m / 4.0), 0, 2))
+        lane = int(np.clip(round(world.ego.y_m / LANE_WIDTH_M), 0, LANES - 1))
         cmd = self.low.command(world, lane + LANE_CHANGES[int(action)])
         obs, r, term, trunc, info = self.env.step(self.limits.to_action(*cmd))
         return np.asarray(obs, dtype=np.float32).reshape(-1), float(r), bool(term), bool(trunc), dict(info)
@@ -167,7 +168,7 @@ class DqnIdm:
         return int(torch.argmax(q, dim=1)[0])
 
     def command(self, world: WorldState) -> tuple[float, float]:
-        lane = int(np.clip(round(world.ego.y_m / 4.0), 0, 2))
+        lane = int(np.clip(round(world.ego.y_m / LANE_WIDTH_M), 0, LANES - 1))
         return self.low.command(world, lane + LANE_CHANGES[self.decision(world)])
 
     def command_set(self, world_set: WorldSet) -> Interval:

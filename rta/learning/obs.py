@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from rta.constants import LANE_WIDTH_M
 from rta.world import WorldState
 
 __all__ = ["observe", "N_OTHERS", "N_FEATURES", "OBS_SHAPE"]
@@ -24,7 +25,7 @@ __all__ = ["observe", "N_OTHERS", "N_FEATURES", "OBS_SHAPE"]
 N_OTHERS = 7
 N_FEATURES = 7
 OBS_SHAPE = (1 + N_OTHERS, N_FEATURES)
-LANE_W = 4.0
+LANE_W = LANE_WIDTH_M  # the lane width of the observation's lateral features
 RANGE_M = 100.0
 
 
