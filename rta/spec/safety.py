@@ -267,10 +267,14 @@ class SafetySpec:
         return self._lanes_covered(y_lo, y_hi)
 
     def _lanes_covered(self, y_lo: float, y_hi: float) -> set[int]:
+        # clamped to the road before counting: a diverged set (metres to kilometres wide) must
+        # not make this a loop over millions of lane indices
         w = self.lane_width_m
-        lo = math.floor((y_lo + w / 2) / w)
-        hi = math.floor((y_hi + w / 2) / w - 1e-12)
-        return {i for i in range(lo, hi + 1) if 0 <= i < self.lanes}
+        a = (y_lo + w / 2) / w
+        b = (y_hi + w / 2) / w - 1e-12
+        lo = 0 if not math.isfinite(a) or a < 0 else min(math.floor(a), self.lanes)
+        hi = self.lanes - 1 if not math.isfinite(b) or b > self.lanes else max(math.floor(b), -1)
+        return set(range(max(lo, 0), min(hi, self.lanes - 1) + 1))
 
     # ------------------------------------------------------------------ set check
     _CACHE_SUBSTEPS = 80  # one prediction over 8 s of 0.1 s sub-steps serves every flowpipe of a decision

@@ -197,3 +197,19 @@ def test_highway_env_mobil_ignores_a_vehicle_more_than_3_m_off_the_lane_centre()
         road.vehicles += [changer, ego]
         front, rear = road.neighbour_vehicles(changer, ("0", "1", 1))
         assert (front is ego) is seen
+
+
+def test_lanes_covered_of_a_diverged_band_is_the_road_and_immediate() -> None:
+    """A reach set that diverged (kilometres wide, or infinite) covers every lane; counting
+    them must not loop over the integers in between (it took 25 s per PO4 cell)."""
+    import time
+
+    from rta.spec import SafetySpec
+
+    s = SafetySpec()
+    t0 = time.perf_counter()
+    assert s.lanes_covered(-1e12, 1e12) == set(range(s.lanes))
+    assert s.lanes_covered(float("-inf"), float("inf")) == set(range(s.lanes))
+    assert s.lanes_covered(5e9, 6e9) == set() and s.lanes_covered(-6e9, -5e9) == set()
+    assert s.lanes_covered(1.9, 2.1) == {0, 1} and s.lanes_covered(-2.5, -2.1) == set()
+    assert time.perf_counter() - t0 < 1.0
