@@ -6,14 +6,15 @@ an ego standing still that keeps the clearance at its stop from each front vehic
 lane band (``SafetySpec.check(..., standing_tail=True)``) — keeps it for ever. Its premises are
 properties of :func:`rta.spec.prediction.predict_others`, not of the world:
 
-* **x has its infimum at one of two times**: from any time ``t1`` on, a vehicle's predicted
-  lower x bound stays above the lower of its values at ``t1`` and ``t1 + STANDING_TAIL_S``
-  (driving vehicles: non-decreasing, speeds ``>= 0``; a crashed vehicle rolls back by at most
-  its speed error, ``a = -v``, within seconds; the chain and the crashed push follow the
-  vehicle ahead);
-* **the band is reached and kept**: the predicted lateral range only widens, and has reached its
-  final value ``SafetySpec.STANDING_TAIL_S`` after any stop (checked: constant from
-  ``SATURATED_BY_S`` on, which is below that).
+* **x has its infimum at one of two times**: from any time ``t1`` up to ``SATURATED_BY_S`` (a
+  stop comes within 6 s) on, a vehicle's predicted lower x bound stays above the lower of its
+  value at ``t1`` and the tail's far value — the prediction at ``SafetySpec.STANDING_TAIL_S``
+  computed as the tail computes it, on the grid ``[0, STANDING_TAIL_S]`` (driving vehicles:
+  non-decreasing, speeds ``>= 0``; a crashed vehicle rolls back by at most its speed, ``a = -v``,
+  within seconds; the chain and the crashed push follow the vehicle ahead);
+* **the band is reached and kept**: from any such ``t1`` on, the predicted lateral range stays
+  in the hull of its range at ``t1`` and the far one (it only widens, and has reached its band
+  by then).
 
 ``check_stopped`` checks both over cells of standing-ego worlds — the other vehicle's position
 along the road × its speed (a box each), its lane (the ego's, left, right), heading (straight,
@@ -80,27 +81,27 @@ def check_stopped(*, x_step_m: float = 5.0, speeds: tuple[float, ...] = (0.0, 2.
     spec, A = SafetySpec(), Assumptions()
     xs = np.arange(-30.0, 60.0, x_step_m)
     res = StoppedResult(holds=True)
-    sat = _GRID >= SATURATED_BY_S
-    tail = spec.STANDING_TAIL_S
+    early = np.nonzero(_GRID <= SATURATED_BY_S)[0]  # the stop times the tail may meet
     for x0, (v0, v1), lane, heading, ahead, blind in itertools.product(
             xs, zip(speeds[:-1], speeds[1:], strict=True), (0, 1, 2), (0.0, 0.2, -0.2), (None, "standing", "crashed"),
             (frozenset(), frozenset({0, 2}))):
         ws = _cell_world((float(x0), float(x0 + x_step_m)), (v0, v1), lane, heading, ahead)
         p = prediction.predict_others(ws, spec, A, _GRID, blind_lanes=blind)
+        far = prediction.predict_others(ws, spec, A, np.array([0.0, spec.STANDING_TAIL_S]), blind_lanes=blind)
         res.cells += 1
         for i in range(len(ws.nominal.others)):
             xlo, ylo, yhi = p.occ_lo[i, :, 0], p.occ_lo[i, :, 1], p.occ_hi[i, :, 1]
+            fx, fy0, fy1 = far.occ_lo[i, 1, 0], far.occ_lo[i, 1, 1], far.occ_hi[i, 1, 1]
             bad = []
-            later = np.minimum.accumulate(xlo[::-1])[::-1]  # inf of the bound from each grid time on
-            t1 = np.nonzero(_GRID + tail <= HORIZON_S)[0]
-            t2 = np.searchsorted(_GRID, _GRID[t1] + tail - 1e-9)
-            low = later[t1] < np.minimum(xlo[t1], xlo[t2]) - tol
+            x_later = np.minimum.accumulate(xlo[::-1])[::-1]  # inf of the bound from each grid time on
+            y0_later = np.minimum.accumulate(ylo[::-1])[::-1]
+            y1_later = np.maximum.accumulate(yhi[::-1])[::-1]
+            low = x_later[early] < np.minimum(xlo[early], fx) - tol
             if np.any(low):
-                bad.append(f"lower x bound below both tail times' values after t = {_GRID[t1][low][0]:.1f} s")
-            if np.any(np.diff(ylo) > tol) or np.any(np.diff(yhi) < -tol):
-                bad.append("lateral range narrows")
-            if np.ptp(ylo[sat]) > tol or np.ptp(yhi[sat]) > tol:
-                bad.append(f"lateral range still changing after {SATURATED_BY_S:.0f} s")
+                bad.append(f"lower x bound below its value and the far one after t = {_GRID[early][low][0]:.1f} s")
+            wide = (y0_later[early] < np.minimum(ylo[early], fy0) - tol) | (y1_later[early] > np.maximum(yhi[early], fy1) + tol)
+            if np.any(wide):
+                bad.append(f"lateral range leaves its hull with the far one after t = {_GRID[early][wide][0]:.1f} s")
             if bad:
                 res.holds = False
                 res.violations.append({"x_m": [float(x0), float(x0 + x_step_m)], "speed_mps": [v0, v1], "lane": lane,

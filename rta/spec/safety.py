@@ -302,10 +302,11 @@ class SafetySpec:
         return dataclasses.replace(p, times_s=p.times_s[:T], centre_lo=p.centre_lo[:, :T], centre_hi=p.centre_hi[:, :T],
                                    occ_lo=p.occ_lo[:, :T], occ_hi=p.occ_hi[:, :T], speed_lo=p.speed_lo[:, :T],
                                    speed_hi=p.speed_hi[:, :T])
-    #: how long after the stop the standing tail's prediction is read (:meth:`check`,
-    #: ``standing_tail``): every predicted lateral range has reached its lane band by then
-    #: (checked by ``proofs.po_stopped``)
-    STANDING_TAIL_S = 60.0
+    #: the time at which the standing tail's far prediction is read (:meth:`check`,
+    #: ``standing_tail``): every predicted lateral range has reached its lane band by then, and
+    #: from any time up to 10 s on, a lower x bound stays above the lower of its value then and
+    #: its value here (checked by ``proofs.po_stopped``)
+    STANDING_TAIL_S = 70.0
 
     def check(self, ego_flowpipe: Flowpipe, world_set: WorldSet | WorldState, assumptions: Assumptions | None = None,
               *, cache: dict[Any, Any] | None = None, standing_tail: bool = False) -> Verdict:
@@ -320,10 +321,10 @@ class SafetySpec:
         ``standing_tail``: the flowpipe ends with the ego standing (the backup's stop), and the
         check covers every time after it too — the stopped-invariance lemma's premise
         (``proofs/theorem1.md``): the last set against each front vehicle's occupancy over all
-        later times: ``x`` above the lower of its lower x bounds at the stop and
-        ``STANDING_TAIL_S`` later (a crashed vehicle may still roll back after the stop; the
-        bound never goes below both), ``y`` in the hull of its lateral ranges at those two times
-        (its lane band, which the range at the stop may not have reached yet). A violation there is reported at the last sub-step
+        later times: ``x`` above the lower of its lower x bounds at the stop and at
+        ``STANDING_TAIL_S`` (a crashed vehicle may still roll back after the stop; the bound
+        never goes below both), ``y`` in the hull of its lateral ranges at those two times (its
+        lane band, which the range at the stop may not have reached yet). A violation there is reported at the last sub-step
         with the kind ``"standing"``.
         """
         if not isinstance(ego_flowpipe, Flowpipe):
@@ -413,24 +414,38 @@ class SafetySpec:
                         horizon = j
                         break
         if first is None and standing_tail:
-            first = self._standing_tail(step_sets[-1], float(times[-1]), len(step_sets) - 1, world_set, A, blind, front)
+            first = self._standing_tail(step_sets[-1], pred, len(step_sets) - 1, world_set, A, blind, front, cache)
         if first is not None:
             return Verdict(False, first, n)
         return Verdict(True, None, n)
 
-    def _standing_tail(self, final: Any, t_stop: float, step: int, world_set: WorldSet, A: Assumptions,
-                       blind: frozenset[int], front: np.ndarray) -> Violation | None:
-        """The standing ego's last set against every front vehicle for all times after
-        ``t_stop`` (see :meth:`check`)."""
+    def _standing_tail(self, final: Any, pred: Any, step: int, world_set: WorldSet, A: Assumptions,
+                       blind: frozenset[int], front: np.ndarray, cache: dict[Any, Any] | None = None) -> Violation | None:
+        """The standing ego's last set against every front vehicle for all times after the stop
+        (see :meth:`check`): ``pred`` is the check's own prediction (its last time is the
+        stop), the far values a prediction at ``[0, STANDING_TAIL_S]`` shared through ``cache``
+        by the checks of one decision with the same blind lanes (its premises:
+        ``proofs.po_stopped``)."""
         ego = world_set.nominal.ego
-        # t = 0 on the grid: the chain's "lowest so far" is taken over the grid's times
-        times = np.array([0.0, t_stop, t_stop + self.STANDING_TAIL_S])
-        pred = predict_others(world_set, self, A, times, blind_lanes=blind, blind_mask=front)
+        key = ("standing-tail", id(world_set), blind, A, front.tobytes())
+        hit = cache.get(key) if cache is not None else None
+        if hit is not None and hit[0] is world_set:
+            far = hit[1]
+        else:
+            far = predict_others(world_set, self, A, np.array([0.0, self.STANDING_TAIL_S]), blind_lanes=blind, blind_mask=front)
+            if cache is not None:
+                cache[key] = (world_set, far)
         occ = ego_occupancy(final, ego.length_m, ego.width_m)
+        oh = occ.interval_hull()
+        o_lo, o_hi = np.asarray(oh.lower, dtype=float), np.asarray(oh.upper, dtype=float)
+        c = self.clearance_m
+        t_stop = float(pred.times_s[-1])
         for i in np.nonzero(front)[0].tolist():
-            x_inf = min(pred.occ_lo[i, 1, 0], pred.occ_lo[i, 2, 0])  # a crashed vehicle may still roll back
-            lo = np.array([x_inf, min(pred.occ_lo[i, 1, 1], pred.occ_lo[i, 2, 1])])
-            hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, 1, 1], pred.occ_hi[i, 2, 1])])
+            x_inf = min(pred.occ_lo[i, -1, 0], far.occ_lo[i, 1, 0])  # a crashed vehicle may still roll back
+            lo = np.array([x_inf, min(pred.occ_lo[i, -1, 1], far.occ_lo[i, 1, 1])])
+            hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, -1, 1], far.occ_hi[i, 1, 1])])
+            if lo[0] - o_hi[0] > c or lo[1] - o_hi[1] > c or o_lo[1] - hi[1] > c:
+                continue  # separated along an axis by more than the clearance: the gap is at least that
             gap = clearance(occ, Interval._trusted_bounds(lo, hi)).gap_lower_bound_m
             if gap < self.clearance_m:
                 return Violation(step, t_stop, i, "standing", gap, self.clearance_m)
