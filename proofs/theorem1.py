@@ -140,6 +140,32 @@ def _model_k1(pre_decision: bool) -> tuple[Any, Any]:
     return z3, goal
 
 
+def _command_vocabulary(backup_closed: bool) -> tuple[Any, ...]:
+    """The command-level vocabulary of the filter-mode and the as-run models: z3, the state
+    sort, ``Safe``, ``Cert`` (``R(s, BK, ∞) ⊆ phi_safe``), ``Step(u, s, s')``, the five commands
+    (ac, filtered, orca, orca_filtered, backup), ``rec(u, s)`` (every successor in phi_safe with
+    Cert) and the axioms: ``Cert ⇒ Safe`` (the flowpipe starts at s) and, with
+    ``backup_closed``, the backup's closure."""
+    import z3
+
+    State = z3.DeclareSort("State")
+    Cmd = z3.DeclareSort("Cmd")
+    Safe = z3.Function("Safe", State, z3.BoolSort())
+    Cert = z3.Function("Cert", State, z3.BoolSort())
+    Step = z3.Function("Step", Cmd, State, State, z3.BoolSort())
+    cmds = z3.Consts("ac filtered orca orca_filtered backup", Cmd)
+    a, b = z3.Consts("a b", State)
+
+    def rec(u: Any, s: Any) -> Any:
+        x = z3.FreshConst(State, "x")
+        return z3.ForAll([x], z3.Implies(Step(u, s, x), z3.And(Safe(x), Cert(x))))
+
+    axioms = [z3.ForAll([a], z3.Implies(Cert(a), Safe(a)))]
+    if backup_closed:
+        axioms.append(z3.ForAll([a, b], z3.Implies(z3.And(Cert(a), Step(cmds[4], a, b)), Cert(b))))
+    return z3, State, Safe, Cert, Step, cmds, rec, axioms
+
+
 def _model_filter(check_filtered: bool = True, backup_closed: bool = True) -> tuple[Any, Any]:
     """The monitor's filter mode (minimal intervention) at the level the code implements it.
 
@@ -152,23 +178,7 @@ def _model_filter(check_filtered: bool = True, backup_closed: bool = True) -> tu
     backup's flowpipe from its successor lies in its flowpipe from ``s``). Goal:
     ``Cert(s) ∧ Safe(s)`` is inductive. ``check_filtered=False`` applies the filtered command
     without its check; ``backup_closed=False`` drops the closure axiom."""
-    import z3
-
-    State = z3.DeclareSort("State")
-    Cmd = z3.DeclareSort("Cmd")
-    Safe = z3.Function("Safe", State, z3.BoolSort())
-    Cert = z3.Function("Cert", State, z3.BoolSort())
-    Step = z3.Function("Step", Cmd, State, State, z3.BoolSort())
-    ac, filt, orca, orca_filt, bk = z3.Consts("ac filtered orca orca_filtered backup", Cmd)
-    a, b = z3.Consts("a b", State)
-
-    def recoverable(u: Any, s: Any) -> Any:
-        x = z3.FreshConst(State, "x")
-        return z3.ForAll([x], z3.Implies(Step(u, s, x), z3.And(Safe(x), Cert(x))))
-
-    axioms = [z3.ForAll([a], z3.Implies(Cert(a), Safe(a)))]
-    if backup_closed:
-        axioms.append(z3.ForAll([a, b], z3.Implies(z3.And(Cert(a), Step(bk, a, b)), Cert(b))))
+    z3, State, Safe, Cert, Step, (ac, filt, orca, orca_filt, bk), recoverable, axioms = _command_vocabulary(backup_closed)
     s, s2 = z3.Consts("s s2", State)
     filtered_ok = recoverable(filt, s) if check_filtered else z3.BoolVal(True)
     applied = z3.If(recoverable(ac, s), ac, z3.If(filtered_ok, filt, z3.If(recoverable(orca, s), orca,
@@ -198,31 +208,15 @@ def _model_monitor(intervention: str = "switch", *, base_cert: bool = True, chec
     paper's ``s0 ∈ phi_safe``). ``check_orca=False`` applies ORCA-Drive's command unchecked;
     ``backup_closed=False`` drops the backup's closure (the stopped-vehicle lemma's
     consequence)."""
-    import z3
-
-    State = z3.DeclareSort("State")
-    Cmd = z3.DeclareSort("Cmd")
+    z3, State, Safe, Cert, Step, (ac, filt, orca, orca_filt, bk), rec, axioms = _command_vocabulary(backup_closed)
     Mode = z3.Datatype("Mode")
     Mode.declare("AC")
     Mode.declare("BC")
     Mode = Mode.create()
-    Safe = z3.Function("Safe", State, z3.BoolSort())
-    Cert = z3.Function("Cert", State, z3.BoolSort())
-    Step = z3.Function("Step", Cmd, State, State, z3.BoolSort())
-    ac, filt, orca, orca_filt, bk = z3.Consts("ac filtered orca orca_filtered backup", Cmd)
-    a, b = z3.Consts("a b", State)
-
-    def rec(u: Any, s: Any) -> Any:
-        x = z3.FreshConst(State, "x")
-        return z3.ForAll([x], z3.Implies(Step(u, s, x), z3.And(Safe(x), Cert(x))))
 
     def reach_safe(u: Any, s: Any) -> Any:  # R(s, u, Δt) ⊆ phi_safe
         x = z3.FreshConst(State, "x")
         return z3.ForAll([x], z3.Implies(Step(u, s, x), Safe(x)))
-
-    axioms = [z3.ForAll([a], z3.Implies(Cert(a), Safe(a)))]  # the flowpipe starts at s
-    if backup_closed:
-        axioms.append(z3.ForAll([a, b], z3.Implies(z3.And(Cert(a), Step(bk, a, b)), Cert(b))))
 
     def decide(m: Any, c: Any, s: Any, progress: Any) -> tuple[Any, Any, Any]:
         """(decided mode, applied command, the certified flag after the decision)."""
