@@ -226,10 +226,10 @@ class MLPPolicy:
         set (the clip is not affine) or no feature is affine in the ego state."""
         from rta.learning import crown
 
-        box = self.command_set(world_set)
         lo, hi = self.observation.bounds(world_set)
         M, m, mask = self.observation.affine()
-        lb = crown.crown(self._layers, lo, hi)
+        lb = crown.crown(self._layers, lo, hi)  # once: the box below and the linear bounds
+        box = self._to_command(lb.lower, lb.upper) if self.method == "crown" else self.command_set(world_set)
         if not mask.any() or np.any(lb.lower < -1.0) or np.any(lb.upper > 1.0):
             return box
         A = 0.5 * (lb.A_l + lb.A_u)  # the midline of CROWN's two linear bounds
