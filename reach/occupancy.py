@@ -444,13 +444,23 @@ def other_vehicles_reach_bounds(
             K = np.array(ks)
             vmin = np.minimum(s_min[K], np.minimum(v_f[K], v_s[K])[:, None])
             out = np.full((len(ks), M + 1), np.inf)
+            # the integrand is constant once the speed bound has reached its floor: the grid is
+            # summed up to there (a horizon of 70 s costs what a few seconds do) and extended
+            Mk = M
+            if bool(np.all(a_lo[K] < 0.0)):
+                ts_max = max(float(np.max((v0[:, None] - np.minimum(s_min[K], v0[:, None])) / -a_lo[K]))
+                             for v0 in (v_f[K], v_s[K]))
+                Mk = min(M, int(math.ceil(ts_max / 0.01)) + 2)
+            tau_k = tau[:, : Mk + 1]
             for v0 in (v_f[K], v_s[K]):
                 vmin_k = np.minimum(s_min[K], v0[:, None])
-                v_lo = np.maximum(v0[:, None] + a_lo[K] * tau, vmin_k)
+                v_lo = np.maximum(v0[:, None] + a_lo[K] * tau_k, vmin_k)
                 vi = np.clip(np.searchsorted(_SPEED_GRID, np.clip(v_lo, 0.0, _SPEED_GRID[-1]), side="right") - 1, 0,
                              len(_SPEED_GRID) - 1)
                 g = v_lo * np.cos(tab[vi])
                 D = np.concatenate([np.zeros((len(ks), 1)), np.cumsum(g[:, 1:] * 0.01, axis=1)], axis=1)
+                if Mk < M:
+                    D = np.concatenate([D, D[:, -1:] + (g[:, -1:] * 0.01) * np.arange(1, M - Mk + 1)[None, :]], axis=1)
                 out = np.minimum(out, D)
             del vmin
             x_lo[K] = out[:, idx_t]

@@ -73,6 +73,13 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/reach/test_soundness.py::test_euler_sets_contain_highway_env_trajectories"],
     ),
     (
+        "speed-clip correction across a limit 20 % short",
+        "reach/solve/substep.py",
+        "    rho = rho + 1e-12 * (1.0 + abs(m) + umax)\n",
+        "    rho = 0.8 * rho\n",
+        ["tests/reach/test_soundness.py::test_straddling_a_speed_limit_contains_highway_env"],
+    ),
+    (
         "spec clearance ignored",
         "rta/spec/safety.py",
         "                    if gap < self.clearance_m:\n                        first = Violation(j, float(times[j]), i, \"clearance\"",

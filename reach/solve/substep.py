@@ -149,9 +149,18 @@ def _saturation(
             cn[row] += sign * k * (lam * zc + mu)
             Gn[row, :p0] += sign * k * lam * zg
         return 0.0, mu
-    # straddling a limit: both branches (s = 0 within the limits, s = relu(z) beyond); the
-    # largest s is the largest z over the states of the set that are beyond the limit — a
-    # linear program over the factors with one constraint, solved exactly
+    # straddling a limit: both branches (s = 0 within the limits, s = relu(z) beyond)
+    if v_hi > vmax and v_lo >= vmin:
+        zc, zg = c[A] + c[V] - vmax, G[A] + G[V]
+        zb = _max_linear_given(zc, zg, -G[V], c[V] - vmax)
+        return _straddle(cn, Gn, p0, zc, zg, min(zb, a_hi + v_hi - vmax), -1.0, dt)
+    if v_lo < vmin and v_hi <= vmax:
+        zc, zg = vmin - c[V] - c[A], -(G[A] + G[V])
+        zb = _max_linear_given(zc, zg, G[V], vmin - c[V])
+        return _straddle(cn, Gn, p0, zc, zg, min(zb, vmin - v_lo - a_lo), 1.0, dt)
+    # straddling both limits (a speed set wider than the speed range): the largest s of each
+    # side as an independent term — the largest z over the states beyond that limit, a linear
+    # program over the factors with one constraint, solved exactly
     lo = 0.0
     hi = 0.0
     if v_hi > vmax:
@@ -161,6 +170,55 @@ def _saturation(
         zmax = _max_linear_given(vmin - c[V] - c[A], -(G[A] + G[V]), G[V], vmin - c[V])
         hi = max(0.0, min(zmax, vmin - v_lo - a_lo))
     return 0.5 * (lo + hi), 0.5 * (hi - lo)
+
+
+def _straddle(cn: np.ndarray, Gn: np.ndarray, p0: int, zc: float, zg: np.ndarray, zb: float,
+              sign: float, dt: float) -> tuple[float, float]:
+    """The clip's correction ``a' = a + sign * s`` for a speed set straddling one limit, in a
+    form that keeps its dependence on the state (rows A and V of ``(cn, Gn)`` in place).
+
+    For every state of the set ``0 <= s <= min(U, zb)``: ``s = 0`` within the limit and
+    ``s = relu(z)`` beyond it, where ``z = zc + zg·e`` (linear in the factors ``e``), ``U`` is
+    the upper line of ``relu(z)`` over the set's range of ``z`` (DeepZ) and ``zb`` the largest
+    ``z`` over the states beyond the limit. Then for any ``k`` in [0, 1]
+    ``s - k U`` lies in ``[-k Umax, (1 - k) W]``, ``W = min(Umax, zb)``, so
+    ``s = k U + m +- rho`` with ``m = ((1 - k) W - k Umax) / 2`` and
+    ``rho = ((1 - k) W + k Umax) / 2``. ``k = 0`` is an independent term of width ``W`` (which
+    lets the stored acceleration's range grow by ``W`` every sub-step a set straddles the limit);
+    ``k = 1`` is the beyond-branch's value ``relu(z)`` exactly plus a one-sided term; ``k`` is
+    chosen to minimise the radii of rows A and V (convex, piecewise linear in ``k``: its
+    breakpoints are tried). Returns ``(0, rho)``: the independent term for the caller."""
+    zr = float(np.abs(zg).sum())
+    zl, zu = zc - zr, zc + zr
+    if zu <= 0.0 or zb <= 0.0:
+        return 0.0, 0.0
+    if zl >= 0.0:
+        uc, ug = zc, zg
+    else:
+        lam = zu / (zu - zl)
+        uc, ug = lam * (zc - zl), lam * zg
+    umax = uc + float(np.abs(ug).sum())
+    w = min(umax, zb)
+    ga, gv = Gn[A, :p0], Gn[V, :p0]
+    # rows after the correction: A - sign*(-k ug)... a' = a + sign*s, v' = v + sign*dt*s
+    cands = {0.0, 1.0}
+    nz = ug != 0.0
+    for row in (ga, gv / dt):
+        q = -sign * row[nz] / ug[nz]
+        cands.update(float(x) for x in q if 0.0 < x < 1.0)
+    best = None
+    for k in sorted(cands):
+        rho = 0.5 * ((1.0 - k) * w + k * umax)
+        cost = float(np.abs(ga + sign * k * ug).sum()) + float(np.abs(gv / dt + sign * k * ug).sum()) + 2.0 * rho
+        if best is None or cost < best[0] - 1e-15:
+            best = (cost, k, rho)
+    _, k, rho = best
+    m = 0.5 * ((1.0 - k) * w - k * umax)
+    rho = rho + 1e-12 * (1.0 + abs(m) + umax)
+    for row, f in ((A, 1.0), (V, dt)):
+        cn[row] += sign * f * (k * uc + m)
+        Gn[row, :p0] += sign * f * k * ug
+    return 0.0, rho
 
 
 def _max_linear_given(fc: float, f: np.ndarray, g: np.ndarray, h: float) -> float:

@@ -71,11 +71,15 @@ def test_po4_needs_the_landing_set_certified() -> None:
 
 def test_po3_says_which_part_a_certificate_rests_on() -> None:
     """The controller is read: a constant braking BC whose command set is recoverable carries
-    its own certificate; ORCA-Drive's structural command set does not, the backup does."""
+    its own certificate; ORCA-Drive's structural command set (a in [-5, 0.5]) carries it with a
+    leader 50-60 m ahead as fast as the ego, not with one closing at 5-10 m/s: the backup does."""
     brake = {"kind": "constant", "name": "brake", "accel": -5.0, "steering": 0.0}
     ok, detail = po3.prove_cell(FAR, LEADER, brake, guarded=True)
     assert ok and detail.startswith("rests on the controller"), detail
     ok, detail = po3.prove_cell(FAR, LEADER, {"kind": "orca-drive"}, guarded=True)
+    assert ok and detail.startswith("rests on the controller"), detail
+    closing = Cell(5, 2, (50.0, 60.0), (5.0, 10.0))
+    ok, detail = po3.prove_cell(closing, LEADER, {"kind": "orca-drive"}, guarded=True)
     assert ok and detail.startswith("rests on the backup") and "command set a [" in detail, detail
 
 

@@ -13,10 +13,11 @@ import math
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import reach.solve.bicycle_reach as br
 import reach.solve.substep as substep
-from reach import BicycleParams, Interval, reach_bicycle
+from reach import BicycleParams, Interval, Zonotope, reach_bicycle
 
 from .oracle import count_escapes, sample_cases
 from .strategies import reach_cases
@@ -167,3 +168,49 @@ def test_max_linear_given_matches_an_lp() -> None:
             assert mine == -np.inf
         else:
             assert fc - lp.fun - 1e-9 <= mine <= fc - lp.fun + 1e-6
+
+
+@st.composite
+def _straddling_cases(draw: st.DrawFn) -> dict:
+    """A correlated speed set across MAX_SPEED or MIN_SPEED (or both, when wider than the
+    range) with a held acceleration set, over 1-4 periods."""
+    lo_lim, hi_lim = draw(st.sampled_from([(0.0, 20.0), (0.0, 15.0), (-2.0, 1.0)]))
+    limit = draw(st.sampled_from([lo_lim, hi_lim]))
+    v0 = limit + draw(st.floats(-1.2, 1.2))
+    rng = np.random.default_rng(draw(st.integers(0, 2**31 - 1)))
+    G = np.diag([0.3, 0.1, 0.01, draw(st.floats(0.02, 1.5))])
+    G = np.hstack([G, rng.normal(scale=[0.3, 0.05, 0.005, draw(st.floats(0.0, 0.6))], size=(2, 4)).T])
+    a_lo = draw(st.floats(-5.0, 5.0))
+    a_hi = min(5.0, a_lo + draw(st.floats(0.0, 4.0)))
+    return {
+        "params": BicycleParams.highway_env(speed_range=(lo_lim, hi_lim), steering_max_rad=math.pi / 6),
+        "initial": Zonotope(np.array([0.0, 0.0, 0.0, v0]), G),
+        "inputs": Interval([a_lo, -0.05], [a_hi, 0.05]),
+        "periods": draw(st.integers(1, 4)),
+    }
+
+
+@settings(max_examples=25, deadline=None)
+@given(_straddling_cases())
+def test_straddling_a_speed_limit_contains_highway_env(case: dict) -> None:
+    """The clip's correction for a set across a speed limit (``substep._straddle``: it keeps
+    the dependence on the state) against highway-env's ``Vehicle`` at the set's vertices with
+    bang-bang and uniform accelerations."""
+    fp = reach_bicycle(case["initial"], case["inputs"], case["periods"], params=case["params"])
+    X0, U = sample_cases(case["initial"], case["inputs"], case["periods"], 400)
+    esc = count_escapes(fp, X0, U)
+    assert esc["step"] == 0 and esc["interval"] == 0, esc
+
+
+def test_speed_set_at_the_limit_keeps_its_lower_bound() -> None:
+    """Tightness: from v in [19.75, 20.25] (MAX_SPEED 20) under +0.5 m/s^2 highway-env's speed
+    stays in [20.0, 20.13] for 2 s; an independent clip correction per sub-step let the lower
+    bound fall to 13.6 m/s, the state-dependent one keeps it above 18.4 (and x within 1.4 m)."""
+    params = BicycleParams.highway_env(speed_range=(0.0, 20.0))
+    init = Zonotope(np.array([0.0, 0.0, 0.0, 20.0]), np.diag([0.1, 0.1, 0.01, 0.25]))
+    fp = reach_bicycle(init, Interval([0.5, 0.0], [0.5, 0.0]), 4, params=params)
+    h = fp.final_set.interval_hull()
+    assert h.lower[3] >= 18.4 and h.upper[3] <= 21.3, (h.lower[3], h.upper[3])
+    assert h.lower[0] >= 38.4, h.lower[0]
+    X0, U = sample_cases(init, Interval([0.5, 0.0], [0.5, 0.0]), 4, 200)
+    assert count_escapes(fp, X0, U)["step"] == 0
