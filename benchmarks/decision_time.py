@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 
+from rta import closed_loop
 from rta.controllers import ActuatorLimits, OrcaDrive
 from rta.evaluation import CONTROLLERS
 from rta.highway import make_env
-from rta.highway.adapter import world_from_env
 from rta.monitor import RuntimeMonitor
 
 
@@ -35,17 +34,10 @@ def main(argv: list[str] | None = None) -> int:
         env = make_env(args.density, seed=ep)
         mon = RuntimeMonitor(CONTROLLERS[args.advanced](), OrcaDrive(), horizon_periods=args.horizon,
                              intervention=args.intervention)
-        for _ in range(args.steps):
-            w = world_from_env(env)
-            others.append(len(w.others))
-            t0 = time.perf_counter()
-            d = mon.decide(w)
-            dec.append(1e3 * (time.perf_counter() - t0))
-            t1 = time.perf_counter()
-            _, _, term, trunc, _ = env.step(lim.to_action(*d.command))
-            env_ms.append(1e3 * (time.perf_counter() - t1))
-            if term or trunc:
-                break
+        for st in closed_loop.run(env, closed_loop.policy(mon), args.steps, limits=lim):
+            others.append(len(st.world.others))
+            dec.append(st.decision_ms)
+            env_ms.append(st.env_ms)
     out = {
         "benchmark": "decision_time", "advanced": args.advanced, "horizon_periods": args.horizon,
         "intervention": args.intervention, "decisions": len(dec),

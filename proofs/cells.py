@@ -251,7 +251,7 @@ class TraceOutcome:
 def run_controller_trace(trace: ControllerTrace) -> TraceOutcome:
     """Run ``trace`` in highway-env; unsafe when the ego leaves phi_safe (rules R1, R2 with the
     responsibility of vehicles behind) or collides and is responsible for it."""
-    from rta.controllers import ActuatorLimits
+    from rta import closed_loop
     from rta.evaluation import _ego_caused
     from rta.highway import env_from_world
     from rta.highway.disturbance import Disturbance
@@ -266,28 +266,33 @@ def run_controller_trace(trace: ControllerTrace) -> TraceOutcome:
     dist.install(env, Assumptions())
     ctrl = controller_from_spec(trace.controller)
     mon = RuntimeMonitor(NeverAC(), ctrl) if trace.guarded else None
-    lim = ActuatorLimits()
     sources: list[str] = []
+    unsafe: list[TraceOutcome] = []
+
+    def decide(k: int, world: WorldState) -> tuple[tuple[float, float], str] | None:
+        if not spec.is_safe(world):
+            unsafe.append(TraceOutcome(False, k, f"t={world.time_s:.1f}s: {spec.explain(world).describe()}", False, False, sources))
+            return None
+        if k == 0 and trace.first_command is not None:
+            cmd, src = trace.first_command, "first"
+        elif mon is not None:
+            d = mon.decide(world)
+            cmd, src = d.command, d.source
+        else:
+            cmd, src = ctrl.command(world), "controller"
+        sources.append(src)
+        return cmd, src
+
     try:
         world = world_from_env(env)
-        for k in range(trace.steps):
-            if not spec.is_safe(world):
-                return TraceOutcome(False, k, f"t={world.time_s:.1f}s: {spec.explain(world).describe()}", False, False, sources)
-            if k == 0 and trace.first_command is not None:
-                cmd, src = trace.first_command, "first"
-            elif mon is not None:
-                d = mon.decide(world)
-                cmd, src = d.command, d.source
-            else:
-                cmd, src = ctrl.command(world), "controller"
-            sources.append(src)
-            before = world
-            env.step(lim.to_action(*cmd))
-            world = world_from_env(env)
-            if world.ego.crashed:
-                caused, other = _ego_caused(before, world)
-                return TraceOutcome(not caused, k + 1, f"t={world.time_s:.1f}s: collision with vehicle {other} "
+        for st in closed_loop.run(env, decide, trace.steps):
+            world = st.after
+            if st.collided:
+                caused, other = _ego_caused(st.world, world)
+                return TraceOutcome(not caused, st.index + 1, f"t={world.time_s:.1f}s: collision with vehicle {other} "
                                     f"({'ego' if caused else 'other'} responsible)", True, caused, sources)
+        if unsafe:
+            return unsafe[0]
         if not spec.is_safe(world):
             return TraceOutcome(False, trace.steps, f"t={world.time_s:.1f}s: {spec.explain(world).describe()}", False, False, sources)
         return TraceOutcome(True, trace.steps, "safe", False, False, sources)

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from rta.constants import POLICY_PERIOD_S
-from rta.highway.adapter import world_from_env
 
 __all__ = ["PO2Result", "check_po2"]
 
@@ -36,32 +35,33 @@ class PO2Result:
 
 
 def check_po2(advanced: Any = None, episodes: int = 2, steps: int = 40, density: float = 1.5, period_s: float = POLICY_PERIOD_S) -> PO2Result:
-    from rta.controllers import DUMMY_SLOW, ActuatorLimits, OrcaDrive
+    from rta import closed_loop
+    from rta.controllers import DUMMY_SLOW, OrcaDrive
     from rta.highway import make_env
     from rta.monitor import RuntimeMonitor
 
     ac = advanced or DUMMY_SLOW
     bc = OrcaDrive()
     mon = RuntimeMonitor(ac, OrcaDrive())
-    lim = ActuatorLimits()
     t_ac, t_bc, t_mon = [], [], []
+
+    def decide(_k: int, w: Any) -> tuple[tuple[float, float], Any]:
+        t0 = time.perf_counter()
+        ac.command(w)
+        t_ac.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        bc.command(w)
+        t_bc.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        d = mon.decide(w)
+        t_mon.append(time.perf_counter() - t0)
+        return d.command, d
+
     for ep in range(episodes):
         env = make_env(density, seed=ep)
         mon.reset()
-        for _ in range(steps):
-            w = world_from_env(env)
-            t0 = time.perf_counter()
-            ac.command(w)
-            t_ac.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            bc.command(w)
-            t_bc.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            d = mon.decide(w)
-            t_mon.append(time.perf_counter() - t0)
-            _, _, term, trunc, _ = env.step(lim.to_action(*d.command))
-            if term or trunc:
-                break
+        for _ in closed_loop.run(env, decide, steps):
+            pass
     def stats(x: list[float]) -> dict[str, float]:
         a = 1e3 * np.array(x)
         return {"max": float(a.max()), "p99": float(np.percentile(a, 99)), "p90": float(np.percentile(a, 90)),

@@ -38,7 +38,6 @@ is recorded with its error and counted as failed in every rate.
 from __future__ import annotations
 
 import math
-import time
 import traceback
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -168,24 +167,18 @@ def run_episode(
         viol_log: list[dict[str, Any]] = [{"step": 0, **v.to_dict()} for v in start_issues]
         rec.assumption_violations = len(start_issues)
         expected = premises.expect(WorldSet.around(world), spec, assumptions, period_s)
-        for k in range(max_steps):
+        from rta import closed_loop
+
+        for st in closed_loop.run(env, closed_loop.policy(controller), max_steps, limits=limits):
+            k, world, new_world, cmd, dec = st.index, st.world, st.after, st.command, st.decision
             speed_at_decision.append(world.ego.speed_mps)
-            t0 = time.perf_counter()
-            if hasattr(controller, "decide"):
-                dec = controller.decide(world)
-                cmd = dec.command
+            if dec is not None:
                 if getattr(dec, "source", None) is not None:
                     sources.append(str(dec.source))
                     reasons.append(str(getattr(dec, "reason", "")))
                 rec.fallback_steps += int(bool(getattr(dec, "used_fallback", False)))
-            else:
-                cmd = controller.command(world)
-            dec_ms.append(1e3 * (time.perf_counter() - t0))
-            action = limits.to_action(*cmd)
-            t1 = time.perf_counter()
-            _, _, terminated, truncated, _ = env.step(action)
-            env_ms.append(1e3 * (time.perf_counter() - t1))
-            new_world = world_from_env(env)
+            dec_ms.append(st.decision_ms)
+            env_ms.append(st.env_ms)
             # the runtime premise check, for every controller: each other vehicle against what the
             # declared model predicted one period ago
             found = premises.check(expected, new_world, spec)
@@ -204,15 +197,12 @@ def run_episode(
                 rec.target_lane_step = k + 1
             if step_hook is not None:
                 step_hook(k, world, cmd)
-            if new_world.ego.crashed:
+            if st.collided:
                 rec.collided = True
                 rec.collision_step = k + 1
                 rec.ego_caused, other = _ego_caused(world, new_world)
                 rec.extra["collided_with"] = other
-            world = new_world
             rec.steps = k + 1
-            if terminated or truncated:
-                break
         rec.avg_speed_mps = float(np.mean(speeds)) if speeds else float("nan")
         rec.speed_first20_mps = float(np.mean(speeds[:40])) if speeds else float("nan")
         if sources:

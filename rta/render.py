@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 
 from reach.errors import InvalidInputError
-from rta.highway.adapter import world_from_env
 
 __all__ = ["render_episode"]
 
@@ -71,8 +70,8 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
         os.environ["SDL_VIDEODRIVER"] = "offscreen"
     from PIL import Image, ImageDraw
 
+    from rta import closed_loop
     from rta.campaign import scenario_overrides
-    from rta.controllers import ActuatorLimits
     from rta.evaluation import ADVANCED, make_controller
     from rta.highway import make_env
 
@@ -95,20 +94,15 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
         ctrl.reset()
     if getattr(ctrl, "drives_env", False):
         ctrl.attach(env)
-    lim = ActuatorLimits()
     frames: list[Any] = []
     modes: list[str] = []
     crashed = False
-    world = world_from_env(env)
-    for k in range(steps):
-        if hasattr(ctrl, "decide"):
-            d = ctrl.decide(world)
-            cmd, mode, source = d.command, getattr(d, "mode", None), getattr(d, "source", "")
-            fps_sets = getattr(d, "flowpipes", {})
-        else:
-            cmd, mode, source, fps_sets = ctrl.command(world), None, name, {}
-        frame = env.render()
-        img = Image.fromarray(np.asarray(frame)).convert("RGB")
+
+    def frame(k: int, world: Any, cmd: tuple[float, float], d: Any) -> None:
+        mode = getattr(d, "mode", None)
+        source = getattr(d, "source", "") if d is not None else name
+        fps_sets = getattr(d, "flowpipes", {}) if d is not None else {}
+        img = Image.fromarray(np.asarray(env.render())).convert("RGB")
         draw = ImageDraw.Draw(img, "RGBA")
         viewer = env.unwrapped.viewer
         surf = getattr(viewer, "sim_surface", None)
@@ -127,13 +121,9 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
                                    f"accel {cmd[0]:+.1f} m/s^2  steering {cmd[1]:+.3f} rad", bool(fps_sets))
         frames.append(img)
         modes.append(m or "")
-        _, _, terminated, truncated, _ = env.step(lim.to_action(*cmd))
-        world = world_from_env(env)
-        if world.ego.crashed:
-            crashed = True
-            break
-        if terminated or truncated:
-            break
+
+    for st in closed_loop.run(env, closed_loop.policy(ctrl), steps, before_step=frame):
+        crashed = st.collided
     env.close()
     outp.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(outp, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)

@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 
 from reach.errors import InvalidInputError
-from rta.highway.adapter import world_from_env
 
 __all__ = ["snapshot"]
 
@@ -28,8 +27,9 @@ def snapshot(seed: int, step: int, out: str | Path, *, scenario: str = "blocked-
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
+    from rta import closed_loop
     from rta.campaign import scenario_overrides
-    from rta.controllers import ActuatorLimits, OrcaDrive
+    from rta.controllers import OrcaDrive
     from rta.evaluation import make_controller
     from rta.highway import make_env
 
@@ -38,17 +38,15 @@ def snapshot(seed: int, step: int, out: str | Path, *, scenario: str = "blocked-
     ctrl = make_controller(f"simplex/{advanced}", horizon_periods)
     ctrl.reset()
     env = make_env(density, seed=seed, **scenario_overrides(scenario, seed))
-    lim = ActuatorLimits()
-    world = world_from_env(env)
     dec = None
-    for k in range(step + 1):
-        dec = ctrl.decide(world)
-        if k == step:
+    for st in closed_loop.run(env, closed_loop.policy(ctrl), step + 1):
+        world, dec = st.world, st.decision
+        if st.index == step:
             break
-        env.step(lim.to_action(*dec.command))
-        world = world_from_env(env)
-        if world.ego.crashed:
-            raise InvalidInputError(f"snapshot: the ego crashed at step {k + 1}, before step {step}")
+        if st.collided:
+            raise InvalidInputError(f"snapshot: the ego crashed at step {st.index + 1}, before step {step}")
+    else:
+        raise InvalidInputError(f"snapshot: the episode ended before step {step}")
     env.close()
     assert dec is not None
     orca = OrcaDrive()

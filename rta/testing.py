@@ -289,18 +289,16 @@ def _ac_reach(checker: Any, ac: Any, ws: WorldSet, command: tuple[float, float],
     return reach_bicycle(ws.ego_set, inputs, k, params=params)
 
 
-def _env_step(env: Any, action: Any, world: WorldState, violations: list[str]) -> tuple[WorldState, bool, bool, bool]:
-    """One environment step: ``(world after, collided, ego responsible, episode over)``; a
-    collision is recorded in ``violations``."""
+def _collision(step: Any, violations: list[str]) -> tuple[bool, bool]:
+    """Whether the ego collided in the closed-loop ``step`` and was responsible; a collision
+    is recorded in ``violations``."""
     from rta.evaluation import _ego_caused
 
-    _, _, terminated, truncated, _ = env.step(action)
-    after = world_from_env(env)
-    if after.ego.crashed:
-        caused, other = _ego_caused(world, after)
-        violations.append(f"t={after.time_s:.1f}: collision with vehicle {other} ({'ego' if caused else 'other'} responsible)")
-        return after, True, caused, True
-    return after, False, False, bool(terminated or truncated)
+    if not step.collided:
+        return False, False
+    caused, other = _ego_caused(step.world, step.after)
+    violations.append(f"t={step.after.time_s:.1f}: collision with vehicle {other} ({'ego' if caused else 'other'} responsible)")
+    return True, caused
 
 
 def _run_alone(spec: TraceSpec, env: Any, ac: Any, spec_: Any, lim: ActuatorLimits, world: WorldState,
@@ -310,28 +308,31 @@ def _run_alone(spec: TraceSpec, env: Any, ac: Any, spec_: Any, lim: ActuatorLimi
     responsibly; a controller that raises or answers garbage is a violation (nothing falls
     back)."""
 
+    from rta import closed_loop
+
     cmds: list[tuple[float, float]] = []
     collided = caused = False
-    for k in range(spec.decisions):
-        measured = spec.disturbance.measure(world, k)
+
+    def decide(k: int, measured: WorldState) -> tuple[tuple[float, float], None] | None:
         try:
             a, s = (float(x) for x in ac.command(measured))
             if not (math.isfinite(a) and math.isfinite(s)):
                 raise ValueError(f"non-finite command ({a}, {s})")
         except Exception as exc:
-            violations.append(f"t={world.time_s:.1f}: controller fault: {type(exc).__name__}: {exc}")
-            break
-        a = min(max(a, lim.accel_min_mps2), lim.accel_max_mps2)
-        s = min(max(s, -lim.steering_max_rad), lim.steering_max_rad)
-        cmds.append((a, s))
+            violations.append(f"t={measured.time_s:.1f}: controller fault: {type(exc).__name__}: {exc}")
+            return None
+        return (min(max(a, lim.accel_min_mps2), lim.accel_max_mps2), min(max(s, -lim.steering_max_rad), lim.steering_max_rad)), None
+
+    def before_step(k: int, world: WorldState, cmd: tuple[float, float], _d: Any) -> None:
+        cmds.append(cmd)
         if frames is not None:
-            frames.add(env, None, f"t={world.time_s:5.1f} s  alone  v={world.ego.speed_mps:4.1f} m/s  accel {a:+.1f} m/s^2  "
-                                  f"steering {s:+.3f} rad", False)
+            frames.add(env, None, f"t={world.time_s:5.1f} s  alone  v={world.ego.speed_mps:4.1f} m/s  accel {cmd[0]:+.1f} m/s^2  "
+                                  f"steering {cmd[1]:+.3f} rad", False)
         if not spec_.is_safe(world):
             violations.append(f"t={world.time_s:.1f}: s not in phi_safe: {spec_.explain(world).describe()}")
-        world, collided, caused, done = _env_step(env, lim.to_action(a, s), world, violations)
-        if done:
-            break
+
+    for step in closed_loop.run(env, decide, spec.decisions, measure=spec.disturbance.measure, before_step=before_step, limits=lim):
+        collided, caused = _collision(step, violations)
     n = len(cmds)
     return TraceResult(spec, ["alone"] * n, cmds, ["ac"] * n, [""] * n, violations, collided, caused, ["alone"] * n)
 
@@ -417,13 +418,17 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True, gif: Any = None)
             if frames is not None:
                 frames.save()
             return res
-        for k in range(spec.decisions):
-            measured = spec.disturbance.measure(world, k)
-            d = monitor.decide(measured)
-            modes.append(d.mode.value)
+        from rta import closed_loop
+
+        def before_step(k: int, world: WorldState, cmd: tuple[float, float], d: Any) -> None:
             if frames is not None:
                 frames.add(env, d.mode.value, f"t={world.time_s:5.1f} s  {d.mode.value}  [{d.source}]  v={world.ego.speed_mps:4.1f} m/s  "
                                               f"accel {d.command[0]:+.1f} m/s^2  steering {d.command[1]:+.3f} rad", True)
+
+        for step in closed_loop.run(env, closed_loop.policy(monitor), spec.decisions, measure=spec.disturbance.measure,
+                                    before_step=before_step, limits=lim):
+            world, measured, d = step.world, step.measured, step.decision
+            modes.append(d.mode.value)
             cmds.append((float(d.command[0]), float(d.command[1])))
             sources.append(str(d.source))
             reasons.append(str(d.reason))
@@ -438,9 +443,8 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True, gif: Any = None)
                         violations.append(f"t={world.time_s:.1f}: mode AC but R(s, AC, {spec.horizon_periods}dt) not in phi_safe")
                     if not d.verdicts.ac_reach_safe or d.verdicts.ac_fault:
                         violations.append(f"t={world.time_s:.1f}: mode AC although the AC check failed ({d.reason})")
-            world, collided, caused, done = _env_step(env, lim.to_action(*d.command), world, violations)
-            if done:
-                break
+            collided, caused = _collision(step, violations)
+            world = step.after
         if check_invariant and not collided and not spec_.is_safe(world):  # the state after the last step
             violations.append(f"t={world.time_s:.1f} (after the last step): s not in phi_safe: {spec_.explain(world).describe()}")
         replay = RuntimeMonitor(controller_from_spec(spec.advanced), OrcaDrive(lanes=spec.lanes), spec=spec_, assumptions=A,
