@@ -9,7 +9,8 @@ properties of :func:`rta.spec.prediction.predict_others`, not of the world:
 * **x has its infimum at one of two times**: from any time ``t1`` up to ``SATURATED_BY_S`` (a
   stop comes within 6 s) on, a vehicle's predicted lower x bound stays above the lower of its
   value at ``t1`` and the tail's far value — the prediction at ``SafetySpec.STANDING_TAIL_S``
-  computed as the tail computes it, on the grid ``[0, STANDING_TAIL_S]`` (driving vehicles:
+  computed as the tail computes it: on the decision's shared grid (``SafetySpec.prediction_grid``,
+  0.1 s sub-steps to 8 s, then ``STANDING_TAIL_S``) or on ``[0, STANDING_TAIL_S]`` (driving vehicles:
   non-decreasing, speeds ``>= 0``; a crashed vehicle rolls back by at most its speed, ``a = -v``,
   within seconds; the chain and the crashed push follow the vehicle ahead);
 * **the band is reached and kept**: from any such ``t1`` on, the predicted lateral range stays
@@ -87,21 +88,25 @@ def check_stopped(*, x_step_m: float = 5.0, speeds: tuple[float, ...] = (0.0, 2.
             (frozenset(), frozenset({0, 2}))):
         ws = _cell_world((float(x0), float(x0 + x_step_m)), (v0, v1), lane, heading, ahead)
         p = prediction.predict_others(ws, spec, A, _GRID, blind_lanes=blind)
-        far = prediction.predict_others(ws, spec, A, np.array([0.0, spec.STANDING_TAIL_S]), blind_lanes=blind)
+        # the far value in both forms the tail reads: the decision's shared prediction (ending
+        # at STANDING_TAIL_S) and a prediction at [0, STANDING_TAIL_S]
+        fars = [prediction.predict_others(ws, spec, A, grid, blind_lanes=blind)
+                for grid in (spec.prediction_grid(0.1, 80), np.array([0.0, spec.STANDING_TAIL_S]))]
         res.cells += 1
         for i in range(len(ws.nominal.others)):
             xlo, ylo, yhi = p.occ_lo[i, :, 0], p.occ_lo[i, :, 1], p.occ_hi[i, :, 1]
-            fx, fy0, fy1 = far.occ_lo[i, 1, 0], far.occ_lo[i, 1, 1], far.occ_hi[i, 1, 1]
             bad = []
             x_later = np.minimum.accumulate(xlo[::-1])[::-1]  # inf of the bound from each grid time on
             y0_later = np.minimum.accumulate(ylo[::-1])[::-1]
             y1_later = np.maximum.accumulate(yhi[::-1])[::-1]
-            low = x_later[early] < np.minimum(xlo[early], fx) - tol
-            if np.any(low):
-                bad.append(f"lower x bound below its value and the far one after t = {_GRID[early][low][0]:.1f} s")
-            wide = (y0_later[early] < np.minimum(ylo[early], fy0) - tol) | (y1_later[early] > np.maximum(yhi[early], fy1) + tol)
-            if np.any(wide):
-                bad.append(f"lateral range leaves its hull with the far one after t = {_GRID[early][wide][0]:.1f} s")
+            for far, form in zip(fars, ("shared", "two-point"), strict=True):
+                fx, fy0, fy1 = far.occ_lo[i, -1, 0], far.occ_lo[i, -1, 1], far.occ_hi[i, -1, 1]
+                low = x_later[early] < np.minimum(xlo[early], fx) - tol
+                if np.any(low):
+                    bad.append(f"lower x bound below its value and the far one ({form}) after t = {_GRID[early][low][0]:.1f} s")
+                wide = (y0_later[early] < np.minimum(ylo[early], fy0) - tol) | (y1_later[early] > np.maximum(yhi[early], fy1) + tol)
+                if np.any(wide):
+                    bad.append(f"lateral range leaves its hull with the far one ({form}) after t = {_GRID[early][wide][0]:.1f} s")
             if bad:
                 res.holds = False
                 res.violations.append({"x_m": [float(x0), float(x0 + x_step_m)], "speed_mps": [v0, v1], "lane": lane,

@@ -283,15 +283,15 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "standing tail: the lateral range read at the stop only",
         "rta/spec/safety.py",
-        "            lo = np.array([x_inf, min(pred.occ_lo[i, -1, 1], far.occ_lo[i, 1, 1])])\n"
-        "            hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, -1, 1], far.occ_hi[i, 1, 1])])\n",
+        "            lo = np.array([x_inf, min(pred.occ_lo[i, -1, 1], far[0][i, 1])])\n"
+        "            hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, -1, 1], far[1][i, 1])])\n",
         "            lo = np.array([x_inf, pred.occ_lo[i, -1, 1]])\n            hi = np.array([x_inf + 1e6, pred.occ_hi[i, -1, 1]])\n",
         ["tests/proofs/test_stopped.py"],
     ),
     (
         "standing tail: a crashed vehicle's roll-back after the stop ignored",
         "rta/spec/safety.py",
-        "            x_inf = min(pred.occ_lo[i, -1, 0], far.occ_lo[i, 1, 0])",
+        "            x_inf = min(pred.occ_lo[i, -1, 0], far[0][i, 0])",
         "            x_inf = pred.occ_lo[i, -1, 0]",
         ["tests/proofs/test_stopped.py"],
     ),

@@ -293,7 +293,7 @@ class SafetySpec:
                 np.allclose(hit[1].times_s[: times.shape[0]], times, rtol=0, atol=1e-9):
             p = hit[1]
         else:
-            grid = float(times[0]) + dt * np.arange(max(self._CACHE_SUBSTEPS, times.shape[0]) + 1)
+            grid = self.prediction_grid(dt, max(self._CACHE_SUBSTEPS, times.shape[0]), float(times[0]))
             if not np.allclose(grid[: times.shape[0]], times, rtol=0, atol=1e-9):
                 return predict_others(world_set, self, A, times, blind_lanes=blind, blind_mask=front)
             p = predict_others(world_set, self, A, grid, blind_lanes=blind, blind_mask=front)
@@ -302,6 +302,13 @@ class SafetySpec:
         return dataclasses.replace(p, times_s=p.times_s[:T], centre_lo=p.centre_lo[:, :T], centre_hi=p.centre_hi[:, :T],
                                    occ_lo=p.occ_lo[:, :T], occ_hi=p.occ_hi[:, :T], speed_lo=p.speed_lo[:, :T],
                                    speed_hi=p.speed_hi[:, :T])
+    def prediction_grid(self, dt_s: float, substeps: int, t0_s: float = 0.0) -> np.ndarray:
+        """The times a decision's shared prediction is computed at: ``substeps + 1`` sub-steps
+        of ``dt_s`` from ``t0_s``, then ``STANDING_TAIL_S`` (the standing tail's far value,
+        read from the same prediction; a prediction at a time does not depend on later times)."""
+        grid = t0_s + dt_s * np.arange(substeps + 1)
+        return np.append(grid, self.STANDING_TAIL_S) if self.STANDING_TAIL_S > grid[-1] + 1e-9 else grid
+
     #: the time at which the standing tail's far prediction is read (:meth:`check`,
     #: ``standing_tail``): every predicted lateral range has reached its lane band by then, and
     #: from any time up to 10 s on, a lower x bound stays above the lower of its value then and
@@ -419,31 +426,44 @@ class SafetySpec:
             return Verdict(False, first, n)
         return Verdict(True, None, n)
 
+    def _far_prediction(self, pred: Any, world_set: WorldSet, A: Assumptions, blind: frozenset[int], front: np.ndarray,
+                        cache: dict[Any, Any] | None) -> tuple[np.ndarray, np.ndarray]:
+        """The occupancy boxes ``(lo, hi)``, shape ``(n, 2)``, at ``STANDING_TAIL_S``: from the
+        decision's shared prediction (:meth:`prediction_grid` ends there) when the check's
+        prediction came from it, else from a prediction at ``[0, STANDING_TAIL_S]``."""
+        t = pred.times_s
+        if cache is not None and t.shape[0] >= 2:
+            hit = cache.get((id(world_set), blind, A, round(float(t[1] - t[0]), 12), float(t[0])))
+            if hit is not None and hit[0] is world_set and abs(float(hit[1].times_s[-1]) - self.STANDING_TAIL_S) < 1e-9:
+                return hit[1].occ_lo[:, -1], hit[1].occ_hi[:, -1]
+        key = ("standing-tail", id(world_set), blind, A, front.tobytes())
+        got = cache.get(key) if cache is not None else None
+        if got is not None and got[0] is world_set:
+            return got[1]
+        far = predict_others(world_set, self, A, np.array([0.0, self.STANDING_TAIL_S]), blind_lanes=blind, blind_mask=front)
+        out = (far.occ_lo[:, 1], far.occ_hi[:, 1])
+        if cache is not None:
+            cache[key] = (world_set, out)
+        return out
+
     def _standing_tail(self, final: Any, pred: Any, step: int, world_set: WorldSet, A: Assumptions,
                        blind: frozenset[int], front: np.ndarray, cache: dict[Any, Any] | None = None) -> Violation | None:
         """The standing ego's last set against every front vehicle for all times after the stop
         (see :meth:`check`): ``pred`` is the check's own prediction (its last time is the
-        stop), the far values a prediction at ``[0, STANDING_TAIL_S]`` shared through ``cache``
-        by the checks of one decision with the same blind lanes (its premises:
-        ``proofs.po_stopped``)."""
+        stop), the far values those at ``STANDING_TAIL_S`` of the decision's shared prediction,
+        or of a prediction at ``[0, STANDING_TAIL_S]`` (:meth:`_far_prediction`; the premises of
+        both forms: ``proofs.po_stopped``)."""
         ego = world_set.nominal.ego
-        key = ("standing-tail", id(world_set), blind, A, front.tobytes())
-        hit = cache.get(key) if cache is not None else None
-        if hit is not None and hit[0] is world_set:
-            far = hit[1]
-        else:
-            far = predict_others(world_set, self, A, np.array([0.0, self.STANDING_TAIL_S]), blind_lanes=blind, blind_mask=front)
-            if cache is not None:
-                cache[key] = (world_set, far)
+        far = self._far_prediction(pred, world_set, A, blind, front, cache)
         occ = ego_occupancy(final, ego.length_m, ego.width_m)
         oh = occ.interval_hull()
         o_lo, o_hi = np.asarray(oh.lower, dtype=float), np.asarray(oh.upper, dtype=float)
         c = self.clearance_m
         t_stop = float(pred.times_s[-1])
         for i in np.nonzero(front)[0].tolist():
-            x_inf = min(pred.occ_lo[i, -1, 0], far.occ_lo[i, 1, 0])  # a crashed vehicle may still roll back
-            lo = np.array([x_inf, min(pred.occ_lo[i, -1, 1], far.occ_lo[i, 1, 1])])
-            hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, -1, 1], far.occ_hi[i, 1, 1])])
+            x_inf = min(pred.occ_lo[i, -1, 0], far[0][i, 0])  # a crashed vehicle may still roll back
+            lo = np.array([x_inf, min(pred.occ_lo[i, -1, 1], far[0][i, 1])])
+            hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, -1, 1], far[1][i, 1])])
             if lo[0] - o_hi[0] > c or lo[1] - o_hi[1] > c or o_lo[1] - hi[1] > c:
                 continue  # separated along an axis by more than the clearance: the gap is at least that
             gap = clearance(occ, Interval._trusted_bounds(lo, hi)).gap_lower_bound_m

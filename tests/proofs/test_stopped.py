@@ -16,7 +16,8 @@ from rta.world import VehicleState, WorldState
 
 def _standing_check(other: VehicleState) -> tuple[bool, bool, str]:
     """A standing ego's one-period flowpipe against ``other``: (ok without the tail, ok with it,
-    the tail's verdict)."""
+    the tail's verdict) — the tail's far value read both from the decision's shared prediction
+    (a cache, as the monitor runs) and from a two-point prediction (no cache): the same verdict."""
     mon = RuntimeMonitor(DUMMY_SLOW, OrcaDrive())
     w = WorldState(VehicleState(0.0, 4.0, 0.0, 0.0, lane=1), (other,))
     assert mon.spec.is_safe(w)
@@ -24,6 +25,10 @@ def _standing_check(other: VehicleState) -> tuple[bool, bool, str]:
     fp = reach_bicycle(ws.ego_set, lambda S: Interval([0.0, 0.0], [0.0, 0.0]), 1, params=mon.params)
     a = mon.spec.check(fp, ws, mon.assumptions)
     b = mon.spec.check(fp, ws, mon.assumptions, standing_tail=True)
+    cache: dict = {}
+    c = mon.spec.check(fp, ws, mon.assumptions, standing_tail=True, cache=cache)
+    assert any(k[0] != "standing-tail" and v[1].times_s[-1] == mon.spec.STANDING_TAIL_S for k, v in cache.items())
+    assert (c.ok, c.describe()) == (b.ok, b.describe())
     return a.ok, b.ok, b.describe()
 
 
