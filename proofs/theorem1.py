@@ -142,8 +142,8 @@ def _model_k1(pre_decision: bool) -> tuple[Any, Any]:
 
 def _command_vocabulary(backup_closed: bool) -> tuple[Any, ...]:
     """The command-level vocabulary of the filter-mode and the as-run models: z3, the state
-    sort, ``Safe``, ``Cert`` (``R(s, BK, ∞) ⊆ phi_safe``), ``Step(u, s, s')``, the five commands
-    (ac, filtered, orca, orca_filtered, backup), ``rec(u, s)`` (every successor in phi_safe with
+    sort, ``Safe``, ``Cert`` (``R(s, BK, ∞) ⊆ phi_safe``), ``Step(u, s, s')``, the six commands
+    (ac, filtered, orca, orca_filtered, creep, backup), ``rec(u, s)`` (every successor in phi_safe with
     Cert) and the axioms: ``Cert ⇒ Safe`` (the flowpipe starts at s) and, with
     ``backup_closed``, the backup's closure."""
     import z3
@@ -153,7 +153,7 @@ def _command_vocabulary(backup_closed: bool) -> tuple[Any, ...]:
     Safe = z3.Function("Safe", State, z3.BoolSort())
     Cert = z3.Function("Cert", State, z3.BoolSort())
     Step = z3.Function("Step", Cmd, State, State, z3.BoolSort())
-    cmds = z3.Consts("ac filtered orca orca_filtered backup", Cmd)
+    cmds = z3.Consts("ac filtered orca orca_filtered creep backup", Cmd)
     a, b = z3.Consts("a b", State)
 
     def rec(u: Any, s: Any) -> Any:
@@ -162,7 +162,7 @@ def _command_vocabulary(backup_closed: bool) -> tuple[Any, ...]:
 
     axioms = [z3.ForAll([a], z3.Implies(Cert(a), Safe(a)))]
     if backup_closed:
-        axioms.append(z3.ForAll([a, b], z3.Implies(z3.And(Cert(a), Step(cmds[4], a, b)), Cert(b))))
+        axioms.append(z3.ForAll([a, b], z3.Implies(z3.And(Cert(a), Step(cmds[5], a, b)), Cert(b))))
     return z3, State, Safe, Cert, Step, cmds, rec, axioms
 
 
@@ -178,7 +178,7 @@ def _model_filter(check_filtered: bool = True, backup_closed: bool = True) -> tu
     backup's flowpipe from its successor lies in its flowpipe from ``s``). Goal:
     ``Cert(s) ∧ Safe(s)`` is inductive. ``check_filtered=False`` applies the filtered command
     without its check; ``backup_closed=False`` drops the closure axiom."""
-    z3, State, Safe, Cert, Step, (ac, filt, orca, orca_filt, bk), recoverable, axioms = _command_vocabulary(backup_closed)
+    z3, State, Safe, Cert, Step, (ac, filt, orca, orca_filt, _creep, bk), recoverable, axioms = _command_vocabulary(backup_closed)
     s, s2 = z3.Consts("s s2", State)
     filtered_ok = recoverable(filt, s) if check_filtered else z3.BoolVal(True)
     applied = z3.If(recoverable(ac, s), ac, z3.If(filtered_ok, filt, z3.If(recoverable(orca, s), orca,
@@ -187,7 +187,7 @@ def _model_filter(check_filtered: bool = True, backup_closed: bool = True) -> tu
     return z3, goal
 
 
-def _model_monitor(intervention: str = "switch", *, base_cert: bool = True, check_orca: bool = True,
+def _model_monitor(intervention: str = "switch", *, base_cert: bool = True, check_orca: bool = True, check_creep: bool = True,
                    backup_closed: bool = True) -> tuple[Any, Any, Any]:
     """Theorem 1 instantiated for the monitor as it runs (``rta.RuntimeMonitor``, k = 1):
     ``(z3, induction, base)``.
@@ -200,15 +200,16 @@ def _model_monitor(intervention: str = "switch", *, base_cert: bool = True, chec
     (``_decide_switch``); in the decided BC mode the source table (ORCA-Drive's command if
     recoverable, else its filtered command if recoverable, else the backup). Filter mode: the
     AC's proposal, the filtered one, ORCA-Drive's, the backup (``_decide_filter``). The
-    progress rule may replace an AC command by ORCA-Drive's when that is recoverable (a free
-    Boolean: the rule's trigger plays no part in safety).
+    progress rule may replace an AC command by ORCA-Drive's when that is recoverable, else by the
+    creep when that is (a free Boolean: the rule's trigger plays no part in safety).
 
     Invariant: ``Safe(s) ∧ Cert(s)`` and, at the decided mode, ``mode = BC ∨ R(s, AC, Δt) ⊆
     phi_safe``. Base case: PO1's two checks at ``s0`` (``base_cert=False`` keeps only the
-    paper's ``s0 ∈ phi_safe``). ``check_orca=False`` applies ORCA-Drive's command unchecked;
+    paper's ``s0 ∈ phi_safe``). ``check_orca=False`` applies ORCA-Drive's command unchecked,
+    ``check_creep=False`` the progress rule's creep;
     ``backup_closed=False`` drops the backup's closure (the stopped-vehicle lemma's
     consequence)."""
-    z3, State, Safe, Cert, Step, (ac, filt, orca, orca_filt, bk), rec, axioms = _command_vocabulary(backup_closed)
+    z3, State, Safe, Cert, Step, (ac, filt, orca, orca_filt, creep, bk), rec, axioms = _command_vocabulary(backup_closed)
     Mode = z3.Datatype("Mode")
     Mode.declare("AC")
     Mode.declare("BC")
@@ -230,8 +231,10 @@ def _model_monitor(intervention: str = "switch", *, base_cert: bool = True, chec
         else:
             m2 = z3.If(z3.Or(ac_ok, rec(filt, s)), Mode.AC, Mode.BC)
             cmd = z3.If(ac_ok, ac, z3.If(rec(filt, s), filt, bc_cmd))
-        swap = z3.And(progress, m2 == Mode.AC, orca_ok)  # the progress rule
-        m2, cmd = z3.If(swap, Mode.BC, m2), z3.If(swap, orca, cmd)
+        # the progress rule: ORCA-Drive's command if recoverable, else the creep if recoverable
+        swap = z3.And(progress, m2 == Mode.AC, orca_ok)
+        swap_creep = z3.And(progress, m2 == Mode.AC, z3.Not(orca_ok), rec(creep, s) if check_creep else z3.BoolVal(True))
+        m2, cmd = z3.If(z3.Or(swap, swap_creep), Mode.BC, m2), z3.If(swap, orca, z3.If(swap_creep, creep, cmd))
         c2 = z3.Or(cmd != bk, c, Cert(s))
         return m2, cmd, c2
 
@@ -379,6 +382,7 @@ def check_theorem1(timeout_ms: int = 20_000) -> list[Result]:
     out.append(_necessary(r, "monitor: the base case needs R(s0, BK, ∞) ⊆ phi_safe (PO1's second check), not s0 ∈ "
                              "phi_safe alone", "monitor: s0 ∈ phi_safe alone is enough"))
     for kw, what in (({"check_orca": False}, "ORCA-Drive's recoverability check"),
+                     ({"check_creep": False}, "the progress rule's creep recoverability check"),
                      ({"backup_closed": False}, "the backup's closure (the stopped-invariance lemma)")):
         z3, induction, _ = _model_monitor("switch", **kw)
         r = _prove(z3, induction, f"monitor without {what} keeps the invariant", timeout_ms)

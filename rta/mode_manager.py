@@ -33,6 +33,7 @@ class Source(str, Enum):
     FILTERED = "ac-filtered"
     ORCA = "orca-drive"
     ORCA_FILTERED = "orca-filtered"
+    CREEP = "creep"  # the progress rule's way out of a standstill (rta.monitor.RuntimeMonitor._creep)
     BACKUP = "backup"
 
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from reach import BicycleParams, CorrelatedInputSet, Flowpipe, Interval, Zonotope, reach_bicycle
 from reach.errors import InvalidInputError
-from rta.constants import POLICY_PERIOD_S
+from rta.constants import ACCEL_MAX_MPS2, POLICY_PERIOD_S, TARGET_LANE
 from rta.controllers.base import ActuatorLimits
 from rta.mode_manager import Mode, Source, Verdicts, next_mode, next_source
 from rta.spec import Assumptions, SafetySpec, Verdict, premises
@@ -118,7 +118,7 @@ class Proposal:
 
 
 #: the evidence's flowpipe and verdict fields, by the names Decision.flowpipes / checks use
-_EVIDENCE_KEYS = ("ac_horizon", "ac_recovery", "filtered", "bc_recovery", "bc_filtered", "backup_from_state")
+_EVIDENCE_KEYS = ("ac_horizon", "ac_recovery", "filtered", "bc_recovery", "bc_filtered", "creep", "backup_from_state")
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ class Evidence:
     ``ac_horizon``: ``R(s, AC, kΔt)``; ``ac_recovery``: ``R(R(s, AC, Δt), BK, ∞)``;
     ``filtered``: the recovery flowpipe of the filtered command (filter mode); ``bc_recovery``:
     that of ORCA-Drive's command; ``bc_filtered``: that of ORCA-Drive's filtered command;
-    ``backup_from_state``: ``R(s, BK, ∞)``. Each ``*_verdict`` is
+    ``creep``: that of the progress rule's creep; ``backup_from_state``: ``R(s, BK, ∞)``. Each ``*_verdict`` is
     the spec's verdict on the flowpipe of the same name.
     """
 
@@ -142,6 +142,8 @@ class Evidence:
     bc_recovery_verdict: Verdict | None = None
     bc_filtered: Flowpipe | None = field(default=None, repr=False)
     bc_filtered_verdict: Verdict | None = None
+    creep: Flowpipe | None = field(default=None, repr=False)
+    creep_verdict: Verdict | None = None
     backup_from_state: Flowpipe | None = field(default=None, repr=False)
     backup_from_state_verdict: Verdict | None = None
 
@@ -186,7 +188,7 @@ class Decision:
         mode: the mode for the coming period.
         command: (accel_mps2, steering_rad) applied.
         source: ``"ac"``, ``"ac-filtered"`` (filter mode), ``"orca-drive"``, ``"orca-filtered"``
-            (``bc_filter``) or ``"backup"``.
+            (``bc_filter``), ``"creep"`` (the progress rule) or ``"backup"``.
         reason: which check passed or failed, on which vehicle and sub-step.
         verdicts: the mode manager's inputs.
         ac_proposal: what the AC proposed (None if it faulted before answering).
@@ -238,8 +240,11 @@ class RuntimeMonitor:
             (:data:`INTERVENTIONS`).
         progress_periods: the progress rule (liveness): after this many consecutive periods
             in which the AC drove and the ego stood (below ``stall_speed_mps``), the BC drives —
-            ORCA-Drive's command when it is recoverable and moves the ego — until the ego is
-            faster than ``resume_speed_mps``. ``None`` turns the rule off.
+            ORCA-Drive's command when it is recoverable and moves the ego, else a creep toward
+            an adjacent lane's centre (the target lane's side first; ``creep_accel_mps2`` at
+            most, the largest recoverable acceleration by bisection) — until the ego is faster
+            than ``resume_speed_mps``. ``None`` turns the rule off.
+        creep_accel_mps2: the creep's largest acceleration (0 turns the creep off).
         bc_filter: the composite BC's guard filters too: when ORCA-Drive's command is not
             recoverable, its steering with the largest recoverable acceleration (source
             ``orca-filtered``) before the backup's full braking. Off by default (the guard is
@@ -259,11 +264,12 @@ class RuntimeMonitor:
         params: BicycleParams | None = None,
         backup: BrakeInLane | None = None,
         intervention: str = "switch",
-        progress_periods: int | None = 4,
-        stall_speed_mps: float = 0.5,
-        resume_speed_mps: float = 5.0,
+        progress_periods: int | None = 2,
+        stall_speed_mps: float = 10.0,
+        resume_speed_mps: float = 12.0,
         filter_iterations: int = 4,
         bc_filter: bool = False,
+        creep_accel_mps2: float = 1.0,
     ) -> None:
         if isinstance(horizon_periods, bool) or not isinstance(horizon_periods, int) or horizon_periods < 1:
             raise InvalidInputError(f"RuntimeMonitor: expected horizon_periods an int >= 1, got {horizon_periods!r}")
@@ -275,6 +281,9 @@ class RuntimeMonitor:
         if not (0.0 <= stall_speed_mps < resume_speed_mps):
             raise InvalidInputError("RuntimeMonitor: expected 0 <= stall_speed_mps < resume_speed_mps, got "
                                     f"{stall_speed_mps!r} and {resume_speed_mps!r}")
+        if isinstance(creep_accel_mps2, bool) or not isinstance(creep_accel_mps2, (int, float)) \
+                or not 0.0 <= creep_accel_mps2 <= ACCEL_MAX_MPS2:
+            raise InvalidInputError(f"RuntimeMonitor: expected creep_accel_mps2 in [0, {ACCEL_MAX_MPS2}], got {creep_accel_mps2!r}")
         if isinstance(filter_iterations, bool) or not isinstance(filter_iterations, int) or filter_iterations < 0:
             raise InvalidInputError(f"RuntimeMonitor: expected filter_iterations an int >= 0, got {filter_iterations!r}")
         self.advanced = advanced
@@ -292,6 +301,7 @@ class RuntimeMonitor:
         self.resume_speed_mps = float(resume_speed_mps)
         self.filter_iterations = filter_iterations
         self.bc_filter = bool(bc_filter)
+        self.creep_accel_mps2 = float(creep_accel_mps2)
         self.mode = Mode.BC
         self.history: list[Decision] = []
         self._certified = False  # R(s_t, BK, ∞) ⊆ phi_safe established by the last decision
@@ -566,7 +576,7 @@ class RuntimeMonitor:
             mode, source, cmd, reason, progress = self._progress_rule(p, mode, source, cmd, reason)
         # the invariant for the next decision: the applied command is certified recoverable,
         # or it is BK's own command from a state that was certified
-        if source in (Source.AC, Source.FILTERED, Source.ORCA, Source.ORCA_FILTERED):
+        if source in (Source.AC, Source.FILTERED, Source.ORCA, Source.ORCA_FILTERED, Source.CREEP):
             self._certified = True
         else:
             self._certified = self._certified or self._backup_certified_now(p)
@@ -659,8 +669,7 @@ class RuntimeMonitor:
         invariant is unchanged."""
         v = p.world.ego.speed_mps
         stalled_before = self._stalled  # periods the AC drove a standing ego before this decision
-        if source in (Source.AC, Source.FILTERED):
-            self._stalled = self._stalled + 1 if v < self.stall_speed_mps else 0
+        self._stalled = self._stalled + 1 if v < self.stall_speed_mps else 0  # whoever drove
         if self._progress_hold and v >= self.resume_speed_mps:
             self._progress_hold = False
         assert self.progress_periods is not None
@@ -669,9 +678,44 @@ class RuntimeMonitor:
         bc_ok, bc_cmd, bc_fault = self._bc_command(p)
         moves = bc_cmd[0] > 1e-3 or abs(bc_cmd[1]) > 1e-3
         if not (bc_ok is True and moves and bc_fault is None):
-            return mode, source, cmd, reason, False
+            creep = self._creep(p)
+            if creep is None:
+                return mode, source, cmd, reason, False
+            self._progress_hold = True
+            self._stalled = 0
+            (a, d), lane = creep
+            return (Mode.BC, Source.CREEP, (a, d),
+                    f"BC (creep): progress rule: the AC kept the ego standing for {self.progress_periods} periods and "
+                    f"ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) does not move it: creeping toward lane "
+                    f"{lane} with ({a:.2f}, {d:.3f}), recoverable", True)
         self._progress_hold = True
         self._stalled = 0
         return (Mode.BC, Source.ORCA, bc_cmd,
                 f"BC (orca-drive): progress rule: the AC kept the ego standing for {self.progress_periods} periods "
                 f"while ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) moves it and is recoverable", True)
+
+    def _creep(self, p: _Pass) -> tuple[tuple[float, float], int] | None:
+        """The progress rule's way out of a standstill ORCA-Drive does not leave (e.g. close
+        behind crashed vehicles, where its constraints leave no velocity): steer toward the
+        centre of an adjacent lane — the target lane's side first — and move with the largest
+        recoverable acceleration up to ``creep_accel_mps2`` (:meth:`_filtered`'s bisection on the
+        same reach and spec check). ``None`` when no such command moves the ego."""
+        if self.creep_accel_mps2 <= 0.0:
+            return None
+        ego = p.world.ego
+        w = self.spec.lane_width_m
+        lane = int(round(ego.y_m / w))
+        target = getattr(getattr(self.baseline, "config", None), "target_lane", None)
+        target = TARGET_LANE if target is None else int(target)
+        sides = sorted((lane - 1, lane + 1), key=lambda k: (abs(k - target), k))
+        for k in sides:
+            if not 0 <= k < self.spec.lanes:
+                continue
+            # head for the lane centre over about two lane widths of travel, steering hard at
+            # a standstill (the bicycle turns only while it moves)
+            want = math.atan2(k * w - ego.y_m, 2.0 * w)
+            steer = float(np.clip(2.0 * (want - ego.heading_rad), -self.limits.steering_max_rad, self.limits.steering_max_rad))
+            got = self._filtered(p, (self.creep_accel_mps2, steer), name="creep")
+            if got is not None and got[0] > 1e-3:
+                return got, k
+        return None

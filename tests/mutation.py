@@ -80,6 +80,13 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/reach/test_soundness.py::test_straddling_a_speed_limit_contains_highway_env"],
     ),
     (
+        "progress rule's creep applied unchecked",
+        "rta/monitor.py",
+        '            got = self._filtered(p, (self.creep_accel_mps2, steer), name="creep")\n',
+        "            got = (self.creep_accel_mps2, steer)\n",
+        ["tests/rta/test_filter_mode.py"],
+    ),
+    (
         "spec clearance ignored",
         "rta/spec/safety.py",
         "                    if gap < self.clearance_m:\n                        first = Violation(j, float(times[j]), i, \"clearance\"",

@@ -17,7 +17,7 @@ def test_the_source_table() -> None:
     assert next_source(Mode.BC, False) is Source.BACKUP
     assert next_source(Mode.AC, False, ac_certified=True, filtered=False) is Source.AC
     assert next_source(Mode.AC, False, ac_certified=False, filtered=True) is Source.FILTERED
-    assert set(SOURCES.values()) == set(Source)
+    assert set(SOURCES.values()) == set(Source) - {Source.CREEP}  # the creep is the progress rule's
     with pytest.raises(InvalidInputError, match="BC mode"):
         next_source(Mode.BC, None)
     with pytest.raises(InvalidInputError, match="no source"):
@@ -100,3 +100,23 @@ def test_the_bc_guard_filters_orca_drives_command_when_asked() -> None:
             a, steer = d.command
             assert steer == 0.01 and a < 5.0 and mon.recoverable(mon.world_set(w), d.command)[0]
             assert d.evidence.bc_filtered_verdict.ok
+
+
+def test_the_progress_rule_creeps_out_where_orca_drive_stands() -> None:
+    """Standing 1.5 m behind crashed cars in an outer lane: ORCA-Drive's constraints leave it
+    no velocity (it commands (0, 0)); the progress rule creeps toward the target lane's centre
+    (lane 1: from lane 2 to the left, from lane 0 to the right) with a positive acceleration
+    whose recoverability was checked (its evidence). With the creep off the AC keeps the ego
+    standing."""
+    stand = ConstantController("stand", 0.0, 0.0)
+    for y, sign in ((8.0, -1.0), (0.0, 1.0)):
+        crashed = (VehicleState(6.5, y, 0, 0.0, crashed=True), VehicleState(12.5, y, 0, 0.0, crashed=True))
+        w = WorldState(VehicleState(0, y, 0, 0.0, lane=int(y // 4)), crashed)
+        assert OrcaDrive().command(w) == (0.0, 0.0)
+        m = RuntimeMonitor(stand, OrcaDrive(), horizon_periods=1, progress_periods=2)
+        d = [m.decide(w) for _ in range(3)][-1]
+        assert d.source == "creep" and d.progress_rule and "creeping toward lane 1" in d.reason, d.reason
+        assert d.command[0] > 1e-3 and sign * d.command[1] > 0.0
+        assert d.evidence.creep is not None and d.evidence.creep_verdict.ok
+        m = RuntimeMonitor(stand, OrcaDrive(), horizon_periods=1, progress_periods=2, creep_accel_mps2=0.0)
+        assert [m.decide(w).source for _ in range(3)] == ["ac"] * 3
