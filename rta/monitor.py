@@ -239,7 +239,8 @@ class RuntimeMonitor:
         intervention: ``"switch"`` (the paper's Simplex, default) or ``"filter"``
             (:data:`INTERVENTIONS`).
         progress_periods: the progress rule (liveness): after this many consecutive periods
-            in which the AC drove and the ego stood (below ``stall_speed_mps``), the BC drives —
+            in which the ego was slower than ``stall_speed_mps`` without gaining 0.5 m/s² on
+            average (whoever drove), at a decision that would apply the AC's command, the BC drives —
             ORCA-Drive's command when it is recoverable and moves the ego, else a creep toward
             an adjacent lane's centre (the target lane's side first; ``creep_accel_mps2`` at
             most, the largest recoverable acceleration by bisection) — until the ego is faster
@@ -302,11 +303,14 @@ class RuntimeMonitor:
         self.filter_iterations = filter_iterations
         self.bc_filter = bool(bc_filter)
         self.creep_accel_mps2 = float(creep_accel_mps2)
+        #: the speed gain per period (0.5 m/s²) below which a slow period counts as no progress
+        self.progress_gain_mps = 0.25
         self.mode = Mode.BC
         self.history: list[Decision] = []
         self._certified = False  # R(s_t, BK, ∞) ⊆ phi_safe established by the last decision
         self._expected: premises.Expectation | None = None
-        self._stalled = 0  # consecutive periods the AC drove a standing ego (the progress rule)
+        self._stalled = 0  # consecutive slow periods without a speed gain (the progress rule)
+        self._v_prev: float | None = None
         self._progress_hold = False
 
     def check_initial(self, world: WorldState) -> tuple[Verdict, tuple[premises.PremiseViolation, ...]]:
@@ -323,6 +327,7 @@ class RuntimeMonitor:
         self._certified = False
         self._expected = None
         self._stalled = 0
+        self._v_prev = None
         self._progress_hold = False
         if hasattr(self.baseline, "reset"):
             self.baseline.reset()
@@ -669,7 +674,11 @@ class RuntimeMonitor:
         invariant is unchanged."""
         v = p.world.ego.speed_mps
         stalled_before = self._stalled  # periods the AC drove a standing ego before this decision
-        self._stalled = self._stalled + 1 if v < self.stall_speed_mps else 0  # whoever drove
+        # a slow period that does not speed the ego up (whoever drove) counts toward the rule; an
+        # AC that accelerates from a low speed is making progress
+        slow = v < self.stall_speed_mps and (self._v_prev is None or v < self._v_prev + self.progress_gain_mps)
+        self._stalled = self._stalled + 1 if slow else 0
+        self._v_prev = v
         if self._progress_hold and v >= self.resume_speed_mps:
             self._progress_hold = False
         assert self.progress_periods is not None
