@@ -303,6 +303,9 @@ class RuntimeMonitor:
         self.filter_iterations = filter_iterations
         self.bc_filter = bool(bc_filter)
         self.creep_accel_mps2 = float(creep_accel_mps2)
+        #: the progress rule also hands over to ORCA-Drive while a standing vehicle stands in
+        #: the ego's lane within this distance ahead and ORCA-Drive plans another lane (0: off)
+        self.block_lookahead_m = 60.0
         #: the speed gain per period (0.5 m/s²) below which a slow period counts as no progress
         self.progress_gain_mps = 0.25
         self.mode = Mode.BC
@@ -668,10 +671,12 @@ class RuntimeMonitor:
 
     def _progress_rule(self, p: _Pass, mode: Mode, source: Source, cmd: tuple[float, float],
                        reason: str) -> tuple[Mode, Source, tuple[float, float], str, bool]:
-        """Liveness: after ``progress_periods`` periods in which the AC drove a standing ego,
-        ORCA-Drive drives while its command is recoverable and moves the ego, until the ego is
-        faster than ``resume_speed_mps``. Only a recoverable command replaces another, so the
-        invariant is unchanged."""
+        """Liveness: after ``progress_periods`` slow periods without a speed gain, or while a
+        standing vehicle blocks the ego's lane ahead and ORCA-Drive plans another lane
+        (:meth:`_blocked_ahead`), ORCA-Drive drives while its command is recoverable and moves
+        the ego (else the creep, :meth:`_creep`), until the ego is faster than
+        ``resume_speed_mps``. Only a recoverable command replaces another, so the invariant is
+        unchanged."""
         v = p.world.ego.speed_mps
         stalled_before = self._stalled  # periods the AC drove a standing ego before this decision
         # a slow period that does not speed the ego up (whoever drove) counts toward the rule; an
@@ -682,8 +687,12 @@ class RuntimeMonitor:
         if self._progress_hold and v >= self.resume_speed_mps:
             self._progress_hold = False
         assert self.progress_periods is not None
-        if not (self._progress_hold or stalled_before >= self.progress_periods) or source not in (Source.AC, Source.FILTERED):
+        blocked = self._blocked_ahead(p.world)
+        if not (self._progress_hold or blocked is not None or stalled_before >= self.progress_periods) \
+                or source not in (Source.AC, Source.FILTERED):
             return mode, source, cmd, reason, False
+        why = (f"a standing vehicle ahead in the ego's lane and ORCA-Drive plans lane {blocked}" if blocked is not None
+               else f"the ego was slow for {self.progress_periods} periods without speeding up")
         bc_ok, bc_cmd, bc_fault = self._bc_command(p)
         moves = bc_cmd[0] > 1e-3 or abs(bc_cmd[1]) > 1e-3
         if not (bc_ok is True and moves and bc_fault is None):
@@ -694,14 +703,31 @@ class RuntimeMonitor:
             self._stalled = 0
             (a, d), lane = creep
             return (Mode.BC, Source.CREEP, (a, d),
-                    f"BC (creep): progress rule: the AC kept the ego standing for {self.progress_periods} periods and "
-                    f"ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) does not move it: creeping toward lane "
-                    f"{lane} with ({a:.2f}, {d:.3f}), recoverable", True)
+                    f"BC (creep): progress rule: {why}, and ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) "
+                    f"does not move it: creeping toward lane {lane} with ({a:.2f}, {d:.3f}), recoverable", True)
         self._progress_hold = True
         self._stalled = 0
         return (Mode.BC, Source.ORCA, bc_cmd,
-                f"BC (orca-drive): progress rule: the AC kept the ego standing for {self.progress_periods} periods "
-                f"while ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) moves it and is recoverable", True)
+                f"BC (orca-drive): progress rule: {why}, and ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) "
+                f"moves it and is recoverable", True)
+
+    def _blocked_ahead(self, world: WorldState) -> int | None:
+        """The lane ORCA-Drive plans to leave a blocked lane for: a standing or crashed vehicle
+        ahead in the ego's lane within ``block_lookahead_m`` while ORCA-Drive's preferred lane
+        is another one (``None`` otherwise, or with ``block_lookahead_m = 0``)."""
+        if self.block_lookahead_m <= 0.0 or not hasattr(self.baseline, "preferred_lane"):
+            return None
+        ego = world.ego
+        w = self.spec.lane_width_m
+        lane = int(round(ego.y_m / w))
+        if not any((o.crashed or o.speed_mps < 1.0) and abs(o.y_m - lane * w) < w / 2 and 0.0 < o.x_m - ego.x_m < self.block_lookahead_m
+                   for o in world.others):
+            return None
+        try:
+            plan = int(self.baseline.preferred_lane(world))
+        except Exception:  # a BC fault is handled where its command is asked for
+            return None
+        return plan if plan != lane else None
 
     def _creep(self, p: _Pass) -> tuple[tuple[float, float], int] | None:
         """The progress rule's way out of a standstill ORCA-Drive does not leave (e.g. close

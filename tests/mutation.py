@@ -87,6 +87,13 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/rta/test_filter_mode.py"],
     ),
     (
+        "progress rule: the blocked-lane trigger never fires",
+        "rta/monitor.py",
+        "        return plan if plan != lane else None\n",
+        "        return None\n",
+        ["tests/rta/test_filter_mode.py"],
+    ),
+    (
         "spec clearance ignored",
         "rta/spec/safety.py",
         "                    if gap < self.clearance_m:\n                        first = Violation(j, float(times[j]), i, \"clearance\"",

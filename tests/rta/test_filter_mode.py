@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from reach.errors import InvalidInputError
@@ -76,6 +78,7 @@ def test_the_progress_rule_lets_orca_drive_pass_a_blockage() -> None:
     stand = ConstantController("stand", 0.0, 0.0)
     for mode in ("switch", "filter"):
         m = RuntimeMonitor(stand, OrcaDrive(), horizon_periods=1, intervention=mode, progress_periods=3)
+        m.block_lookahead_m = 0.0  # the stall trigger alone (the blocked-lane trigger: the test below)
         sources = [m.decide(blocked).source for _ in range(5)]
         assert sources == ["ac"] * 3 + ["orca-drive"] * 2, sources
         d = m.history[-1]
@@ -120,3 +123,22 @@ def test_the_progress_rule_creeps_out_where_orca_drive_stands() -> None:
         assert d.evidence.creep is not None and d.evidence.creep_verdict.ok
         m = RuntimeMonitor(stand, OrcaDrive(), horizon_periods=1, progress_periods=2, creep_accel_mps2=0.0)
         assert [m.decide(w).source for _ in range(3)] == ["ac"] * 3
+
+
+def test_the_progress_rule_hands_over_before_a_blocked_lane() -> None:
+    """Crashed cars 40 m ahead in the ego's lane (the outer one), the target lane beside free:
+    an AC that keeps its lane at 12 m/s is replaced at once by ORCA-Drive, which plans the
+    target lane (liveness); with no vehicle standing ahead, or the look-ahead off, the AC keeps
+    driving."""
+    crashed = (VehicleState(40.0, 8, 0, 0.0, crashed=True), VehicleState(46.0, 8, 0, 0.0, crashed=True))
+    blocked = WorldState(VehicleState(0, 8, 0, 12.0, lane=2), crashed)
+    moving = WorldState(VehicleState(0, 8, 0, 12.0, lane=2), tuple(replace(o, crashed=False, speed_mps=12.0) for o in crashed))
+    keep = ConstantController("keep", 0.0, 0.0)
+    m = RuntimeMonitor(keep, OrcaDrive(), horizon_periods=1)
+    d = m.decide(blocked)
+    assert d.source == "orca-drive" and d.progress_rule and "plans lane 1" in d.reason, d.reason
+    assert d.command[1] < 0.0  # toward y = 4
+    assert RuntimeMonitor(keep, OrcaDrive(), horizon_periods=1).decide(moving).source == "ac"
+    off = RuntimeMonitor(keep, OrcaDrive(), horizon_periods=1)
+    off.block_lookahead_m = 0.0
+    assert off.decide(blocked).source == "ac"
