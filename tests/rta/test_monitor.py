@@ -213,7 +213,8 @@ def test_harder_acceleration_needs_more_room_to_be_recoverable(k: int) -> None:
     def smallest_gap(ac: object) -> float:
         for gap10 in range(100, 1000):
             gap = gap10 / 10.0
-            m = RuntimeMonitor(ac, OrcaDrive(), horizon_periods=k)
+            # the progress rule off: it would hand a lane blocked by a standing car to ORCA-Drive
+            m = RuntimeMonitor(ac, OrcaDrive(), horizon_periods=k, progress_periods=None)
             m.mode = Mode.AC
             if m.decide(WorldState(VehicleState(0, 4, 0, 10.0), (VehicleState(gap, 4, 0, 0.0),))).mode is Mode.AC:
                 return gap
