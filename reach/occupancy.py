@@ -434,37 +434,35 @@ def other_vehicles_reach_bounds(
         M = int(math.ceil(t_end / 0.01 - 1e-9))
         tau = np.linspace(0.0, M * 0.01, M + 1)[None, :]
         idx_t = np.clip(np.floor(t / 0.01 + 1e-9).astype(int), 0, M)
-        groups: dict[tuple[float, ...], list[int]] = {}
-        for k in np.nonzero(slip)[0].tolist():
-            b = B[k]
-            key = _direction_key(b, float(h[k]), abs(float(S[L[k], 2])))
-            groups.setdefault(key, []).append(k)
-        for key, ks in groups.items():
-            tab = _direction_table(*key)
-            K = np.array(ks)
-            vmin = np.minimum(s_min[K], np.minimum(v_f[K], v_s[K])[:, None])
-            out = np.full((len(ks), M + 1), np.inf)
-            # the integrand is constant once the speed bound has reached its floor: the grid is
-            # summed up to there (a horizon of 70 s costs what a few seconds do) and extended
-            Mk = M
-            if bool(np.all(a_lo[K] < 0.0)):
-                ts_max = max(float(np.max((v0[:, None] - np.minimum(s_min[K], v0[:, None])) / -a_lo[K]))
-                             for v0 in (v_f[K], v_s[K]))
-                Mk = min(M, int(math.ceil(ts_max / 0.01)) + 2)
-            tau_k = tau[:, : Mk + 1]
-            for v0 in (v_f[K], v_s[K]):
-                vmin_k = np.minimum(s_min[K], v0[:, None])
-                v_lo = np.maximum(v0[:, None] + a_lo[K] * tau_k, vmin_k)
-                vi = np.clip(np.searchsorted(_SPEED_GRID, np.clip(v_lo, 0.0, _SPEED_GRID[-1]), side="right") - 1, 0,
-                             len(_SPEED_GRID) - 1)
-                g = v_lo * np.cos(tab[vi])
-                D = np.concatenate([np.zeros((len(ks), 1)), np.cumsum(g[:, 1:] * 0.01, axis=1)], axis=1)
-                if Mk < M:
-                    D = np.concatenate([D, D[:, -1:] + (g[:, -1:] * 0.01) * np.arange(1, M - Mk + 1)[None, :]], axis=1)
-                out = np.minimum(out, D)
-            del vmin
-            x_lo[K] = out[:, idx_t]
-            theta[K] = tab[0]
+        # every slipping vehicle at once: its direction table (shared by equal keys) gathered
+        # per grid point; the integrand is constant once a vehicle's speed bound has reached its
+        # floor, so the grid is summed up to there (a horizon of 70 s costs what a few seconds
+        # do) and extended linearly
+        K = np.nonzero(slip)[0]
+        uniq: dict[tuple[Any, ...], int] = {}
+        gidx = np.array([uniq.setdefault(_direction_key(B[k], float(h[k]), abs(float(S[L[k], 2]))), len(uniq))
+                         for k in K.tolist()])
+        tabs = np.stack([_direction_table(*key) for key in uniq])
+        out = np.full((len(K), T), np.inf)
+        for v0 in (v_f[K], v_s[K]):
+            vmin_k = np.minimum(s_min[K], v0[:, None])
+            falls = a_lo[K, 0] < 0.0
+            ts = np.where(falls, (v0 - vmin_k[:, 0]) / np.where(falls, -a_lo[K, 0], 1.0), np.inf)
+            Mv = np.where(np.isfinite(ts), np.minimum(M, np.ceil(np.where(np.isfinite(ts), ts, 0.0) / 0.01) + 2), M)
+            Mv = Mv.astype(int)
+            tau_k = tau[:, : int(Mv.max()) + 1]
+            v_lo = np.maximum(v0[:, None] + a_lo[K] * tau_k, vmin_k)
+            vi = np.clip(np.searchsorted(_SPEED_GRID, np.clip(v_lo, 0.0, _SPEED_GRID[-1]), side="right") - 1, 0,
+                         len(_SPEED_GRID) - 1)
+            g = v_lo * np.cos(tabs[gidx[:, None], vi])
+            D = np.concatenate([np.zeros((len(K), 1)), np.cumsum(g[:, 1:] * 0.01, axis=1)], axis=1)
+            j = np.minimum(idx_t[None, :], Mv[:, None])
+            base = np.take_along_axis(D, j, axis=1)
+            g_floor = np.take_along_axis(g, Mv[:, None], axis=1) * 0.01
+            val = np.where(idx_t[None, :] > Mv[:, None], base + g_floor * (idx_t[None, :] - Mv[:, None]), base)
+            out = np.minimum(out, val)
+        x_lo[K] = out
+        theta[K] = tabs[gidx, 0]
     dy = np.maximum(s_hi, 0.0) * np.sin(np.minimum(theta, math.pi / 2))[:, None]
     lat = np.array([b.lateral_speed_max_mps for b in B])[:, None]
     dy = np.where(np.isfinite(lat), np.minimum(dy, np.where(np.isfinite(lat), lat, 0.0) * tt), dy)

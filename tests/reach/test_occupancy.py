@@ -140,9 +140,11 @@ def test_batch_reach_bounds_equal_the_one_vehicle_bounds(vs, pe: float, se: floa
                                          crashed=crashed, lateral_offset_max_m=0.6 if banded else 4.6,
                                          y_min_m=y - 1 if banded else None, y_max_m=y + 1 if banded else None,
                                          impact_push_max_m=0.5))
-    times = 0.1 * np.arange(31)
-    lo, hi = other_vehicles_reach_bounds(states, bounds, times, position_error_m=pe, speed_error_mps=se)
-    for i, (s, b) in enumerate(zip(states, bounds, strict=True)):
-        l1, h1 = other_vehicle_reach_bounds(s, b, times, position_error_m=pe, speed_error_mps=se)
-        np.testing.assert_allclose(lo[i], l1, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(hi[i], h1, rtol=0, atol=1e-9)
+    # a 3 s grid, and one that runs to the standing tail's 70 s (the batch sums each slip
+    # integral only to its speed floor and extends it; the one-vehicle oracle sums it all)
+    for times in (0.1 * np.arange(31), np.append(0.1 * np.arange(81), 70.0)):
+        lo, hi = other_vehicles_reach_bounds(states, bounds, times, position_error_m=pe, speed_error_mps=se)
+        for i, (s, b) in enumerate(zip(states, bounds, strict=True)):
+            l1, h1 = other_vehicle_reach_bounds(s, b, times, position_error_m=pe, speed_error_mps=se)
+            np.testing.assert_allclose(lo[i], l1, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(hi[i], h1, rtol=0, atol=1e-9)
