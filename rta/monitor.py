@@ -246,6 +246,9 @@ class RuntimeMonitor:
             most, the largest recoverable acceleration by bisection) — until the ego is faster
             than ``resume_speed_mps``. ``None`` turns the rule off.
         creep_accel_mps2: the creep's largest acceleration (0 turns the creep off).
+        block_lookahead_m: the progress rule also hands over at once while a standing or crashed
+            vehicle stands in the ego's lane within this distance ahead and ORCA-Drive plans
+            another lane (0 turns this trigger off).
         bc_filter: the composite BC's guard filters too: when ORCA-Drive's command is not
             recoverable, its steering with the largest recoverable acceleration (source
             ``orca-filtered``) before the backup's full braking. Off by default (the guard is
@@ -271,6 +274,7 @@ class RuntimeMonitor:
         filter_iterations: int = 4,
         bc_filter: bool = False,
         creep_accel_mps2: float = 1.0,
+        block_lookahead_m: float = 60.0,
     ) -> None:
         if isinstance(horizon_periods, bool) or not isinstance(horizon_periods, int) or horizon_periods < 1:
             raise InvalidInputError(f"RuntimeMonitor: expected horizon_periods an int >= 1, got {horizon_periods!r}")
@@ -285,6 +289,9 @@ class RuntimeMonitor:
         if isinstance(creep_accel_mps2, bool) or not isinstance(creep_accel_mps2, (int, float)) \
                 or not 0.0 <= creep_accel_mps2 <= ACCEL_MAX_MPS2:
             raise InvalidInputError(f"RuntimeMonitor: expected creep_accel_mps2 in [0, {ACCEL_MAX_MPS2}], got {creep_accel_mps2!r}")
+        if isinstance(block_lookahead_m, bool) or not isinstance(block_lookahead_m, (int, float)) \
+                or not 0.0 <= block_lookahead_m < math.inf:
+            raise InvalidInputError(f"RuntimeMonitor: expected block_lookahead_m a finite number >= 0, got {block_lookahead_m!r}")
         if isinstance(filter_iterations, bool) or not isinstance(filter_iterations, int) or filter_iterations < 0:
             raise InvalidInputError(f"RuntimeMonitor: expected filter_iterations an int >= 0, got {filter_iterations!r}")
         self.advanced = advanced
@@ -303,9 +310,7 @@ class RuntimeMonitor:
         self.filter_iterations = filter_iterations
         self.bc_filter = bool(bc_filter)
         self.creep_accel_mps2 = float(creep_accel_mps2)
-        #: the progress rule also hands over to ORCA-Drive while a standing vehicle stands in
-        #: the ego's lane within this distance ahead and ORCA-Drive plans another lane (0: off)
-        self.block_lookahead_m = 60.0
+        self.block_lookahead_m = float(block_lookahead_m)
         #: the speed gain per period (0.5 m/s²) below which a slow period counts as no progress
         self.progress_gain_mps = 0.25
         self.mode = Mode.BC
@@ -678,7 +683,7 @@ class RuntimeMonitor:
         ``resume_speed_mps``. Only a recoverable command replaces another, so the invariant is
         unchanged."""
         v = p.world.ego.speed_mps
-        stalled_before = self._stalled  # periods the AC drove a standing ego before this decision
+        stalled_before = self._stalled  # slow periods without a speed gain before this decision
         # a slow period that does not speed the ego up (whoever drove) counts toward the rule; an
         # AC that accelerates from a low speed is making progress
         slow = v < self.stall_speed_mps and (self._v_prev is None or v < self._v_prev + self.progress_gain_mps)
@@ -687,9 +692,10 @@ class RuntimeMonitor:
         if self._progress_hold and v >= self.resume_speed_mps:
             self._progress_hold = False
         assert self.progress_periods is not None
+        if source not in (Source.AC, Source.FILTERED):
+            return mode, source, cmd, reason, False
         blocked = self._blocked_ahead(p.world)
-        if not (self._progress_hold or blocked is not None or stalled_before >= self.progress_periods) \
-                or source not in (Source.AC, Source.FILTERED):
+        if not (self._progress_hold or blocked is not None or stalled_before >= self.progress_periods):
             return mode, source, cmd, reason, False
         why = (f"a standing vehicle ahead in the ego's lane and ORCA-Drive plans lane {blocked}" if blocked is not None
                else f"the ego was slow for {self.progress_periods} periods without speeding up")

@@ -77,8 +77,8 @@ def test_the_progress_rule_lets_orca_drive_pass_a_blockage() -> None:
                                                       VehicleState(18, 4, 0, 0.0, crashed=True)))
     stand = ConstantController("stand", 0.0, 0.0)
     for mode in ("switch", "filter"):
-        m = RuntimeMonitor(stand, OrcaDrive(), horizon_periods=1, intervention=mode, progress_periods=3)
-        m.block_lookahead_m = 0.0  # the stall trigger alone (the blocked-lane trigger: the test below)
+        # the stall trigger alone (the blocked-lane trigger: the test below)
+        m = RuntimeMonitor(stand, OrcaDrive(), horizon_periods=1, intervention=mode, progress_periods=3, block_lookahead_m=0.0)
         sources = [m.decide(blocked).source for _ in range(5)]
         assert sources == ["ac"] * 3 + ["orca-drive"] * 2, sources
         d = m.history[-1]
@@ -139,6 +139,5 @@ def test_the_progress_rule_hands_over_before_a_blocked_lane() -> None:
     assert d.source == "orca-drive" and d.progress_rule and "plans lane 1" in d.reason, d.reason
     assert d.command[1] < 0.0  # toward y = 4
     assert RuntimeMonitor(keep, OrcaDrive(), horizon_periods=1).decide(moving).source == "ac"
-    off = RuntimeMonitor(keep, OrcaDrive(), horizon_periods=1)
-    off.block_lookahead_m = 0.0
+    off = RuntimeMonitor(keep, OrcaDrive(), horizon_periods=1, block_lookahead_m=0.0)
     assert off.decide(blocked).source == "ac"
