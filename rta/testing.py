@@ -301,7 +301,7 @@ def _collision(step: Any, violations: list[str]) -> tuple[bool, bool]:
     return True, caused
 
 
-def _run_alone(spec: TraceSpec, env: Any, ac: Any, spec_: Any, lim: ActuatorLimits, world: WorldState,
+def _run_alone(spec: TraceSpec, env: Any, ac: Any, spec_: Any, lim: ActuatorLimits,
                violations: list[str], frames: Any = None) -> TraceResult:
     """The controller driving alone: its command (clipped to the actuator box, as highway-env
     does) every period; unsafe when the true state leaves phi_safe or the ego collides
@@ -414,7 +414,7 @@ def run_trace(spec: TraceSpec, *, check_invariant: bool = True, gif: Any = None)
         if not spec_.initial_state_ok(world).ok:
             violations.append(f"condition (1): s0 not in phi_safe: {spec_.initial_state_ok(world).describe()}")
         if not spec.monitored:
-            res = _run_alone(spec, env, ac, spec_, lim, world, violations, frames)
+            res = _run_alone(spec, env, ac, spec_, lim, violations, frames)
             if frames is not None:
                 frames.save()
             return res

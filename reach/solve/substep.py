@@ -200,7 +200,7 @@ def _straddle(cn: np.ndarray, Gn: np.ndarray, p0: int, zc: float, zg: np.ndarray
     umax = uc + float(np.abs(ug).sum())
     w = min(umax, zb)
     ga, gv = Gn[A, :p0], Gn[V, :p0]
-    # rows after the correction: A - sign*(-k ug)... a' = a + sign*s, v' = v + sign*dt*s
+    # the correction enters a' = a + sign * s and v' = v + sign * dt * s (rows A and V)
     cands = {0.0, 1.0}
     nz = ug != 0.0
     for row in (ga, gv / dt):
