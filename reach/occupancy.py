@@ -208,26 +208,37 @@ def _overshoot_rad(c: float, slip_max: float) -> float:
     return float(f.max() + 0.5 * lip * (e[1] - e[0]))
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=16)
+def _reference_and_overshoot(slip_max: float, k_h: float, k_lat: float, ref_max: float, offset_max: float,
+                             length_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The heading reference ``psi_ref(v)`` and the slip's overshoot over it at each speed of
+    ``_SPEED_GRID``: the parts of :func:`_direction_table` that do not depend on the heading
+    (computed once per vehicle model; the overshoot's grid search is the table's cost)."""
+    ref = np.empty_like(_SPEED_GRID)
+    over = np.empty_like(_SPEED_GRID)
+    for i, v in enumerate(_SPEED_GRID.tolist()):
+        if v <= 0.0 or not math.isfinite(offset_max):
+            ref[i] = ref_max
+        else:
+            ref[i] = min(ref_max, math.asin(min(1.0, k_lat * offset_max / v)))
+        c = math.inf if v <= 0.0 else 0.5 * length_m * k_h / v
+        over[i] = slip_max if not math.isfinite(c) else _overshoot_rad(c, slip_max)
+    return ref, over
+
+
+@functools.lru_cache(maxsize=256)
 def _direction_table(heading_max: float, slip_max: float, k_h: float, k_lat: float, ref_max: float,
                      offset_max: float, length_m: float, from_steering: bool = False) -> np.ndarray:
     """``motion_direction_max_rad`` on ``_SPEED_GRID`` (non-increasing in the speed).
     ``from_steering``: ``heading_max`` is the heading *now*; the heading later is bounded by
     ``max(heading now, psi_ref(v))`` (``steering_control`` moves it toward the reference without
     overshoot, and the reference at the lowest speed so far is the largest)."""
-    out = np.empty_like(_SPEED_GRID)
-    for i, v in enumerate(_SPEED_GRID):
-        if slip_max <= 0.0:
-            out[i] = heading_max
-            continue
-        if v <= 0.0 or not math.isfinite(offset_max):
-            ref = ref_max
-        else:
-            ref = min(ref_max, math.asin(min(1.0, k_lat * offset_max / v)))
-        c = math.inf if v <= 0.0 else 0.5 * length_m * k_h / v
-        over = slip_max if not math.isfinite(c) else _overshoot_rad(c, slip_max)
-        H = max(heading_max, ref) if from_steering else heading_max
-        out[i] = min(H + slip_max, max(H, ref + over))
+    if slip_max <= 0.0:
+        out = np.full_like(_SPEED_GRID, heading_max)
+    else:
+        ref, over = _reference_and_overshoot(slip_max, k_h, k_lat, ref_max, offset_max, length_m)
+        H = np.maximum(heading_max, ref) if from_steering else np.full_like(_SPEED_GRID, heading_max)
+        out = np.minimum(H + slip_max, np.maximum(H, ref + over))
     # the grid point's value holds for every speed above it (up to the next grid point):
     # make it non-increasing from the left (the value at v covers [v, v + 0.05))
     return np.minimum(np.maximum.accumulate(out[::-1])[::-1], math.pi / 2)

@@ -103,7 +103,7 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
     states = np.empty((n, 4))
     for i, o in enumerate(world.others):
         b = A.bounds_for(bands[i], changing[i], o.length_m, o.width_m, crashed=o.crashed, lane_width_m=spec.lane_width_m)
-        heading = o.heading_rad if o.crashed else float(np.clip(o.heading_rad, -b.heading_max_rad, b.heading_max_rad))
+        heading = o.heading_rad if o.crashed else min(max(o.heading_rad, -b.heading_max_rad), b.heading_max_rad)
         states[i] = (o.x_m, o.y_m, heading, o.speed_mps)
         bnds.append(b)
     if n:
@@ -111,52 +111,56 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
     # the chain, from the front: a vehicle's lowest x so far, less the chain gap, bounds every
     # vehicle behind it in an overlapping band (it runs into it, or backs away from it). The
     # ego (it never reverses: the monitor limits its braking to a stop) is ahead of those
-    # behind it in any lane.
+    # behind it in any lane. Every vehicle ahead is final when one is reached, so its running
+    # minimum (``low``) is taken once.
     ego_low = np.full(T, float(world_set.ego_set.lower[0]) - A.chain_gap_max_m)
     lengths = np.array([o.length_m for o in world.others])
+    crashed = np.array([o.crashed for o in world.others], dtype=bool)
+    low = np.empty((n, T))
     for i in sorted(range(n), key=lambda k: -x0[k]):
         ahead = (x0 > x0[i]) & overlap[i]
         ahead[i] = False
-        if world.others[i].crashed:
+        if crashed[i]:
             # a crashed vehicle does not drive (a = -v): it moves back only when a vehicle ahead
             # comes back into it (a reversing leader), pushed by one impact beyond touching
             if ahead.any():
                 touch = 0.5 * (lengths[i] + lengths[ahead].max())
-                lowest = np.minimum.accumulate(c_lo[ahead, :, 0], axis=1).min(axis=0)
-                c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], lowest - touch - A.impact_push_s * A.reverse_speed_max_mps)
-            continue
-        alt = np.minimum.accumulate(c_lo[ahead, :, 0], axis=1).min(axis=0) - A.chain_gap_max_m if ahead.any() else None
-        if world.ego.x_m > x0[i]:
-            alt = ego_low if alt is None else np.minimum(alt, ego_low)
-        if alt is not None:
-            c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)
-            has_ahead[i] = True
-    for i, o in enumerate(world.others):
-        v0_lo, v0_hi = o.speed_mps - se, o.speed_mps + se
-        if o.crashed:
-            v_lo[i] = min(v0_lo, 0.0)
-            v_hi[i] = max(v0_hi, 0.0)
+                c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], low[ahead].min(axis=0) - touch
+                                           - A.impact_push_s * A.reverse_speed_max_mps)
         else:
-            v_lo[i] = np.maximum(v0_lo + A.accel_min_mps2 * t, min(A.speed_min_mps, max(v0_lo, 0.0)))
-            if has_ahead[i]:
-                v_lo[i] = np.minimum(v_lo[i], -A.reverse_speed_max_mps)  # it may run into or back away
-            v_hi[i] = np.maximum(np.minimum(max(A.speed_max_mps, v0_hi), v0_hi + A.accel_max_mps2 * t), v_lo[i])
+            alt = low[ahead].min(axis=0) - A.chain_gap_max_m if ahead.any() else None
+            if world.ego.x_m > x0[i]:
+                alt = ego_low if alt is None else np.minimum(alt, ego_low)
+            if alt is not None:
+                c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)
+                has_ahead[i] = True
+        low[i] = np.minimum.accumulate(c_lo[i, :, 0])
+    speeds = np.array([o.speed_mps for o in world.others])
+    v0_lo, v0_hi = (speeds - se)[:, None], (speeds + se)[:, None]
+    v_lo[:] = np.maximum(v0_lo + A.accel_min_mps2 * t, np.minimum(A.speed_min_mps, np.maximum(v0_lo, 0.0)))
+    # a vehicle with someone ahead in its band may run into or back away from it
+    v_lo[has_ahead] = np.minimum(v_lo[has_ahead], -A.reverse_speed_max_mps)
+    v_hi[:] = np.maximum(np.minimum(np.maximum(A.speed_max_mps, v0_hi), v0_hi + A.accel_max_mps2 * t), v_lo)
+    v_lo[crashed] = np.minimum(v0_lo[crashed], 0.0)
+    v_hi[crashed] = np.maximum(v0_hi[crashed], 0.0)
     # and from the back: a vehicle that runs into the one ahead pushes it (highway-env's impact)
-    # at most to touching plus the impact push beyond its own highest x so far
+    # at most to touching plus the impact push beyond its own highest x so far; the impact is
+    # half the overlap predicted over one sub-step: at most half the pusher's speed times the
+    # sub-step (impact_push_s), beyond touching
+    v_push = np.maximum.accumulate(np.maximum(v_hi, 0.0), axis=1)
+    high = np.empty((n, T))
     for i in sorted(range(n), key=lambda k: x0[k]):
         behind = (x0 < x0[i]) & overlap[i]
         behind[i] = False
         if behind.any():
-            gap = 0.5 * (world.others[i].length_m + max(world.others[j].length_m for j in np.nonzero(behind)[0]))
-            # the impact is half the overlap predicted over one sub-step: at most half the
-            # pusher's speed times the sub-step (impact_push_s), beyond touching
-            v_push = np.maximum.accumulate(np.maximum(v_hi[behind], 0.0), axis=1).max(axis=0)
-            push = np.maximum.accumulate(c_hi[behind, :, 0], axis=1).max(axis=0) + gap + A.impact_push_s * v_push
+            gap = 0.5 * (lengths[i] + lengths[behind].max())
+            push = high[behind].max(axis=0) + gap + A.impact_push_s * v_push[behind].max(axis=0)
             c_hi[i, :, 0] = np.maximum(c_hi[i, :, 0], push)
-    for i, o in enumerate(world.others):
-        hx, hy = other_vehicle_footprint_pad(bnds[i], o.heading_rad)
-        o_lo[i] = c_lo[i] - np.array([hx, hy])
-        o_hi[i] = c_hi[i] + np.array([hx, hy])
+        high[i] = np.maximum.accumulate(c_hi[i, :, 0])
+    pad = np.array([other_vehicle_footprint_pad(bnds[i], o.heading_rad) for i, o in enumerate(world.others)])
+    pad = pad.reshape(n, 1, 2)
+    o_lo[:] = c_lo - pad
+    o_hi[:] = c_hi + pad
     return OthersPrediction(times_s=t, centre_lo=c_lo, centre_hi=c_hi, occ_lo=o_lo, occ_hi=o_hi, speed_lo=v_lo,
                             speed_hi=v_hi, bands=tuple(bands), changing=tuple(changing),
                             bounds=tuple(bnds))
