@@ -200,8 +200,9 @@ def _model_monitor(intervention: str = "switch", *, base_cert: bool = True, chec
     (``_decide_switch``); in the decided BC mode the source table (ORCA-Drive's command if
     recoverable, else its filtered command if recoverable, else the backup). Filter mode: the
     AC's proposal, the filtered one, ORCA-Drive's, the backup (``_decide_filter``). The
-    progress rule may replace an AC command by ORCA-Drive's when that is recoverable, else by the
-    creep when that is (a free Boolean: the rule's trigger plays no part in safety).
+    progress rule may replace the decided command, in either mode, by ORCA-Drive's, its
+    filtered command or the creep, each only when recoverable (free Booleans: the rule's
+    trigger and its order of trying play no part in safety).
 
     Invariant: ``Safe(s) ∧ Cert(s)`` and, at the decided mode, ``mode = BC ∨ R(s, AC, Δt) ⊆
     phi_safe``. Base case: PO1's two checks at ``s0`` (``base_cert=False`` keeps only the
@@ -231,10 +232,14 @@ def _model_monitor(intervention: str = "switch", *, base_cert: bool = True, chec
         else:
             m2 = z3.If(z3.Or(ac_ok, rec(filt, s)), Mode.AC, Mode.BC)
             cmd = z3.If(ac_ok, ac, z3.If(rec(filt, s), filt, bc_cmd))
-        # the progress rule: ORCA-Drive's command if recoverable, else the creep if recoverable
-        swap = z3.And(progress, m2 == Mode.AC, orca_ok)
-        swap_creep = z3.And(progress, m2 == Mode.AC, z3.Not(orca_ok), rec(creep, s) if check_creep else z3.BoolVal(True))
-        m2, cmd = z3.If(z3.Or(swap, swap_creep), Mode.BC, m2), z3.If(swap, orca, z3.If(swap_creep, creep, cmd))
+        # the progress rule may replace the decided command, in either mode, by ORCA-Drive's, its
+        # filtered command or the creep, each only when recoverable; which one (and in which order
+        # the code tries them) is a free choice, as is the trigger
+        w1, w2 = z3.FreshBool("pick_orca"), z3.FreshBool("pick_orca_filtered")
+        pick = z3.If(w1, orca, z3.If(w2, orca_filt, creep))
+        pick_ok = z3.If(w1, orca_ok, z3.If(w2, rec(orca_filt, s), rec(creep, s) if check_creep else z3.BoolVal(True)))
+        swap = z3.And(progress, pick_ok)
+        m2, cmd = z3.If(swap, Mode.BC, m2), z3.If(swap, pick, cmd)
         c2 = z3.Or(cmd != bk, c, Cert(s))
         return m2, cmd, c2
 

@@ -118,6 +118,8 @@ class Proposal:
 
 
 #: the evidence's flowpipe and verdict fields, by the names Decision.flowpipes / checks use
+_CREEP_FIRST_MPS = 4.0  # below this speed, behind a block, the progress rule tries the creep first
+_CREEP_ROLLING_MPS = 0.5  # the creep may brake while the ego rolls faster than this (its steering acts)
 _EVIDENCE_KEYS = ("ac_horizon", "ac_recovery", "filtered", "bc_recovery", "bc_filtered", "creep", "backup_from_state")
 
 
@@ -693,15 +695,44 @@ class RuntimeMonitor:
             self._progress_hold = False
         assert self.progress_periods is not None
         if source not in (Source.AC, Source.FILTERED):
-            return mode, source, cmd, reason, False
+            # in BC, slow behind a block: the creep, when recoverable, turns the ego out (ORCA-Drive
+            # this close tends to steer away from the standing vehicle, back into the blocked lane)
+            blocked = self._blocked_ahead(p.world) if v < _CREEP_FIRST_MPS else None
+            creep = self._creep(p) if blocked is not None else None
+            if creep is None:
+                return mode, source, cmd, reason, False
+            self._progress_hold = True
+            self._stalled = 0
+            (a, d), lane = creep
+            return (Mode.BC, Source.CREEP, (a, d),
+                    f"BC (creep): progress rule: a standing vehicle ahead in the ego's lane and ORCA-Drive plans lane "
+                    f"{blocked}: creeping toward lane {lane} with ({a:.2f}, {d:.3f}), recoverable (instead of "
+                    f"{source.value}'s ({cmd[0]:.2f}, {cmd[1]:.3f}))", True)
         blocked = self._blocked_ahead(p.world)
         if not (self._progress_hold or blocked is not None or stalled_before >= self.progress_periods):
             return mode, source, cmd, reason, False
         why = (f"a standing vehicle ahead in the ego's lane and ORCA-Drive plans lane {blocked}" if blocked is not None
                else f"the ego was slow for {self.progress_periods} periods without speeding up")
+        if blocked is not None and v < _CREEP_FIRST_MPS:
+            # slow behind a block: turn out by the creep before ORCA-Drive (which, this close,
+            # tends to steer away from the standing vehicle and back into the blocked lane)
+            creep = self._creep(p)
+            if creep is not None:
+                self._progress_hold = True
+                self._stalled = 0
+                (a, d), lane = creep
+                return (Mode.BC, Source.CREEP, (a, d),
+                        f"BC (creep): progress rule: {why}: creeping toward lane {lane} with ({a:.2f}, {d:.3f}), "
+                        f"recoverable", True)
         bc_ok, bc_cmd, bc_fault = self._bc_command(p)
+        if bc_ok is False and bc_fault is None and not self.bc_filter:
+            # ORCA-Drive's steering with the largest recoverable acceleration (e.g. braking while
+            # it turns out of a blocked lane beside a slower vehicle)
+            low = self._filtered(p, bc_cmd, "bc_filtered")
+            if low is not None:
+                bc_ok, bc_cmd = "filtered", low
         moves = bc_cmd[0] > 1e-3 or abs(bc_cmd[1]) > 1e-3
-        if not (bc_ok is True and moves and bc_fault is None):
+        if not (bc_ok in (True, "filtered") and moves and bc_fault is None):
             creep = self._creep(p)
             if creep is None:
                 return mode, source, cmd, reason, False
@@ -713,6 +744,10 @@ class RuntimeMonitor:
                     f"does not move it: creeping toward lane {lane} with ({a:.2f}, {d:.3f}), recoverable", True)
         self._progress_hold = True
         self._stalled = 0
+        if bc_ok == "filtered":
+            return (Mode.BC, Source.ORCA_FILTERED, bc_cmd,
+                    f"BC (orca-filtered): progress rule: {why}; ORCA-Drive's command is not recoverable, its steering "
+                    f"with acceleration {bc_cmd[0]:.2f} ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) moves the ego and is", True)
         return (Mode.BC, Source.ORCA, bc_cmd,
                 f"BC (orca-drive): progress rule: {why}, and ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) "
                 f"moves it and is recoverable", True)
@@ -738,9 +773,11 @@ class RuntimeMonitor:
     def _creep(self, p: _Pass) -> tuple[tuple[float, float], int] | None:
         """The progress rule's way out of a standstill ORCA-Drive does not leave (e.g. close
         behind crashed vehicles, where its constraints leave no velocity): steer toward the
-        centre of an adjacent lane — the target lane's side first — and move with the largest
-        recoverable acceleration up to ``creep_accel_mps2`` (:meth:`_filtered`'s bisection on the
-        same reach and spec check). ``None`` when no such command moves the ego."""
+        centre of a lane without a standing vehicle ahead — the current or an adjacent one, the
+        target lane first, then the nearest — and move with the largest recoverable
+        acceleration up to ``creep_accel_mps2`` (:meth:`_filtered`'s bisection on the same
+        reach and spec check; braking is accepted while the ego rolls, its steering acts).
+        ``None`` when no such command moves the ego."""
         if self.creep_accel_mps2 <= 0.0:
             return None
         ego = p.world.ego
@@ -748,15 +785,48 @@ class RuntimeMonitor:
         lane = int(round(ego.y_m / w))
         target = getattr(getattr(self.baseline, "config", None), "target_lane", None)
         target = TARGET_LANE if target is None else int(target)
+        standing = [o for o in p.world.others if (o.crashed or o.speed_mps < 1.0) and o.x_m > ego.x_m]
+
+        def blocked(k: int) -> bool:
+            return any(abs(o.y_m - k * w) < w / 2 and o.x_m - ego.x_m < self.block_lookahead_m for o in standing)
+
+        # the current lane only while the ego is off its centre (else the creep would go straight)
+        lanes = [k for k in (lane - 1, lane, lane + 1)
+                 if 0 <= k < self.spec.lanes and not blocked(k) and (k != lane or abs(ego.y_m - k * w) > 0.5)]
+        lanes.sort(key=lambda k: (abs(k - target), abs(k * w - ego.y_m), k))
+        # the room before a standing vehicle the ego's footprint would run into, straight on
+        room = min((o.x_m - o.length_m / 2 - (ego.x_m + ego.length_m / 2) for o in standing
+                    if abs(o.y_m - ego.y_m) < 0.5 * (o.width_m + ego.width_m) + 0.5), default=math.inf)
+        for k in lanes:
+            # head for the lane centre over about two lane widths of travel, or over the room left
+            # before a standing vehicle ahead when that is less, steering hard at a standstill (the
+            # bicycle turns only while it moves)
+            want = math.atan2(k * w - ego.y_m, max(min(2.0 * w, room), 1.0))
+            steer = float(np.clip(2.0 * (want - ego.heading_rad), -self.limits.steering_max_rad, self.limits.steering_max_rad))
+            got = self._filtered(p, (self.creep_accel_mps2, steer), name="creep")
+            # it moves the ego: accelerating, or steering while the ego still rolls (braking)
+            if got is not None and (got[0] > 1e-3 or ego.speed_mps > _CREEP_ROLLING_MPS):
+                return got, k
+        return None
+        ego = p.world.ego
+        w = self.spec.lane_width_m
+        lane = int(round(ego.y_m / w))
+        target = getattr(getattr(self.baseline, "config", None), "target_lane", None)
+        target = TARGET_LANE if target is None else int(target)
         sides = sorted((lane - 1, lane + 1), key=lambda k: (abs(k - target), k))
+        ahead = [o.x_m - o.length_m / 2 - (ego.x_m + ego.length_m / 2) for o in p.world.others
+                 if (o.crashed or o.speed_mps < 1.0) and abs(o.y_m - lane * w) < w / 2 and o.x_m > ego.x_m]
+        room = min(ahead, default=math.inf)
         for k in sides:
             if not 0 <= k < self.spec.lanes:
                 continue
-            # head for the lane centre over about two lane widths of travel, steering hard at
-            # a standstill (the bicycle turns only while it moves)
-            want = math.atan2(k * w - ego.y_m, 2.0 * w)
+            # head for the lane centre over about two lane widths of travel, or over the room left
+            # before a standing vehicle ahead when that is less, steering hard at a standstill (the
+            # bicycle turns only while it moves)
+            want = math.atan2(k * w - ego.y_m, max(min(2.0 * w, room), 1.0))
             steer = float(np.clip(2.0 * (want - ego.heading_rad), -self.limits.steering_max_rad, self.limits.steering_max_rad))
             got = self._filtered(p, (self.creep_accel_mps2, steer), name="creep")
-            if got is not None and got[0] > 1e-3:
+            # it moves the ego: accelerating, or steering while the ego still rolls (braking)
+            if got is not None and (got[0] > 1e-3 or ego.speed_mps > _CREEP_ROLLING_MPS):
                 return got, k
         return None

@@ -96,8 +96,12 @@ class AttentionPPO:
         import torch
 
         obs = torch.as_tensor(observe(world, self.target_lane)[None])
+        pol = self.policy
         with torch.no_grad():
-            action, _, _ = self.policy(obs, deterministic=True)
+            # the deterministic action is the actor's mean: SB3's forward without the critic and
+            # the distribution object (the same operations, so the same floats)
+            feats = pol.extract_features(obs, pol.pi_features_extractor)
+            action = pol.action_net(pol.mlp_extractor.forward_actor(feats))
         return np.asarray(action[0].numpy(), dtype=np.float64)
 
     def command(self, world: WorldState) -> tuple[float, float]:

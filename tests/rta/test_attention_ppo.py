@@ -50,6 +50,22 @@ def test_features_and_actions_shapes(ppo: AttentionPPO) -> None:
     assert a.shape == (5, 2) and torch.all(a.abs() <= 1.0)
 
 
+@pytest.mark.parametrize("loader", ["load_shield", "load_default"])
+def test_the_action_is_sb3s_deterministic_action(loader: str) -> None:
+    """``normalized_action`` runs the actor alone: the same floats as SB3's whole forward pass
+    (actor, critic, distribution) with ``deterministic=True``, on traffic drawn at random."""
+    ctrl = getattr(AttentionPPO, loader)()
+    rng = np.random.default_rng(3)
+    for _ in range(25):
+        n = int(rng.integers(0, 8))
+        others = tuple(VehicleState(float(rng.uniform(-60, 90)), 4.0 * int(rng.integers(0, 3)) + float(rng.normal(0, 0.5)),
+                                    float(rng.normal(0, 0.05)), float(rng.uniform(0, 25))) for _ in range(n))
+        w = WorldState(VehicleState(0.0, float(rng.uniform(0, 8)), float(rng.normal(0, 0.1)), float(rng.uniform(0, 20))), others)
+        with torch.no_grad():
+            full, _, _ = ctrl.policy(torch.as_tensor(observe(w, ctrl.target_lane)[None]), deterministic=True)
+        assert np.array_equal(ctrl.normalized_action(w), np.asarray(full[0].numpy(), dtype=np.float64))
+
+
 def test_weights_only_round_trip(tmp_path, ppo: AttentionPPO) -> None:
     torch.save(ppo.policy.state_dict(), tmp_path / "policy.pt")
     loaded = AttentionPPO.load(tmp_path / "policy.pt")
