@@ -94,6 +94,27 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/rta/test_filter_mode.py"],
     ),
     (
+        "progress rule: no creep in BC behind a block",
+        "rta/monitor.py",
+        "            creep = self._creep(p) if blocked is not None else None\n",
+        "            creep = None\n",
+        ["tests/rta/test_filter_mode.py"],
+    ),
+    (
+        "creep heads back into a blocked lane",
+        "rta/monitor.py",
+        "if 0 <= k < self.spec.lanes and not blocked(k) and (k != lane or abs(ego.y_m - k * w) > 0.5)]\n",
+        "if 0 <= k < self.spec.lanes and k != lane]\n",
+        ["tests/rta/test_filter_mode.py"],
+    ),
+    (
+        "progress rule does not filter ORCA-Drive's command",
+        "rta/monitor.py",
+        "        if bc_ok is False and bc_fault is None and not self.bc_filter:\n",
+        "        if False:\n",
+        ["tests/rta/test_filter_mode.py"],
+    ),
+    (
         "spec clearance ignored",
         "rta/spec/safety.py",
         "                    if gap < self.clearance_m:\n                        first = Violation(j, float(times[j]), i, \"clearance\"",
@@ -289,8 +310,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "no chain bound (IDM never reverses, nobody runs into the vehicle ahead)",
         "rta/spec/prediction.py",
-        "        if alt is not None:\n            c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)\n",
-        "        if False:\n            c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)\n",
+        "            if alt is not None:\n                c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)\n",
+        "            if False:\n                c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)\n",
         ["tests/rta/test_conformance.py::test_reversing_leader_is_avoided",
          "tests/rta/test_conformance.py::test_reversing_queues_stay_in_the_prediction"],
     ),

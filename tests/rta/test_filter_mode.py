@@ -141,3 +141,48 @@ def test_the_progress_rule_hands_over_before_a_blocked_lane() -> None:
     assert RuntimeMonitor(keep, OrcaDrive(), horizon_periods=1).decide(moving).source == "ac"
     off = RuntimeMonitor(keep, OrcaDrive(), horizon_periods=1, block_lookahead_m=0.0)
     assert off.decide(blocked).source == "ac"
+
+
+def test_the_progress_rule_creeps_out_in_bc_when_slow_behind_a_block() -> None:
+    """Rolling at 2.5 m/s toward crashed cars 9 m ahead in the outer lane with an AC whose
+    full throttle is not recoverable: in BC the progress rule replaces the BC's command by the
+    creep toward the free lane beside (steering toward y = 4, braking allowed while the ego
+    rolls), its recoverability checked; with the creep off, the composite BC drives."""
+    crashed = (VehicleState(9.0, 8, 0, 0.0, crashed=True), VehicleState(15.0, 8, 0, 0.0, crashed=True))
+    w = WorldState(VehicleState(0, 8, 0, 2.5, lane=2), crashed)
+    throttle = ConstantController("throttle", 5.0, 0.0)
+    m = RuntimeMonitor(throttle, OrcaDrive(), horizon_periods=1)
+    d = m.decide(w)
+    assert d.mode is Mode.BC and d.source == "creep" and d.progress_rule, d.reason
+    assert "creeping toward lane 1" in d.reason and d.command[1] < 0.0
+    assert d.evidence.creep is not None and d.evidence.creep_verdict.ok
+    assert m.recoverable(m.world_set(w), d.command)[0]
+    off = RuntimeMonitor(throttle, OrcaDrive(), horizon_periods=1, creep_accel_mps2=0.0).decide(w)
+    assert off.source in ("orca-drive", "backup") and not off.progress_rule, off.reason
+
+
+def test_the_creep_heads_for_the_target_lane_when_straddling_from_a_blocked_one() -> None:
+    """The ego stands across the line between lane 0 (blocked by crashed cars ahead) and the
+    target lane 1 (its centre by rounding): the creep heads for lane 1's centre (steering to
+    the left), not back into the blocked lane."""
+    crashed = (VehicleState(6.5, 0, 0, 0.0, crashed=True), VehicleState(12.5, 0, 0, 0.0, crashed=True))
+    w = WorldState(VehicleState(0, 2.3, 0, 0.0, lane=1), crashed)
+    stand = ConstantController("stand", 0.0, 0.0)
+    m = RuntimeMonitor(stand, ConstantController("bc-stand", 0.0, 0.0), horizon_periods=1, progress_periods=2)
+    d = [m.decide(w) for _ in range(3)][-1]
+    assert d.source == "creep" and "creeping toward lane 1" in d.reason, d.reason
+    assert d.command[0] > 1e-3 and d.command[1] > 0.0
+
+
+def test_the_progress_rule_filters_orca_drives_command() -> None:
+    """A stalled ego (slower than the stall speed, no gain) whose BC proposes more acceleration
+    than is recoverable toward a standing car: the rule applies the BC's steering with the
+    largest recoverable acceleration (``orca-filtered``), not the creep."""
+    _, w = _throttle_case()
+    m = RuntimeMonitor(ConstantController("brake", -5.0, 0.0), ConstantController("bc", 5.0, 0.01), horizon_periods=1,
+                       progress_periods=1, stall_speed_mps=16.0, resume_speed_mps=20.0)
+    d = [m.decide(w) for _ in range(2)][-1]
+    assert d.source == "orca-filtered" and d.progress_rule and "progress rule" in d.reason, d.reason
+    a, steer = d.command
+    assert steer == 0.01 and a < 5.0 and m.recoverable(m.world_set(w), d.command)[0]
+    assert d.evidence.bc_filtered_verdict.ok
