@@ -48,7 +48,9 @@ def results_md(t1: Path, previous: Path | None = None, blocked: Path | None = No
               "column says how many each row has). Resume with the same command."),
              "Metrics are defined once in `rta/evaluation.py` and in [`evaluation.md`](evaluation.md).", "",
              "Later changes measured on seeds 0-19 (the headline row after session 9's reach, standing-tail and "
-             "progress-rule changes, and the blocked lane): [`table1_v5/README.md`](table1_v5/README.md).", "",
+             "progress-rule changes, and the blocked lane): [`table1_v5/README.md`](table1_v5/README.md); after session "
+             "10's progress rule behind a block (blocked lane 100 % target lane, 12.92 m/s): "
+             "[`table1_v8/README.md`](table1_v8/README.md).", "",
              body.strip(), "",
              f"![bars]({rel}/table1_bars.png)", "", f"![minimum gap]({rel}/min_gap.png)", ""]
     if blocked is not None and (blocked / "table1.md").exists():

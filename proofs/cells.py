@@ -12,17 +12,17 @@ The ego stands at ``x = 200 m`` in ``lane`` with heading 0 and speed in
 and the other vehicle's states that contains every world state of the cell (sound for
 proofs); falsification samples the cell itself (its corners, centre and random points).
 
-:class:`ControllerTrace` is a replayable counterexample: a start world, the controller (a spec
-of :func:`rta.registry.controller_from_spec`), whether it runs guarded by the certified backup
-(the toolkit's BC: the monitor in BC mode) or alone, the disturbance of the other vehicles,
-and the number of policy steps. ``simplex-drive replay`` runs it in highway-env.
+A counterexample is an :class:`rta.trace.Trace` from a cell's world: the controller (a spec of
+:func:`rta.registry.controller_from_spec`) guarded by the certified backup (``role="guarded"``,
+the toolkit's BC: the monitor in BC mode) or alone, the disturbance of the other vehicles, the
+number of policy steps; ``simplex-drive replay`` runs it in highway-env.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +31,10 @@ import numpy as np
 from reach import Interval
 from reach.errors import InvalidInputError, UnknownOptionError
 from rta.constants import LANE_WIDTH_M
-from rta.highway.adapter import world_from_env
+from rta.trace import NeverAC
 from rta.world import VehicleState, WorldSet, WorldState
 
-__all__ = ["Region", "Cell", "ControllerTrace", "run_controller_trace", "NeverAC"]
+__all__ = ["Region", "Cell", "NeverAC"]
 
 EGO_X_M = 200.0
 
@@ -191,110 +191,3 @@ class Cell:
         return [self.world(region, g, r, None if v is None else max(v, 0.0), fixed=f) for g, r, v, f in pts]  # type: ignore[arg-type]
 
 
-class NeverAC:
-    """An AC that never answers (every decision is a fault): a monitor with it is its BC —
-    the baseline guarded by the certified backup."""
-
-    name = "never"
-    command_set_ignores_world = True
-
-    def command(self, world: WorldState) -> tuple[float, float]:
-        raise RuntimeError("NeverAC: the BC drives")
-
-    def command_set(self, world_set: WorldSet) -> Interval:
-        return Interval([0.0, 0.0], [0.0, 0.0])
-
-
-@dataclass(frozen=True)
-class ControllerTrace:
-    """A replayable run of one controller from a given world (see the module docstring)."""
-
-    world: dict[str, Any]
-    controller: dict[str, Any]
-    guarded: bool = True
-    disturbance: dict[str, Any] = field(default_factory=dict)
-    steps: int = 20
-    obligation: str = ""
-    first_command: tuple[float, float] | None = None  # applied in the first period instead (an AC's proposal)
-    violation: str = ""  # what the run that found it saw (informative; a replay recomputes it)
-
-    def to_json(self) -> str:
-        return json.dumps({"kind": "controller-trace", **asdict(self)}, separators=(",", ":"))
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> ControllerTrace:
-        if not isinstance(d, dict) or d.get("kind") != "controller-trace":
-            got = d.get("kind") if isinstance(d, dict) else type(d).__name__
-            raise InvalidInputError(f"ControllerTrace: expected kind 'controller-trace', got {got!r}")
-        from rta.schemas import validate
-
-        validate(d, "controller-trace", "ControllerTrace")
-        first = d.get("first_command")
-        try:
-            return cls(dict(d["world"]), dict(d["controller"]), bool(d.get("guarded", True)), dict(d.get("disturbance", {})),
-                       int(d.get("steps", 20)), str(d.get("obligation", "")),
-                       None if first is None else (float(first[0]), float(first[1])), str(d.get("violation", "")))
-        except (TypeError, ValueError, IndexError) as exc:
-            raise InvalidInputError(f"ControllerTrace: a field has the wrong type: {exc}") from None
-
-
-@dataclass
-class TraceOutcome:
-    safe: bool
-    steps: int
-    why: str
-    collided: bool
-    ego_caused: bool
-    sources: list[str]
-
-
-def run_controller_trace(trace: ControllerTrace) -> TraceOutcome:
-    """Run ``trace`` in highway-env; unsafe when the ego leaves phi_safe (rules R1, R2 with the
-    responsibility of vehicles behind) or collides and is responsible for it."""
-    from rta import closed_loop
-    from rta.evaluation import _ego_caused
-    from rta.highway import env_from_world
-    from rta.highway.disturbance import Disturbance
-    from rta.monitor import RuntimeMonitor
-    from rta.registry import controller_from_spec
-    from rta.spec import Assumptions, SafetySpec
-
-    spec = SafetySpec()
-    world = WorldState.from_dict(trace.world)
-    env = env_from_world(world)
-    dist = Disturbance(**trace.disturbance)
-    dist.install(env, Assumptions())
-    ctrl = controller_from_spec(trace.controller)
-    mon = RuntimeMonitor(NeverAC(), ctrl) if trace.guarded else None
-    sources: list[str] = []
-    unsafe: list[TraceOutcome] = []
-
-    def decide(k: int, world: WorldState) -> tuple[tuple[float, float], str] | None:
-        if not spec.is_safe(world):
-            unsafe.append(TraceOutcome(False, k, f"t={world.time_s:.1f}s: {spec.explain(world).describe()}", False, False, sources))
-            return None
-        if k == 0 and trace.first_command is not None:
-            cmd, src = trace.first_command, "first"
-        elif mon is not None:
-            d = mon.decide(world)
-            cmd, src = d.command, d.source
-        else:
-            cmd, src = ctrl.command(world), "controller"
-        sources.append(src)
-        return cmd, src
-
-    try:
-        world = world_from_env(env)
-        for st in closed_loop.run(env, decide, trace.steps):
-            world = st.after
-            if st.collided:
-                caused, other = _ego_caused(st.world, world)
-                return TraceOutcome(not caused, st.index + 1, f"t={world.time_s:.1f}s: collision with vehicle {other} "
-                                    f"({'ego' if caused else 'other'} responsible)", True, caused, sources)
-        if unsafe:
-            return unsafe[0]
-        if not spec.is_safe(world):
-            return TraceOutcome(False, trace.steps, f"t={world.time_s:.1f}s: {spec.explain(world).describe()}", False, False, sources)
-        return TraceOutcome(True, trace.steps, "safe", False, False, sources)
-    finally:
-        env.close()

@@ -13,7 +13,7 @@ For each cell of a :class:`~proofs.cells.Region`:
   can be falsified or left open, not proven;
 * **falsified** when a sampled state of the cell that satisfies the premise leaves phi_safe,
   or collides and is responsible, in highway-env under the BC with the other vehicle braking
-  as hard as the assumptions allow (or cruising) — a :class:`~proofs.cells.ControllerTrace`;
+  as hard as the assumptions allow (or cruising) — a :class:`~rta.trace.Trace`;
 * **open** otherwise (reported as open).
 
 The premise. Read literally (``premise="phi_safe"``), condition (3) asks every state of
@@ -28,12 +28,13 @@ a state the monitor would trust and the BC loses.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
 
-from proofs.cells import Cell, ControllerTrace, Region, run_controller_trace
+from proofs.cells import Cell, Region
+from rta.highway.disturbance import Disturbance
+from rta.trace import Trace, run_trace, with_violation
 
 __all__ = ["prove_cell", "falsify_cell", "BEHAVIOURS"]
 
@@ -106,7 +107,7 @@ def in_premise(w: Any, premise: str) -> bool:
 
 
 def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], guarded: bool, *,
-                 samples: int = 4, steps: int = 24, seed: int = 0, premise: str = "certified") -> ControllerTrace | None:
+                 samples: int = 4, steps: int = 24, seed: int = 0, premise: str = "certified") -> Trace | None:
     if premise not in ("certified", "phi_safe"):
         raise ValueError(f"falsify_cell: expected premise 'certified' or 'phi_safe', got {premise!r}")
     rng = np.random.default_rng([seed, cell.i, cell.j])
@@ -114,8 +115,11 @@ def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], gu
         if not in_premise(w, premise):
             continue  # outside PO3's premise
         for beh in BEHAVIOURS:
-            tr = ControllerTrace(w.to_dict(), controller_spec, guarded, dict(beh), steps, "PO3")
-            out = run_controller_trace(tr)
-            if not out.safe:
-                return dataclasses.replace(tr, violation=out.why)
+            tr = Trace(controller_spec, "guarded" if guarded else "alone", world=w.to_dict(),
+                       disturbance=Disturbance(**beh), steps=steps, obligation="PO3")
+            out = run_trace(tr)
+            if out.error is not None:
+                raise out.error  # a controller that raises is an error of the cell, not a counterexample
+            if not out.ok:
+                return with_violation(tr, out)
     return None

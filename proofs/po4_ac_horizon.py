@@ -10,19 +10,20 @@ For each cell of a :class:`~proofs.cells.Region` and an AC with a sound ``comman
 * **falsified** when a sampled state of the cell that the monitor puts in phi_rec (Definition 1,
   computed with the monitor's own reachable sets) leaves phi_safe, or collides and is
   responsible, within ``k`` periods of the AC alone in highway-env (the other vehicle braking
-  as hard as the assumptions allow, or cruising): a :class:`~proofs.cells.ControllerTrace`;
+  as hard as the assumptions allow, or cruising): a :class:`~rta.trace.Trace`;
 * **open** otherwise. A black-box AC (its bound the actuator box) leaves most cells open.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
 
-from proofs.cells import Cell, ControllerTrace, Region, run_controller_trace
+from proofs.cells import Cell, Region
 from proofs.po3_bc_invariance import BEHAVIOURS
+from rta.highway.disturbance import Disturbance
+from rta.trace import Trace, run_trace, with_violation
 
 __all__ = ["prove_cell", "falsify_cell"]
 
@@ -70,7 +71,7 @@ def prove_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], hori
 
 
 def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], horizon_periods: int, *,
-                 samples: int = 4, seed: int = 0) -> ControllerTrace | None:
+                 samples: int = 4, seed: int = 0) -> Trace | None:
     from rta.controllers import OrcaDrive
     from rta.monitor import RuntimeMonitor
     from rta.registry import controller_from_spec
@@ -85,8 +86,11 @@ def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], ho
         if not mon.decide(w).verdicts.in_phi_rec:
             continue  # not in phi_rec: outside PO4's premise
         for beh in BEHAVIOURS:
-            tr = ControllerTrace(w.to_dict(), controller_spec, False, dict(beh), horizon_periods, "PO4")
-            out = run_controller_trace(tr)
-            if not out.safe:
-                return dataclasses.replace(tr, violation=out.why)
+            tr = Trace(controller_spec, "alone", world=w.to_dict(), disturbance=Disturbance(**beh), steps=horizon_periods,
+                       obligation="PO4")
+            out = run_trace(tr)
+            if out.error is not None:
+                raise out.error  # a controller that raises is an error of the cell, not a counterexample
+            if not out.ok:
+                return with_violation(tr, out)
     return None

@@ -28,8 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from proofs.cells import Cell, ControllerTrace, Region, run_controller_trace
+from proofs.cells import Cell, Region
 from reach.errors import InvalidInputError
+from rta.highway.disturbance import Disturbance
+from rta.trace import Trace, run_trace
 
 __all__ = ["recoverable_region", "DEFAULT_AC"]
 
@@ -55,12 +57,12 @@ def _point(args: tuple[dict[str, Any], dict[str, Any], float, float, int]) -> di
     computed = bool(d.verdicts.in_phi_rec)
     first = controller_from_spec(ac_spec).command(w)
     worst = -6.0 if region.kind == "leader" else 6.0  # a leader brakes, a follower accelerates, as hard as assumed
-    tr = ControllerTrace(w.to_dict(), {"kind": "orca-drive"}, True,
-                         {"brake_rank": 0, "brake_start_step": 0, "brake_steps": 400, "brake_accel_mps2": worst}, steps, "phi_rec",
-                         (float(first[0]), float(first[1])))
-    out = run_controller_trace(tr)
-    return {"gap_m": gap, "rel_speed_mps": rel, "in_phi_safe": True, "computed": computed, "simulated": bool(out.safe),
-            "why": None if out.safe else out.why}
+    tr = Trace({"kind": "orca-drive"}, "guarded", world=w.to_dict(),
+               disturbance=Disturbance(brake_rank=0, brake_start_step=0, brake_steps=400, brake_accel_mps2=worst), steps=steps,
+               first_command=(float(first[0]), float(first[1])), obligation="phi_rec")
+    out = run_trace(tr)
+    return {"gap_m": gap, "rel_speed_mps": rel, "in_phi_safe": True, "computed": computed, "simulated": out.ok,
+            "why": None if out.ok else out.why}
 
 
 def recoverable_region(region: Region, advanced: dict[str, Any] | None = None, *, gaps: int = 13, rel_speeds: int = 11,

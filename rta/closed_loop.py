@@ -1,9 +1,8 @@
 """One closed loop over highway-env: read the world, decide, apply, step.
 
 Every episode loop of the project runs through :func:`run` — the evaluation
-(:func:`rta.evaluation.run_episode`), the property traces (:func:`rta.testing.run_trace`), the
-proof obligations' counterexample traces (:func:`proofs.cells.run_controller_trace`), PO2's
-timing, the GIF renderer, the snapshot and the decision-time benchmark — so the order of
+(:func:`rta.evaluation.run_episode`), every trace (:func:`rta.trace.run_trace`: the property
+traces and the proof obligations' counterexamples, in one format), PO2's timing, the GIF renderer, the snapshot and the decision-time benchmark — so the order of
 reading, deciding, applying and stopping is written once::
 
     for step in closed_loop.run(env, closed_loop.policy(controller), 200):

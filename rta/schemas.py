@@ -1,8 +1,8 @@
 """JSON Schemas of the toolkit's files, and the validator the loaders use.
 
 The schemas (draft 2020-12, the subset below) are the single definition of each format; the
-loaders (:meth:`rta.testing.TraceSpec.from_json`, :meth:`proofs.cells.ControllerTrace.from_dict`,
-:meth:`proofs.cells.Region.from_dict`) validate against them before reading, so a malformed
+loaders (:meth:`rta.trace.Trace.from_json`, which also reads the earlier ``simplex-trace`` and
+``controller-trace`` formats, and :meth:`proofs.cells.Region.from_dict`) validate against them before reading, so a malformed
 file is one :class:`~reach.errors.InvalidInputError` naming the first offending key, never a
 traceback. ``python -m rta.schemas DIR`` writes them as ``DIR/<name>.schema.json``
 (``docs/schemas/``).
@@ -59,7 +59,22 @@ _RANGE2 = {"type": "array", "items": _NUM, "minItems": 2, "maxItems": 2}
 SCHEMAS: dict[str, dict[str, Any]] = {
     "trace": {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "simplex-trace: one property-test trace (rta.testing.TraceSpec); replay with `simplex-drive replay`",
+        "title": "trace: one replayable closed-loop run (rta.trace.Trace); replay with `simplex-drive replay`",
+        "type": "object",
+        "required": ["kind", "controller"],
+        "properties": {
+            "kind": {"const": "trace"}, "role": {"enum": ["ac", "guarded", "alone"]}, "controller": _CONTROLLER,
+            "density": {"type": "number", "exclusiveMinimum": 0}, "seed": {"type": "integer", "minimum": 0},
+            "world": _WORLD, "lanes": {"type": "integer", "minimum": 1}, "disturbance": _DISTURBANCE,
+            "horizon_periods": {"type": "integer", "minimum": 1}, "steps": {"type": "integer", "minimum": 1},
+            "first_command": {"type": ["array", "null"], "items": _NUM, "minItems": 2, "maxItems": 2},
+            "obligation": {"type": "string"}, "violation": {"type": "string"},
+        },
+        "additionalProperties": False,
+    },
+    "simplex-trace": {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "simplex-trace: the earlier property-test trace format (read by rta.trace.Trace.from_json)",
         "type": "object",
         "required": ["kind", "density", "seed", "advanced"],
         "properties": {
@@ -72,7 +87,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     },
     "controller-trace": {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "controller-trace: a counterexample of a proof obligation (proofs.cells.ControllerTrace)",
+        "title": "controller-trace: the earlier counterexample format of the proof obligations (read by rta.trace.Trace.from_json)",
         "type": "object",
         "required": ["kind", "world", "controller"],
         "properties": {

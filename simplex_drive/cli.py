@@ -20,8 +20,9 @@ them. Available now:
   relative states with the simulated ground truth beside it (PNG heat maps + JSON).
 * ``simplex-drive snapshot --scenario blocked-lane --seed S --step K --out FILE.png``: the
   paper's Fig. 5 view of one step (vehicles, reachable sets, ORCA half-planes).
-* ``simplex-drive replay TRACE``: re-run a trace (``rta.testing.TraceSpec`` JSON, from a file or
-  inline) behind the monitor in highway-env, print every decision and the property verdicts.
+* ``simplex-drive replay TRACE``: re-run a trace (``rta.trace.Trace`` JSON, from a file or
+  inline) in highway-env in its role (behind the monitor, guarded by the backup, or alone),
+  print every decision and the verdicts.
 """
 
 from __future__ import annotations
@@ -309,21 +310,6 @@ def _recoverable_region(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
-def _replay_controller_trace(text: str) -> int:
-    from proofs.cells import ControllerTrace, run_controller_trace
-
-    tr = ControllerTrace.from_dict(json.loads(text))  # validated: a malformed one is a typed error
-    out = run_controller_trace(tr)
-    print(f"{tr.obligation or 'trace'}: controller {tr.controller} ({'guarded by the backup' if tr.guarded else 'alone'}), "
-          f"{tr.steps} steps, disturbance {tr.disturbance}")
-    print(f"  sources: {' '.join(out.sources)}")
-    if out.safe:
-        print(f"ok: safe for {out.steps} steps")
-        return 0
-    print(f"VIOLATION after {out.steps} steps: {out.why}")
-    return 1
-
-
 def _snapshot(args: argparse.Namespace) -> int:
     from reach.errors import SimplexDriveError
     from rta.snapshot import snapshot
@@ -339,7 +325,7 @@ def _snapshot(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from reach.errors import SimplexDriveError
-    from rta.testing import TraceSpec, run_trace
+    from rta.trace import Trace, run_trace
 
     text = args.trace
     try:
@@ -353,24 +339,18 @@ def _replay(args: argparse.Namespace) -> int:
             except (UnicodeDecodeError, OSError) as exc:
                 print(f"simplex-drive replay: {p} is not a JSON text file: {exc}", file=sys.stderr)
                 return 2
-        try:
-            kind = json.loads(text).get("kind")
-        except (json.JSONDecodeError, AttributeError):
-            kind = None
-        if kind == "controller-trace":
-            return _replay_controller_trace(text)
-        spec = TraceSpec.from_json(text)
-        res = run_trace(spec, gif=args.gif)
+        trace = Trace.from_json(text)  # validated (also the earlier formats): a malformed one is a typed error
+        res = run_trace(trace, gif=args.gif)
     except SimplexDriveError as exc:
         print(f"simplex-drive replay: {exc}", file=sys.stderr)
         return 2
-    who = f"AC {spec.advanced}, k = {spec.horizon_periods}" if spec.monitored else f"controller {spec.advanced} alone"
-    print(f"trace: density {spec.density}, seed {spec.seed}, {who}, disturbance {spec.disturbance.to_dict()}")
+    print(f"trace: {trace.describe()}")
     for i, (m, c, src, why) in enumerate(zip(res.modes, res.commands, res.sources, res.reasons, strict=True)):
         print(f"  t={0.5 * i:5.1f}s  {m}  a={c[0]:+.2f} m/s2  delta={c[1]:+.3f} rad  [{src}]  {why}")
     if res.ok:
-        print(f"ok: {len(res.modes)} decisions, " + ("invariant held, no collision, replay identical" if spec.monitored
-                                                        else "s in phi_safe throughout, no collision"))
+        done = {"ac": "invariant held, no collision, replay identical", "guarded": "s in phi_safe throughout, no collision "
+                "the ego is responsible for", "alone": "s in phi_safe throughout, no collision the ego is responsible for"}
+        print(f"ok: {res.steps} steps, {done[trace.role]}")
         return 0
     for v in res.violations:
         print(f"VIOLATION: {v}")
@@ -504,7 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
     sn.set_defaults(func=_snapshot)
     rp = sub.add_parser("replay", help="replay a trace (a failing property's or a counterexample) in highway-env", description="replay a trace (a failing property's or a counterexample) in highway-env", formatter_class=_Fmt)
     rp.add_argument("trace", help="a trace JSON file, or the JSON text itself")
-    rp.add_argument("--gif", default=None, help="also draw the replay to this GIF (property-test traces)")
+    rp.add_argument("--gif", default=None, help="also draw the replay to this GIF")
     rp.set_defaults(func=_replay)
     return ap
 

@@ -15,15 +15,18 @@ from hypothesis import strategies as st
 from rta.schemas import SCHEMAS, validate
 from simplex_drive.cli import main
 
-TRACE = {"kind": "simplex-trace", "density": 1.5, "seed": 3, "advanced": {"kind": "constant", "accel": 0.5, "steering": 0.0},
-         "disturbance": {}, "horizon_periods": 1, "decisions": 4}
+TRACE = {"kind": "trace", "role": "ac", "controller": {"kind": "constant", "accel": 0.5, "steering": 0.0}, "density": 1.5,
+         "seed": 3, "disturbance": {}, "horizon_periods": 1, "steps": 4}
+OLD_TRACE = {"kind": "simplex-trace", "density": 1.5, "seed": 3, "advanced": {"kind": "constant", "accel": 0.5, "steering": 0.0},
+             "disturbance": {}, "horizon_periods": 1, "decisions": 4}
 CTRACE = {"kind": "controller-trace", "world": {"ego": {"x_m": 200.0, "y_m": 4.0, "heading_rad": 0.0, "speed_mps": 20.0},
                                                 "others": []},
           "controller": {"kind": "orca-drive"}, "guarded": True, "disturbance": {}, "steps": 4, "obligation": "PO3"}
 REGION = {"kind": "leader", "gap_m": [0.0, 60.0, 6], "rel_speed_mps": [-5.0, 10.0, 3], "ego_speed_mps": 15.0}
-REQUIRED = {"trace": ["kind", "density", "seed", "advanced"], "controller-trace": ["kind", "world", "controller"]}
+REQUIRED = {"trace": ["kind", "controller"], "simplex-trace": ["kind", "density", "seed", "advanced"],
+            "controller-trace": ["kind", "world", "controller"]}
 WRONG = {  # a value of the wrong type (or range) for each key the schema constrains
-    "density": "fast", "seed": -1, "advanced": [1, 2], "disturbance": {"bogus": 1}, "horizon_periods": 0, "decisions": "many",
+    "density": "fast", "seed": -1, "advanced": [1, 2], "role": "co-pilot", "first_command": [1.0], "disturbance": {"bogus": 1}, "horizon_periods": 0, "decisions": "many",
     "world": {"others": []}, "controller": {"kind": "teleport"}, "guarded": "yes", "steps": 0, "kind": "something-else",
     "gap_m": [0.0, 60.0], "rel_speed_mps": "fast", "ego_speed_mps": -3.0, "lane": 1.5, "ego_offset_m": [1.0],
 }
@@ -31,7 +34,8 @@ WRONG = {  # a value of the wrong type (or range) for each key the schema constr
 
 @st.composite
 def corrupted(draw):
-    name, base = draw(st.sampled_from([("trace", TRACE), ("controller-trace", CTRACE), ("region", REGION)]))
+    name, base = draw(st.sampled_from([("trace", TRACE), ("simplex-trace", OLD_TRACE), ("controller-trace", CTRACE),
+                                       ("region", REGION)]))
     how = draw(st.sampled_from(["drop", "wrong", "unknown", "truncate", "garbage"]))
     d = json.loads(json.dumps(base))
     if how == "drop" and name in REQUIRED:
@@ -74,6 +78,7 @@ def test_a_corrupted_file_is_one_line_and_exit_2(tmp_path, case) -> None:
 
 def test_the_valid_files_pass_and_the_schemas_are_written(tmp_path) -> None:
     validate(TRACE, "trace", "t")
+    validate(OLD_TRACE, "simplex-trace", "t")
     validate(CTRACE, "controller-trace", "t")
     validate(REGION, "region", "t")
     from rta.schemas import write

@@ -11,10 +11,11 @@ import pytest
 
 from proofs import po3_bc_invariance as po3
 from proofs import po4_ac_horizon as po4
-from proofs.cells import Cell, ControllerTrace, Region, run_controller_trace
+from proofs.cells import Cell, Region
 from proofs.recoverable_region import recoverable_region
 from proofs.verify import verify
 from reach.errors import InvalidInputError
+from rta.trace import Trace, run_trace
 
 LEADER = Region(kind="leader", gap_m=(0.0, 60.0, 6), rel_speed_mps=(-5.0, 15.0, 4))
 FAR = Cell(5, 0, (50.0, 60.0), (-5.0, 0.0))  # a leader 50-60 m ahead, as fast or faster
@@ -36,8 +37,8 @@ def test_po3_falsifies_a_bc_that_accelerates_into_the_leader_with_a_replayable_c
     cell = Cell(2, 0, (20.0, 30.0), (-5.0, 0.0))
     tr = po3.falsify_cell(cell, LEADER, BAD, guarded=False)
     assert tr is not None
-    out = run_controller_trace(ControllerTrace.from_dict(json.loads(tr.to_json())))
-    assert not out.safe and out.collided and out.ego_caused
+    out = run_trace(Trace.from_dict(json.loads(tr.to_json())))
+    assert not out.ok and out.collided and out.ego_caused
     # the same cell for the guarded ORCA-Drive: no counterexample from certified states
     assert po3.falsify_cell(cell, LEADER, {"kind": "orca-drive"}, guarded=True, samples=2) is None
 

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from rta.highway.disturbance import Disturbance
 from rta.testing import (
-    TraceSpec,
+    Trace,
     TrafficScenario,
     advanced_controller_specs,
     disturbances,
@@ -36,7 +36,7 @@ def budget(ci: int) -> int:
     return ci * int(os.environ.get("RTA_SLOW_FACTOR", "20"))
 
 
-def check(spec: TraceSpec) -> Any:
+def check(spec: Trace) -> Any:
     note(f"trace: {spec.to_json()}")
     note(f"replay: {spec.replay_command()}")
     t0 = time.perf_counter()
@@ -66,7 +66,7 @@ _BRAKING = Disturbance(position_error_m=0.1, heading_error_rad=0.005, speed_erro
 @example((1.0, 7), {"kind": "bang-bang", "first": [5.0, 0.1], "second": [-5.0, -0.1], "every": 2}, 4)
 def test_invariant_holds_at_every_decision(scenario, ac, k) -> None:
     density, seed = scenario
-    check(TraceSpec(density, seed, ac, horizon_periods=k, decisions=16))
+    check(Trace(ac, density=density, seed=seed, horizon_periods=k, steps=16))
 
 
 @settings(max_examples=budget(2), deadline=None)
@@ -75,7 +75,7 @@ def test_invariant_holds_at_every_decision(scenario, ac, k) -> None:
 @example((1.5, 11), {"kind": "ppo"}, 2)
 def test_invariant_with_the_ppo_and_the_noisy_ppo(scenario, ac, k) -> None:
     density, seed = scenario
-    res = check(TraceSpec(density, seed, ac, horizon_periods=k, decisions=16))
+    res = check(Trace(ac, density=density, seed=seed, horizon_periods=k, steps=16))
     if (scenario, ac, k) == ((1.0, 7), {"kind": "ppo"}, 1):  # the explicit example: the PPO does drive
         assert "AC" in res.modes and "BC" in res.modes, res.modes
 
@@ -85,7 +85,7 @@ def test_invariant_with_the_ppo_and_the_noisy_ppo(scenario, ac, k) -> None:
 @example((2.0, 5), {"kind": "toward-nearest"}, _BRAKING)
 def test_no_ego_caused_collision_under_disturbances(scenario, ac, dist) -> None:
     density, seed = scenario
-    res = check(TraceSpec(density, seed, ac, disturbance=dist, horizon_periods=1, decisions=16))
+    res = check(Trace(ac, density=density, seed=seed, disturbance=dist, horizon_periods=1, steps=16))
     if dist is _BRAKING:  # the explicit example: the adversarial AC is overridden
         assert "BC" in res.modes, res.modes
 
@@ -107,5 +107,5 @@ def test_invariant_on_drawn_traffic_scenarios(scenario, ac) -> None:
     from rta.spec import SafetySpec
 
     assume(SafetySpec(lanes=scenario.lanes).initial_state_ok(scenario.world).ok)  # condition (1)
-    check(TraceSpec(scenario.density, 0, ac, horizon_periods=1, decisions=12, world=scenario.world.to_dict(),
-                    lanes=scenario.lanes))
+    check(Trace(ac, density=scenario.density, horizon_periods=1, steps=12, world=scenario.world.to_dict(),
+                lanes=scenario.lanes))

@@ -18,7 +18,7 @@ from rta.testing import (
     BangBang,
     Disturbance,
     NoisyController,
-    TraceSpec,
+    Trace,
     advanced_controller_specs,
     controller_from_spec,
     controller_spec,
@@ -44,8 +44,12 @@ def test_bad_specs_are_typed_errors() -> None:
         advanced_controller_specs(include=("ppo", "bogus")).example()
     with pytest.raises(InvalidInputError, match="expected an rta.Assumptions"):
         disturbances(assumptions="IDM").example()
-    with pytest.raises(InvalidInputError, match="simplex-trace"):
-        TraceSpec.from_json('{"kind": "other"}')
+    with pytest.raises(InvalidInputError, match="kind 'trace'"):
+        Trace.from_json('{"kind": "other"}')
+    with pytest.raises(InvalidInputError, match="role one of"):
+        Trace({"kind": "orca-drive"}, role="co-pilot")
+    with pytest.raises(InvalidInputError, match="no first_command with role 'ac'"):
+        Trace({"kind": "orca-drive"}, first_command=(0.0, 0.0))
 
 
 def test_noisy_controller_bound_contains_its_commands() -> None:
@@ -57,10 +61,29 @@ def test_noisy_controller_bound_contains_its_commands() -> None:
         assert box.contains_point(np.array([a, s]))
 
 
-def test_trace_spec_json_round_trip() -> None:
-    spec = TraceSpec(2.0, 5, {"kind": "toward-nearest"}, Disturbance(position_error_m=0.1, brake_rank=1, brake_steps=3), 1, 4)
-    assert TraceSpec.from_json(spec.to_json()) == spec
+def test_trace_json_round_trip() -> None:
+    spec = Trace({"kind": "toward-nearest"}, density=2.0, seed=5,
+                 disturbance=Disturbance(position_error_m=0.1, brake_rank=1, brake_steps=3), horizon_periods=1, steps=4)
+    assert Trace.from_json(spec.to_json()) == spec
     assert spec.replay_command().startswith("simplex-drive replay '{")
+    w = WorldState(VehicleState(200.0, 4.0, 0.0, 15.0), ())
+    for tr in (Trace({"kind": "orca-drive"}, "guarded", world=w.to_dict(), steps=3, first_command=(1.0, 0.01), obligation="PO3",
+                     violation="t=1.0s: ..."), Trace({"kind": "ppo"}, "alone", world=w.to_dict(), lanes=2, steps=2)):
+        assert Trace.from_json(tr.to_json()) == tr
+
+
+def test_the_earlier_trace_formats_still_load() -> None:
+    """``simplex-trace`` (property tests) and ``controller-trace`` (counterexamples) files
+    written before the one format load as the same trace."""
+    old = {"kind": "simplex-trace", "density": 2.0, "seed": 5, "advanced": {"kind": "toward-nearest"},
+           "disturbance": {"brake_rank": 1}, "horizon_periods": 1, "decisions": 4, "monitored": False}
+    assert Trace.from_dict(old) == Trace({"kind": "toward-nearest"}, "alone", 2.0, 5, disturbance=Disturbance(brake_rank=1),
+                                         horizon_periods=1, steps=4)
+    w = WorldState(VehicleState(200.0, 4.0, 0.0, 15.0), ()).to_dict()
+    old = {"kind": "controller-trace", "world": w, "controller": {"kind": "orca-drive"}, "guarded": True, "disturbance": {},
+           "steps": 24, "obligation": "PO3", "first_command": [1.0, 0.0], "violation": "v"}
+    assert Trace.from_dict(old) == Trace({"kind": "orca-drive"}, "guarded", world=w, steps=24, first_command=(1.0, 0.0),
+                                         obligation="PO3", violation="v")
 
 
 @settings(max_examples=3, deadline=None)
@@ -97,15 +120,15 @@ def test_a_hard_braking_leader_is_applied() -> None:
 
 
 def test_replay_cli_runs_a_trace_and_rejects_garbage(tmp_path) -> None:
-    spec = TraceSpec(1.0, 2, {"kind": "constant", "accel": 0.5, "steering": 0.0}, decisions=3)
+    spec = Trace({"kind": "constant", "accel": 0.5, "steering": 0.0}, density=1.0, seed=2, steps=3)
     f = tmp_path / "trace.json"
     f.write_text(spec.to_json())
     r = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", str(f)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "ok: 3 decisions" in r.stdout
+    assert "ok: 3 steps" in r.stdout
     bad = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", "{not json"], capture_output=True, text=True)
     assert bad.returncode == 2 and "expected JSON" in bad.stderr
-    res = run_trace(TraceSpec.from_json(json.dumps(json.loads(spec.to_json()))))
+    res = run_trace(Trace.from_json(json.dumps(json.loads(spec.to_json()))))
     assert res.ok and len(res.modes) == 3
 
 
@@ -137,26 +160,27 @@ def test_traffic_scenarios_validate() -> None:
 
 def test_a_trace_from_a_drawn_world_round_trips_and_runs() -> None:
     world = WorldState(VehicleState(200.0, 4.0, 0.0, 15.0, lane=1), (VehicleState(260.0, 4.0, 0.0, 15.0, lane=1),))
-    spec = TraceSpec(1.0, 0, {"kind": "constant", "name": "c", "accel": 0.5, "steering": 0.0}, decisions=3,
-                     world=world.to_dict(), lanes=2)
-    assert TraceSpec.from_json(spec.to_json()) == spec
+    spec = Trace({"kind": "constant", "name": "c", "accel": 0.5, "steering": 0.0}, steps=3, world=world.to_dict(), lanes=2)
+    assert Trace.from_json(spec.to_json()) == spec
     res = run_trace(spec)
     assert res.ok and len(res.modes) == 3
 
 
 def test_a_controller_alone_is_traced_and_replayed(tmp_path) -> None:
-    """monitored=False: the controller drives alone (no monitor, no BC); full throttle in
-    dense traffic leaves phi_safe or collides, and the trace replays from its JSON."""
+    """role "alone": the controller drives alone (no monitor, no BC); full throttle steering
+    toward the road's edge leaves phi_safe (the run stops there, one violation), and the trace
+    replays from its JSON."""
     import subprocess
     import sys
 
-    from rta.testing import TraceSpec, run_trace
+    from rta.testing import Trace, run_trace
 
-    spec = TraceSpec(2.0, 5, {"kind": "constant", "name": "full", "accel": 5.0, "steering": 0.0}, decisions=40, monitored=False)
+    spec = Trace({"kind": "constant", "name": "full", "accel": 5.0, "steering": 0.2}, "alone", 2.0, 5, steps=40)
     res = run_trace(spec)
-    assert set(res.modes) == {"alone"} and not res.ok, res.violations
-    back = TraceSpec.from_json(spec.to_json())
-    assert back == spec and '"monitored":false' in spec.to_json()
+    assert set(res.modes) == {"alone"} and not res.ok and len(res.violations) == 1 and res.steps < 40, res.violations
+    assert "off-road" in res.why or "road" in res.why, res.why
+    back = Trace.from_json(spec.to_json())
+    assert back == spec and '"role":"alone"' in spec.to_json()
     f = tmp_path / "alone.json"
     f.write_text(spec.to_json())
     cli = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", str(f), "--gif", str(tmp_path / "alone.gif")],
@@ -168,9 +192,9 @@ def test_a_controller_alone_is_traced_and_replayed(tmp_path) -> None:
 def test_replay_draws_a_monitored_trace_to_a_gif(tmp_path) -> None:
     from PIL import Image
 
-    from rta.testing import TraceSpec, run_trace
+    from rta.testing import Trace, run_trace
 
-    spec = TraceSpec(1.5, 2, {"kind": "constant", "name": "c", "accel": 0.5, "steering": 0.0}, horizon_periods=1, decisions=3)
+    spec = Trace({"kind": "constant", "name": "c", "accel": 0.5, "steering": 0.0}, density=1.5, seed=2, horizon_periods=1, steps=3)
     res = run_trace(spec, gif=tmp_path / "t.gif")
     im = Image.open(tmp_path / "t.gif")
     assert res.ok and im.n_frames == 3 and im.size[0] == 900
