@@ -48,7 +48,7 @@ import numpy as np
 from reach.errors import InvalidInputError
 from rta.constants import LANE_WIDTH_M
 from rta.controllers.base import ActuatorLimits
-from rta.highway.adapter import world_from_env
+from rta.highway.adapter import env_config, world_from_env
 from rta.registry import ADVANCED
 from rta.registry import BUILTINS as CONTROLLERS  # one registry (the old name)
 from rta.world import WorldState
@@ -149,7 +149,7 @@ def run_episode(
             controller.reset()
         if getattr(controller, "drives_env", False):
             controller.attach(env)  # it drives the ego inside highway-env (e.g. IDM/MOBIL)
-        cfg = env.unwrapped.config
+        cfg = env_config(env)
         target = cfg.get("target_lane", 1)
         lane_w = LANE_WIDTH_M
         speeds, dists, gaps, dec_ms, env_ms, traffic = [], [], [], [], [], []

@@ -74,6 +74,7 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
     from rta.campaign import scenario_overrides
     from rta.evaluation import ADVANCED, make_controller
     from rta.highway import make_env
+    from rta.highway.adapter import sim_surface
 
     outp = Path(out)
     if outp.suffix.lower() != ".gif":
@@ -104,8 +105,7 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
         fps_sets = getattr(d, "flowpipes", {}) if d is not None else {}
         img = Image.fromarray(np.asarray(env.render())).convert("RGB")
         draw = ImageDraw.Draw(img, "RGBA")
-        viewer = env.unwrapped.viewer
-        surf = getattr(viewer, "sim_surface", None)
+        surf = sim_surface(env)
         if surf is not None:
             for key, colour in (("ac_horizon", (40, 160, 40, 70)), ("ac_recovery", (40, 90, 200, 50)),
                                 ("bc_recovery", (200, 120, 30, 50))):

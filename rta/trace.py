@@ -39,7 +39,7 @@ import numpy as np
 from reach import Interval
 from reach.errors import InvalidInputError
 from rta.controllers.base import ActuatorLimits
-from rta.highway.adapter import world_from_env
+from rta.highway.adapter import sim_surface, world_from_env
 from rta.highway.disturbance import Disturbance
 from rta.registry import controller_from_spec
 from rta.world import WorldSet, WorldState
@@ -242,7 +242,7 @@ class _Frames:
         from rta.render import _frame
 
         img = Image.fromarray(np.asarray(env.render())).convert("RGB")
-        self.frames.append(_frame(img, getattr(env.unwrapped.viewer, "sim_surface", None), mode, label, with_sets))
+        self.frames.append(_frame(img, sim_surface(env), mode, label, with_sets))
 
     def save(self) -> None:
         if self.frames:

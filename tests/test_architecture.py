@@ -40,6 +40,18 @@ def test_highway_env_only_under_rta_highway() -> None:
     assert not any(m.startswith("rta.highway") for m in IMPORT.findall((ROOT / "rta/world.py").read_text()))
 
 
+def test_environment_internals_only_under_rta_highway() -> None:
+    """Outside rta/highway/ nothing reaches into a highway-env environment (``env.unwrapped``,
+    its road, viewer or config): the adapter's functions do."""
+    for pkg in ("reach", "rta", "proofs", "simplex_drive"):
+        for f in sorted((ROOT / pkg).rglob("*.py")):
+            rel = str(f.relative_to(ROOT))
+            if rel.startswith("rta/highway/"):
+                continue
+            code = "\n".join(ln.split("#")[0] for ln in f.read_text().splitlines())
+            assert ".unwrapped" not in code, rel
+
+
 def test_proofs_and_verify_without_hypothesis() -> None:
     code = ("import sys; sys.modules['hypothesis'] = None\n"
             "import proofs.verify, proofs.cells, proofs.po1_initial_state, proofs.po2_latency, "

@@ -50,3 +50,26 @@ def check_continuous_action(env: Any) -> None:
         raise InvalidInputError(
             f"expected a highway-env environment with ContinuousAction (longitudinal and lateral), got {type(at).__name__}"
         )
+
+
+def env_config(env: Any) -> dict[str, Any]:
+    """highway-env's configuration dict of ``env`` (the scenario's keys included); the dict
+    itself, so a caller may set a key before the next reset (e.g. ``vehicles_density``)."""
+    return getattr(env, "unwrapped", env).config
+
+
+def sim_surface(env: Any) -> Any:
+    """The viewer's simulation surface of a rendered ``env`` (``None`` before the first frame)."""
+    return getattr(getattr(getattr(env, "unwrapped", env), "viewer", None), "sim_surface", None)
+
+
+def prepare_training_episode(env: Any, *, others_collide: bool = True, ego_speed_mps: float | None = None) -> None:
+    """After a reset: optionally switch off the collision checks between the other vehicles
+    (the ego's are kept) and set the ego's speed."""
+    base = getattr(env, "unwrapped", env)
+    if not others_collide:
+        for v in base.road.vehicles:
+            if v is not base.vehicle:
+                v.check_collisions = False
+    if ego_speed_mps is not None:
+        base.vehicle.speed = float(ego_speed_mps)

@@ -48,7 +48,7 @@ import gymnasium as gym
 import numpy as np
 
 from rta.constants import LANE_WIDTH_M
-from rta.highway.adapter import world_from_env
+from rta.highway.adapter import env_config, prepare_training_episode, world_from_env
 from rta.learning.obs import OBS_SHAPE, observe
 from rta.world import WorldState
 
@@ -103,9 +103,6 @@ class TableIIRewardWrapper(gym.Wrapper):
         self._interventions: list[float] = []
         self._rng = np.random.default_rng()
 
-    def _base(self) -> Any:
-        return self.env.unwrapped
-
     def _world(self) -> WorldState:
         return world_from_env(self.env)
 
@@ -113,25 +110,22 @@ class TableIIRewardWrapper(gym.Wrapper):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         if self.densities:
-            self._base().config["vehicles_density"] = float(self._rng.choice(self.densities))
+            env_config(self.env)["vehicles_density"] = float(self._rng.choice(self.densities))
         _, info = self.env.reset(seed=seed, options=options)
-        if self.fast:
-            base = self._base()
-            for v in base.road.vehicles:
-                if v is not base.vehicle:
-                    v.check_collisions = False
+        speed = None
         if self.start_speed_prob > 0.0 and self._rng.random() < self.start_speed_prob:
-            self._base().vehicle.speed = float(self._rng.uniform(*self.start_speed_range_mps))
+            speed = float(self._rng.uniform(*self.start_speed_range_mps))
+        prepare_training_episode(self.env, others_collide=not self.fast, ego_speed_mps=speed)
         self._arrived = False
         self._speeds = []
         self._interventions = []
-        return observe(self._world(), self._base().config.get("target_lane", 1)), info
+        return observe(self._world(), env_config(self.env).get("target_lane", 1)), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         _, _, terminated, truncated, info = self.env.step(action)
         w = self._world()
         ego = w.ego
-        target = self._base().config.get("target_lane", 1)
+        target = env_config(self.env).get("target_lane", 1)
         R = self.reward
         r = 0.0
         if not self._arrived and abs(ego.y_m - LANE_WIDTH_M * target) < LANE_WIDTH_M / 2 and abs(ego.heading_rad) < 0.1:
@@ -151,7 +145,7 @@ class TableIIRewardWrapper(gym.Wrapper):
             r += R.get("intervention_penalty", 0.0)
         self._interventions.append(float(intervened))
         ys = ego.corners()[:, 1]
-        lanes = self._base().config["lanes_count"]
+        lanes = env_config(self.env)["lanes_count"]
         if ys.min() < -LANE_WIDTH_M / 2 or ys.max() > LANE_WIDTH_M * (lanes - 0.5):
             r += R["r5_border"]
         info = dict(info)
