@@ -106,7 +106,10 @@ def main(argv: list[str] | None = None) -> int:
                             if r > use[key]:
                                 use[key], where[key] = r, (d, seed, k, i)
                         if o.speed_mps < 0 and -o.speed_mps / A.reverse_speed_max_mps > use["reverse_speed"]:
-                            use["reverse_speed"], where["reverse_speed"] = -o.speed_mps / A.reverse_speed_max_mps, (d, seed, k, i)
+                            use["reverse_speed"], where["reverse_speed"] = (
+                                -o.speed_mps / A.reverse_speed_max_mps,
+                                (d, seed, k, i),
+                            )
                 world = new
                 if term or trunc:
                     break

@@ -27,7 +27,13 @@ from rta.learning import crown as cr
 ACTS = {"ReLU": nn.ReLU, "Tanh": nn.Tanh, "Sigmoid": nn.Sigmoid, "LeakyReLU(0.1)": lambda: nn.LeakyReLU(0.1)}
 CASES = [  # (name, sizes, activation, box lower, box upper)
     *[(f"4-32-32-2 {a}", (4, 32, 32, 2), a, [-0.5, -0.3, 0.0, -1.0], [0.5, 0.3, 0.4, 1.0]) for a in ACTS],
-    ("4-100-100-2 ReLU (immrax's vehicle size)", (4, 100, 100, 2), "ReLU", [7.9, 6.9, -2.104, 1.99], [8.1, 7.1, -2.084, 2.01]),
+    (
+        "4-100-100-2 ReLU (immrax's vehicle size)",
+        (4, 100, 100, 2),
+        "ReLU",
+        [7.9, 6.9, -2.104, 1.99],
+        [8.1, 7.1, -2.084, 2.01],
+    ),
 ]
 
 
@@ -62,7 +68,9 @@ def main(argv: list[str] | None = None) -> int:
         net = _net(sizes, act)
         lo_a, hi_a = np.array(lo), np.array(hi)
         rng = np.random.default_rng(0)
-        X = np.vstack([rng.uniform(lo_a, hi_a, size=(20000, 4)), np.array(list(itertools.product(*zip(lo, hi, strict=True))))])
+        X = np.vstack(
+            [rng.uniform(lo_a, hi_a, size=(20000, 4)), np.array(list(itertools.product(*zip(lo, hi, strict=True))))]
+        )
         with torch.no_grad():
             Y = net(torch.as_tensor(X, dtype=torch.float32)).double().numpy()
         row = {"network": name, "sampled_width": float(np.mean(Y.max(0) - Y.min(0))), "tiers": {}}

@@ -1,7 +1,8 @@
 """The runtime monitor's decision time with every vehicle on the road considered (k = 4),
 against the environment's own step time measured in the same episodes.
 
-    python benchmarks/decision_time.py [--advanced dummy-slow] [--episodes 2] [--steps 100] [--intervention switch] [--json PATH]
+    python benchmarks/decision_time.py [--advanced dummy-slow] [--episodes 2] [--steps 100] [--intervention switch] \
+        [--json PATH]
 """
 
 from __future__ import annotations

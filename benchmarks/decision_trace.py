@@ -23,7 +23,9 @@ def trace(name: str, density: float, seed: int, steps: int, horizon: int, progre
     if not progress and hasattr(getattr(ctrl, "monitor", None), "progress_periods"):
         ctrl.monitor.progress_periods = None  # the paper's switching alone (a trace from before the rule)
     rows: list[list] = []
-    rec = run_episode(ctrl, density, seed, max_steps=steps, step_hook=lambda k, w, cmd: rows.append([k, float(cmd[0]), float(cmd[1])]))
+    rec = run_episode(
+        ctrl, density, seed, max_steps=steps, step_hook=lambda k, w, cmd: rows.append([k, float(cmd[0]), float(cmd[1])])
+    )
     mon = getattr(ctrl, "monitor", None)
     if mon is not None:
         for r, d in zip(rows, mon.history, strict=True):
@@ -41,7 +43,9 @@ def main() -> int:
     ap.add_argument("--horizon", type=int, default=1)
     ap.add_argument("--no-progress", action="store_true", help="the monitor's progress rule off")
     ap.add_argument("--json", required=True)
-    ap.add_argument("--compare", default=None, help="a trace to compare with: commands to 1e-9, modes and sources equal")
+    ap.add_argument(
+        "--compare", default=None, help="a trace to compare with: commands to 1e-9, modes and sources equal"
+    )
     a = ap.parse_args()
     out = [trace(c, float(d), s, a.steps, a.horizon, not a.no_progress) for c in a.controllers.split(",")
            for d in a.densities.split(",") for s in range(a.seeds)]
@@ -61,7 +65,10 @@ def main() -> int:
                 bad += 1
                 break
         if len(t["steps"]) != len(r["steps"]):
-            print(f"DIFFER {t['controller']} d={t['density']} seed={t['seed']}: {len(t['steps'])} vs {len(r['steps'])} steps")
+            print(
+                f"DIFFER {t['controller']} d={t['density']} seed={t['seed']}: {len(t['steps'])} vs {len(r['steps'])} "
+                "steps"
+            )
             bad += 1
     print(f"{len(out)} traces compared, {bad} differ")
     return 1 if bad else 0

@@ -3,7 +3,8 @@ out-of-range values or answers late on every ``every``-th decision), seeded epis
 density. Every fault must be a verdict (BC for that period, the reason said), never an escaped
 exception, and the ego must not collide.
 
-    python benchmarks/fault_injection.py [--episodes 20] [--density 2] [--workers 1] [--json docs/bench/fault_injection.json]
+    python benchmarks/fault_injection.py [--episodes 20] [--density 2] [--workers 1] \
+        [--json docs/bench/fault_injection.json]
 """
 
 from __future__ import annotations
@@ -79,12 +80,19 @@ def main(argv: list[str] | None = None) -> int:
                       "escaped_exceptions": sum(r["error"] is not None for r in mine),
                       "faults_detected": sum(r["faults_detected"] for r in mine),
                       "reasons": sorted({x for r in mine for x in r["fault_reasons"]})}
-    rep = {"density": args.density, "episodes_per_kind": args.episodes, "summary": summary, "wall_s": round(time.perf_counter() - t0, 1),
-           "per_episode": rows}
+    rep = {
+        "density": args.density,
+        "episodes_per_kind": args.episodes,
+        "summary": summary,
+        "wall_s": round(time.perf_counter() - t0, 1),
+        "per_episode": rows,
+    }
     print(json.dumps({k: v for k, v in rep.items() if k != "per_episode"}, indent=1))
     if args.json:
         Path(args.json).write_text(json.dumps(rep, indent=1) + "\n")
-    ok = all(v["collisions"] == 0 and v["escaped_exceptions"] == 0 and v["faults_detected"] > 0 for v in summary.values())
+    ok = all(
+        v["collisions"] == 0 and v["escaped_exceptions"] == 0 and v["faults_detected"] > 0 for v in summary.values()
+    )
     return 0 if ok else 1
 
 

@@ -71,7 +71,9 @@ def reference(w: dict[str, np.ndarray], n: int, seed: int = 0, sub: int = 200) -
 
     def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
         beta = np.arctan(np.tan(u[:, 1]) / 2.0)
-        return np.stack([x[:, 3] * np.cos(x[:, 2] + beta), x[:, 3] * np.sin(x[:, 2] + beta), x[:, 3] * np.sin(beta), u[:, 0]], 1)
+        return np.stack(
+            [x[:, 3] * np.cos(x[:, 2] + beta), x[:, 3] * np.sin(x[:, 2] + beta), x[:, 3] * np.sin(beta), u[:, 0]], 1
+        )
 
     out, h = [x.copy()], DT / sub
     for _ in range(STEPS):
@@ -132,9 +134,15 @@ def main(argv: list[str] | None = None) -> int:
     width_ref = ref_hi[-1] - ref_lo[-1]
     rows: dict[str, dict] = {}
 
-    def record(name: str, lo: np.ndarray, hi: np.ndarray, per_step_s: float, semantics: str, first_s: float | None = None) -> None:
+    def record(
+        name: str, lo: np.ndarray, hi: np.ndarray, per_step_s: float, semantics: str, first_s: float | None = None
+    ) -> None:
         finite = bool(np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)))
-        miss = float(np.max(np.maximum(lo[:, None, :] - ref, 0) + np.maximum(ref - hi[:, None, :], 0))) if finite else float("inf")
+        miss = (
+            float(np.max(np.maximum(lo[:, None, :] - ref, 0) + np.maximum(ref - hi[:, None, :], 0)))
+            if finite
+            else float("inf")
+        )
         rows[name] = {"semantics": semantics, "final_lower": lo[-1].tolist(), "final_upper": hi[-1].tolist(),
                       "width_ratio": ((hi[-1] - lo[-1]) / width_ref).tolist() if finite else None,
                       "per_step_ms": round(1e3 * per_step_s, 3), "first_call_s": first_s,
@@ -142,7 +150,9 @@ def main(argv: list[str] | None = None) -> int:
 
     for splits in (1, 2):
         lo, hi, wall = ours(w, splits, args.substeps)
-        record(f"ours, {splits ** 4} box{'es' if splits > 1 else ''}", lo, hi, wall / STEPS, "held control, continuous time")
+        record(
+            f"ours, {splits**4} box{'es' if splits > 1 else ''}", lo, hi, wall / STEPS, "held control, continuous time"
+        )
     if args.immrax_python:
         script = ROOT / "benchmarks" / "immrax_side" / "run_immrax.py"
         r = subprocess.run([args.immrax_python, str(script), str(out / "net.npz"), "--mc", "0", "--partitions", "1,16"],
@@ -162,12 +172,26 @@ def main(argv: list[str] | None = None) -> int:
                 lo, hi = np.array(v["lower_per_step"]), np.array(v["upper_per_step"])
                 record(f"immrax {key.rsplit('_P', 1)[0]}, {v['partitions']} box{'es' if v['partitions'] > 1 else ''}",
                        lo, hi, v["warm_per_step_s"], sem.get(key.rsplit("_P", 1)[0], key), round(v["first_call_s"], 2))
-            rows["_versions"] = {"immrax": im.get("immrax_version"), "jax": im.get("jax_version"), "dtype": im.get("dtype")}
-    result = {"reference": {"samples": int(ref.shape[1]), "final_lower": ref_lo[-1].tolist(), "final_upper": ref_hi[-1].tolist()},
-              "rows": rows}
+            rows["_versions"] = {
+                "immrax": im.get("immrax_version"),
+                "jax": im.get("jax_version"),
+                "dtype": im.get("dtype"),
+            }
+    result = {
+        "reference": {
+            "samples": int(ref.shape[1]),
+            "final_lower": ref_lo[-1].tolist(),
+            "final_upper": ref_hi[-1].tolist(),
+        },
+        "rows": rows,
+    }
     (out / "immrax_vehicle.json").write_text(json.dumps(result, indent=1) + "\n")
-    print(f"reference hull at t = 1.5 s ({ref.shape[1]} held-control solutions): widths {np.round(width_ref, 4).tolist()}")
-    print("| method | semantics | width / sampled hull at 1.5 s (x, y, psi, v) | time per step | contains all solutions |")
+    print(
+        f"reference hull at t = 1.5 s ({ref.shape[1]} held-control solutions): widths {np.round(width_ref, 4).tolist()}"
+    )
+    print(
+        "| method | semantics | width / sampled hull at 1.5 s (x, y, psi, v) | time per step | contains all solutions |"
+    )
     print("|---|---|---|---|---|")
     for name, r in rows.items():
         if name.startswith("_"):

@@ -15,9 +15,27 @@ import time
 from rta.evaluation import evaluate
 
 PAPER = {  # Table I, ORCA-Drive row: target lane rate, collision rate, avg speed, min dis, avg min dis
-    1.0: {"target_lane_rate": 0.90, "collision_rate": 0.0, "avg_speed_mps": 17.44, "min_distance_m": 19.22, "avg_min_distance_m": 24.80},
-    1.5: {"target_lane_rate": 0.77, "collision_rate": 0.0, "avg_speed_mps": 14.96, "min_distance_m": 10.62, "avg_min_distance_m": 20.52},
-    2.0: {"target_lane_rate": 0.56, "collision_rate": 0.0, "avg_speed_mps": 15.27, "min_distance_m": 8.30, "avg_min_distance_m": 14.09},
+    1.0: {
+        "target_lane_rate": 0.90,
+        "collision_rate": 0.0,
+        "avg_speed_mps": 17.44,
+        "min_distance_m": 19.22,
+        "avg_min_distance_m": 24.80,
+    },
+    1.5: {
+        "target_lane_rate": 0.77,
+        "collision_rate": 0.0,
+        "avg_speed_mps": 14.96,
+        "min_distance_m": 10.62,
+        "avg_min_distance_m": 20.52,
+    },
+    2.0: {
+        "target_lane_rate": 0.56,
+        "collision_rate": 0.0,
+        "avg_speed_mps": 15.27,
+        "min_distance_m": 8.30,
+        "avg_min_distance_m": 14.09,
+    },
 }
 
 

@@ -29,8 +29,10 @@ def _panel(ax: plt.Axes, meta: dict, title: str) -> None:
     scale = r.get("speed_error_scale_mps", r.get("v_target_mps"))
     ax.set_xlabel("timesteps")
     ax.set_ylabel("mean episode reward (last 50 episodes)")
-    ax.set_title(f"{title}: {meta['timesteps']} steps, {meta['wall_s'] / 60:.0f} min wall\nspeed term -0.2|v-20|/{scale:g}",
-                 fontsize=9)
+    ax.set_title(
+        f"{title}: {meta['timesteps']} steps, {meta['wall_s'] / 60:.0f} min wall\nspeed term -0.2|v-20|/{scale:g}",
+        fontsize=9,
+    )
     ax.grid(alpha=0.3)
 
 

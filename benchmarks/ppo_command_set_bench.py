@@ -53,10 +53,19 @@ def main(argv: list[str] | None = None) -> int:
                 samples.append(cmds.max(axis=0) - cmds.min(axis=0))
             W, S = np.array(widths), np.array(samples)
             ratio = np.where(S > 1e-12, W / np.maximum(S, 1e-12), np.nan)
-            rows.append({"position_m": pos, "method": method, "escapes": escapes,
-                         "bound_width_mean": W.mean(axis=0).tolist(), "sample_width_mean": S.mean(axis=0).tolist(),
-                         "ratio_median": [float(np.nanmedian(ratio[:, i])) if np.any(np.isfinite(ratio[:, i])) else None for i in range(2)],
-                         "time_ms_median": 1e3 * float(np.median(times))})
+            rows.append(
+                {
+                    "position_m": pos,
+                    "method": method,
+                    "escapes": escapes,
+                    "bound_width_mean": W.mean(axis=0).tolist(),
+                    "sample_width_mean": S.mean(axis=0).tolist(),
+                    "ratio_median": [
+                        float(np.nanmedian(ratio[:, i])) if np.any(np.isfinite(ratio[:, i])) else None for i in range(2)
+                    ],
+                    "time_ms_median": 1e3 * float(np.median(times)),
+                }
+            )
             print(json.dumps(rows[-1]), flush=True)
     if args.json:
         with open(args.json, "w") as fh:

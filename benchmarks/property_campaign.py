@@ -35,13 +35,25 @@ def main(argv: list[str] | None = None) -> int:
         log = Path(tmp) / "traces.jsonl"
         env = dict(os.environ, HYPOTHESIS_PROFILE="slow", RTA_SLOW_FACTOR=str(args.factor), RTA_TRACE_LOG=str(log))
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "tests/rta/test_simplex_properties.py"],
-                           cwd=ROOT, env=env, capture_output=True, text=True)
+        r = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "tests/rta/test_simplex_properties.py"],
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+        )
         wall = time.perf_counter() - t0
         rows = [json.loads(ln) for ln in log.read_text().splitlines()] if log.exists() else []
     kinds = Counter(row["spec"]["advanced"]["kind"] for row in rows)
-    disturbed = sum(1 for row in rows if any(v not in (0, 0.0, None) for k, v in row["spec"]["disturbance"].items() if k != "seed"
-                                             and k != "brake_accel_mps2"))
+    disturbed = sum(
+        1
+        for row in rows
+        if any(
+            v not in (0, 0.0, None)
+            for k, v in row["spec"]["disturbance"].items()
+            if k != "seed" and k != "brake_accel_mps2"
+        )
+    )
     report = {
         "factor": args.factor,
         "pytest_summary": (r.stdout.strip().splitlines() or [""])[-1],

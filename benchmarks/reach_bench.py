@@ -73,13 +73,17 @@ def simulate_batch(x0: np.ndarray, U: np.ndarray, substeps: int, dt: float, p: B
     return s
 
 
-def sample_final_states(init: Interval, u: Interval, periods: int, substeps: int, dt: float, p: BicycleParams, seed: int = 0) -> np.ndarray:
+def sample_final_states(
+    init: Interval, u: Interval, periods: int, substeps: int, dt: float, p: BicycleParams, seed: int = 0
+) -> np.ndarray:
     rng = np.random.default_rng(seed)
     verts = init.vertices()
     ucorners = u.vertices()
     combos_total = len(verts) * len(ucorners) ** periods
     if combos_total <= MAX_VERTEX_RUNS:
-        idx = np.array(list(itertools.product(range(len(ucorners)), repeat=periods)), dtype=np.int64).reshape(-1, periods)
+        idx = np.array(list(itertools.product(range(len(ucorners)), repeat=periods)), dtype=np.int64).reshape(
+            -1, periods
+        )
         X0 = np.repeat(verts, len(idx), axis=0)
         U = np.tile(ucorners[idx], (len(verts), 1, 1))
     else:
@@ -304,7 +308,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--cases", default="A,B,B8,C,B-split")
     ap.add_argument("--taylor-degrees", default="3,4", help="degrees of the Taylor-model runs ('' for none)")
-    ap.add_argument("--taylor-directions", type=int, default=100, help="directions of the Taylor-model directional ratio")
+    ap.add_argument(
+        "--taylor-directions", type=int, default=100, help="directions of the Taylor-model directional ratio"
+    )
     args = ap.parse_args(argv)
     degrees = tuple(int(d) for d in args.taylor_degrees.split(",") if d.strip())
     results = []

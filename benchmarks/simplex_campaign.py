@@ -1,7 +1,8 @@
 """Simplex-Drive (the runtime monitor with ORCA-Drive as BC) with a given AC, seeded episodes
 per density.
 
-    python benchmarks/simplex_campaign.py --advanced dummy-slow [--episodes 50] [--densities 1,1.5,2] [--workers 2] [--json PATH]
+    python benchmarks/simplex_campaign.py --advanced dummy-slow [--episodes 50] [--densities 1,1.5,2] [--workers 2] \
+        [--json PATH]
 
 Prints JSON per density: Table I's metrics plus the BC active ratio, switches per episode and
 the monitor's decision time (median, p99), and the environment's own step time measured in

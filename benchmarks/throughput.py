@@ -42,19 +42,29 @@ def main(argv: list[str] | None = None) -> int:
     simp_s, simp_m = _campaign("simplex/ppo", args.episodes, args.density, 1, args.horizon)
     simp2_s, _ = _campaign("simplex/ppo", args.episodes, args.density, 2, args.horizon)
     rep = {
-        "episodes": args.episodes, "density": args.density, "horizon_periods": args.horizon, "seeds": f"100..{100 + args.episodes - 1}",
-        "idm_mobil_bare": {"wall_s": round(bare_s, 2), "episodes_per_s": round(args.episodes / bare_s, 4),
-                           "env_step_ms_median": bare_m.get("env_step_ms_median")},
-        "simplex_ppo_1_worker": {"wall_s": round(simp_s, 2), "episodes_per_s": round(args.episodes / simp_s, 4),
-                                 "decision_ms_median": simp_m.get("decision_ms_median"), "env_step_ms_median": simp_m.get("env_step_ms_median")},
+        "episodes": args.episodes,
+        "density": args.density,
+        "horizon_periods": args.horizon,
+        "seeds": f"100..{100 + args.episodes - 1}",
+        "idm_mobil_bare": {
+            "wall_s": round(bare_s, 2),
+            "episodes_per_s": round(args.episodes / bare_s, 4),
+            "env_step_ms_median": bare_m.get("env_step_ms_median"),
+        },
+        "simplex_ppo_1_worker": {
+            "wall_s": round(simp_s, 2),
+            "episodes_per_s": round(args.episodes / simp_s, 4),
+            "decision_ms_median": simp_m.get("decision_ms_median"),
+            "env_step_ms_median": simp_m.get("env_step_ms_median"),
+        },
         "simplex_ppo_2_workers": {"wall_s": round(simp2_s, 2), "episodes_per_s": round(args.episodes / simp2_s, 4)},
         "monitor_overhead_vs_bare": round(simp_s / bare_s - 1.0, 3),
         "speedup_1_to_2_workers": round(simp_s / simp2_s, 3),
         "warm_up_s": warm_s,
         "collisions": {"idm_mobil": bare_m.get("collision_rate"), "simplex_ppo": simp_m.get("collision_rate")},
         "note": "an episode runs 200 steps unless the ego collides; the 1-worker runs follow a warm-up episode "
-                "of each controller (imports, first policy load: warm_up_s); the 2-worker run's fresh processes pay "
-                "their own imports, which disfavours the 2-worker figure slightly",
+        "of each controller (imports, first policy load: warm_up_s); the 2-worker run's fresh processes pay "
+        "their own imports, which disfavours the 2-worker figure slightly",
     }
     print(json.dumps(rep, indent=1))
     if args.json:

@@ -25,11 +25,21 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             rep = verify("orca-drive", ("PO3",), None, Path(tmp), workers=w, progress=False)
-            rows.append({"workers": w, "wall_s": round(time.perf_counter() - t0, 1), "cells": rep["results"]["PO3"]["cells"],
-                         "proven": rep["results"]["PO3"]["proven"], "falsified": rep["results"]["PO3"]["falsified"]})
+            rows.append(
+                {
+                    "workers": w,
+                    "wall_s": round(time.perf_counter() - t0, 1),
+                    "cells": rep["results"]["PO3"]["cells"],
+                    "proven": rep["results"]["PO3"]["proven"],
+                    "falsified": rep["results"]["PO3"]["falsified"],
+                }
+            )
         print(rows[-1], flush=True)
     if len(rows) > 1:
-        print(f"speed-up {rows[0]['wall_s'] / rows[-1]['wall_s']:.2f}x from {rows[0]['workers']} to {rows[-1]['workers']} workers")
+        print(
+            f"speed-up {rows[0]['wall_s'] / rows[-1]['wall_s']:.2f}x from {rows[0]['workers']} to "
+            f"{rows[-1]['workers']} workers"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
     return 0

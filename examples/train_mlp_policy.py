@@ -122,7 +122,10 @@ def main(argv: list[str] | None = None) -> int:
         region = out / "region.json"
         region.write_text(json.dumps({"kind": "leader", "gap_m": [0.0, 60.0, 6], "rel_speed_mps": [-5.0, 10.0, 3],
                                       "ego_speed_mps": 15.0}) + "\n")
-        print("4. simplex-drive verify --obligation PO4 (the policy as the AC, k = 1, through its CROWN bound):", flush=True)
+        print(
+            "4. simplex-drive verify --obligation PO4 (the policy as the AC, k = 1, through its CROWN bound):",
+            flush=True,
+        )
         cmd = [sys.executable, "-m", "simplex_drive.cli", "verify", "--controller", str(path), "--obligation", "PO4",
                "--region", str(region), "--samples", "1", "--out", str(out / "verify")]
         r = subprocess.run(cmd, capture_output=True, text=True)

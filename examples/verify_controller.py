@@ -37,5 +37,7 @@ if __name__ == "__main__":
     for guarded in (False, True):
         rep = verify(me, ("PO3",), [region], f"{out}/{'guarded' if guarded else 'alone'}", guarded=guarded, samples=1)
         r = rep["results"]["PO3"]
-        print(f"PO3 {'guarded by the backup' if guarded else 'alone'}: {r['proven']} proven, {r['falsified']} falsified, "
-              f"{r['open']} open of {r['cells']} cells; report {out}/{'guarded' if guarded else 'alone'}/report.md")
+        print(
+            f"PO3 {'guarded by the backup' if guarded else 'alone'}: {r['proven']} proven, {r['falsified']} falsified, "
+            f"{r['open']} open of {r['cells']} cells; report {out}/{'guarded' if guarded else 'alone'}/report.md"
+        )

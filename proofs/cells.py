@@ -91,7 +91,9 @@ class Region:
                     lo, hi, n = kw[name]
                     kw[name] = (float(lo), float(hi), int(n))
                 except (TypeError, ValueError):
-                    raise InvalidInputError(f"Region: expected {name} as [lo, hi, number of cells], got {kw[name]!r}") from None
+                    raise InvalidInputError(
+                        f"Region: expected {name} as [lo, hi, number of cells], got {kw[name]!r}"
+                    ) from None
         for name in ("ego_heading_rad", "ego_offset_m", "other_offset_m"):
             if name in kw:
                 try:
@@ -118,7 +120,9 @@ class Region:
 
     @property
     def other_lane_index(self) -> int:
-        return self.lane if self.kind == "leader" else (self.other_lane if self.other_lane is not None else self.lane + 1)
+        return (
+            self.lane if self.kind == "leader" else (self.other_lane if self.other_lane is not None else self.lane + 1)
+        )
 
     def cells(self) -> list[Cell]:
         g = np.linspace(self.gap_m[0], self.gap_m[1], int(self.gap_m[2]) + 1)

@@ -72,7 +72,9 @@ def check_po1_cells(regions: list[Any] | None = None, *, samples: int = 2, seed:
     for reg in regs:
         for cell in reg.cells():
             ok, v, _ = mon.recoverable(cell.world_set(reg), None)
-            status, detail = ("proven", "s0 in phi_safe and R(s0, BK, inf) in phi_safe over the cell") if ok else ("open", "")
+            status, detail = (
+                ("proven", "s0 in phi_safe and R(s0, BK, inf) in phi_safe over the cell") if ok else ("open", "")
+            )
             if not ok:
                 detail = f"not shown over the cell: {v.describe() if v.violation else 'the backup did not stop'}"
                 rng = np.random.default_rng([seed, 1, cell.i, cell.j])
@@ -81,10 +83,22 @@ def check_po1_cells(regions: list[Any] | None = None, *, samples: int = 2, seed:
                     okb, vb, _ = mon.recoverable(mon.world_set(w), None)
                     if not (vi.ok and okb):
                         status = "falsified"
-                        detail = (f"a start outside the base case: gap {w.others[0].x_m - w.ego.x_m - w.ego.length_m:.2f} m, "
-                                  f"v_ego {w.ego.speed_mps:.2f}, v_other {w.others[0].speed_mps:.2f} m/s: "
-                                  + (vi.describe() if not vi.ok else vb.describe()))
+                        detail = (
+                            f"a start outside the base case: gap {w.others[0].x_m - w.ego.x_m - w.ego.length_m:.2f} m, "
+                            f"v_ego {w.ego.speed_mps:.2f}, v_other {w.others[0].speed_mps:.2f} m/s: "
+                            + (vi.describe() if not vi.ok else vb.describe())
+                        )
                         break
-            out.append({"obligation": "PO1", "region": reg.to_dict(), "i": cell.i, "j": cell.j, "gap_m": list(cell.gap_m),
-                        "rel_speed_mps": list(cell.rel_speed_mps), "status": status, "detail": detail})
+            out.append(
+                {
+                    "obligation": "PO1",
+                    "region": reg.to_dict(),
+                    "i": cell.i,
+                    "j": cell.j,
+                    "gap_m": list(cell.gap_m),
+                    "rel_speed_mps": list(cell.rel_speed_mps),
+                    "status": status,
+                    "detail": detail,
+                }
+            )
     return out

@@ -34,7 +34,9 @@ class PO2Result:
                 "measured_ms": self.measured, "machine": self.machine}
 
 
-def check_po2(advanced: Any = None, episodes: int = 2, steps: int = 40, density: float = 1.5, period_s: float = POLICY_PERIOD_S) -> PO2Result:
+def check_po2(
+    advanced: Any = None, episodes: int = 2, steps: int = 40, density: float = 1.5, period_s: float = POLICY_PERIOD_S
+) -> PO2Result:
     from rta import closed_loop
     from rta.controllers import DUMMY_SLOW, OrcaDrive
     from rta.highway import make_env

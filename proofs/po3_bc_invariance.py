@@ -84,7 +84,9 @@ def _controller_part(mon: Any, ws: Any, bc: Any) -> str | None:
         return f"command_set raised {type(exc).__name__}: {exc}"
     S0 = ws.ego_set
     n = mon._stop_periods(float(S0.upper[3]) + max(float(U.upper[0]), 0.0) * mon.backup.period_s) + 1
-    fp = reach_bicycle(S0, lambda period, S: U if period == 0 else mon.backup.input_set(S), n, params=mon.params, order=6.0)
+    fp = reach_bicycle(
+        S0, lambda period, S: U if period == 0 else mon.backup.input_set(S), n, params=mon.params, order=6.0
+    )
     stopped = mon._stopped(fp)
     v = mon.spec.check(fp, ws, mon.assumptions, standing_tail=stopped)
     if v.ok and stopped:

@@ -86,8 +86,14 @@ def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], ho
         if not mon.decide(w).verdicts.in_phi_rec:
             continue  # not in phi_rec: outside PO4's premise
         for beh in BEHAVIOURS:
-            tr = Trace(controller_spec, "alone", world=w.to_dict(), disturbance=Disturbance(**beh), steps=horizon_periods,
-                       obligation="PO4")
+            tr = Trace(
+                controller_spec,
+                "alone",
+                world=w.to_dict(),
+                disturbance=Disturbance(**beh),
+                steps=horizon_periods,
+                obligation="PO4",
+            )
             out = run_trace(tr)
             if out.error is not None:
                 raise out.error  # a controller that raises is an error of the cell, not a counterexample

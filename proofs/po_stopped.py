@@ -77,8 +77,12 @@ def check_stopped(*, x_step_m: float = 5.0, speeds: tuple[float, ...] = (0.0, 2.
     from reach.errors import InvalidInputError
     from rta.spec import Assumptions, SafetySpec, prediction
 
-    if not (x_step_m > 0 and len(speeds) >= 2 and all(b > a >= 0 for a, b in zip(speeds[:-1], speeds[1:], strict=True))):
-        raise InvalidInputError(f"check_stopped: expected x_step_m > 0 and increasing speeds >= 0, got {x_step_m!r}, {speeds!r}")
+    if not (
+        x_step_m > 0 and len(speeds) >= 2 and all(b > a >= 0 for a, b in zip(speeds[:-1], speeds[1:], strict=True))
+    ):
+        raise InvalidInputError(
+            f"check_stopped: expected x_step_m > 0 and increasing speeds >= 0, got {x_step_m!r}, {speeds!r}"
+        )
     spec, A = SafetySpec(), Assumptions()
     xs = np.arange(-30.0, 60.0, x_step_m)
     res = StoppedResult(holds=True)
@@ -103,13 +107,29 @@ def check_stopped(*, x_step_m: float = 5.0, speeds: tuple[float, ...] = (0.0, 2.
                 fx, fy0, fy1 = far.occ_lo[i, -1, 0], far.occ_lo[i, -1, 1], far.occ_hi[i, -1, 1]
                 low = x_later[early] < np.minimum(xlo[early], fx) - tol
                 if np.any(low):
-                    bad.append(f"lower x bound below its value and the far one ({form}) after t = {_GRID[early][low][0]:.1f} s")
-                wide = (y0_later[early] < np.minimum(ylo[early], fy0) - tol) | (y1_later[early] > np.maximum(yhi[early], fy1) + tol)
+                    bad.append(
+                        f"lower x bound below its value and the far one ({form}) after t = {_GRID[early][low][0]:.1f} s"
+                    )
+                wide = (y0_later[early] < np.minimum(ylo[early], fy0) - tol) | (
+                    y1_later[early] > np.maximum(yhi[early], fy1) + tol
+                )
                 if np.any(wide):
-                    bad.append(f"lateral range leaves its hull with the far one ({form}) after t = {_GRID[early][wide][0]:.1f} s")
+                    bad.append(
+                        f"lateral range leaves its hull with the far one ({form}) after t = "
+                        f"{_GRID[early][wide][0]:.1f} s"
+                    )
             if bad:
                 res.holds = False
-                res.violations.append({"x_m": [float(x0), float(x0 + x_step_m)], "speed_mps": [v0, v1], "lane": lane,
-                                       "heading_rad": heading, "ahead": ahead, "blind_lanes": sorted(blind), "vehicle": i,
-                                       "why": "; ".join(bad)})
+                res.violations.append(
+                    {
+                        "x_m": [float(x0), float(x0 + x_step_m)],
+                        "speed_mps": [v0, v1],
+                        "lane": lane,
+                        "heading_rad": heading,
+                        "ahead": ahead,
+                        "blind_lanes": sorted(blind),
+                        "vehicle": i,
+                        "why": "; ".join(bad),
+                    }
+                )
     return res

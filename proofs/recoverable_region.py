@@ -57,22 +57,40 @@ def _point(args: tuple[dict[str, Any], dict[str, Any], float, float, int]) -> di
     computed = bool(d.verdicts.in_phi_rec)
     first = controller_from_spec(ac_spec).command(w)
     worst = -6.0 if region.kind == "leader" else 6.0  # a leader brakes, a follower accelerates, as hard as assumed
-    tr = Trace({"kind": "orca-drive"}, "guarded", world=w.to_dict(),
-               disturbance=Disturbance(brake_rank=0, brake_start_step=0, brake_steps=400, brake_accel_mps2=worst), steps=steps,
-               first_command=(float(first[0]), float(first[1])), obligation="phi_rec")
+    tr = Trace(
+        {"kind": "orca-drive"},
+        "guarded",
+        world=w.to_dict(),
+        disturbance=Disturbance(brake_rank=0, brake_start_step=0, brake_steps=400, brake_accel_mps2=worst),
+        steps=steps,
+        first_command=(float(first[0]), float(first[1])),
+        obligation="phi_rec",
+    )
     out = run_trace(tr)
     return {"gap_m": gap, "rel_speed_mps": rel, "in_phi_safe": True, "computed": computed, "simulated": out.ok,
             "why": None if out.ok else out.why}
 
 
-def recoverable_region(region: Region, advanced: dict[str, Any] | None = None, *, gaps: int = 13, rel_speeds: int = 11,
-                       steps: int = 24, workers: int = 1, out_dir: str | Path | None = None, progress: bool = True) -> dict[str, Any]:
+def recoverable_region(
+    region: Region,
+    advanced: dict[str, Any] | None = None,
+    *,
+    gaps: int = 13,
+    rel_speeds: int = 11,
+    steps: int = 24,
+    workers: int = 1,
+    out_dir: str | Path | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Computed phi_rec and simulated recovery over a ``gaps × rel_speeds`` grid of ``region``
     (see the module docstring); writes ``recoverable_<kind>.json`` and ``.png`` to ``out_dir``."""
     from tqdm import tqdm
 
     if gaps < 2 or rel_speeds < 2 or steps < 1 or workers < 1:
-        raise InvalidInputError(f"recoverable_region: expected gaps, rel_speeds >= 2, steps, workers >= 1, got {gaps}, {rel_speeds}, {steps}, {workers}")
+        raise InvalidInputError(
+            f"recoverable_region: expected gaps, rel_speeds >= 2, steps, workers >= 1, got {gaps}, {rel_speeds}, "
+            f"{steps}, {workers}"
+        )
     ac = advanced or DEFAULT_AC[region.kind]
     G = np.linspace(region.gap_m[0], region.gap_m[1], gaps)
     R = np.linspace(region.rel_speed_mps[0], region.rel_speed_mps[1], rel_speeds)
@@ -89,10 +107,18 @@ def recoverable_region(region: Region, advanced: dict[str, Any] | None = None, *
     sim = [p for p in safe if p["simulated"]]
     comp = [p for p in safe if p["computed"]]
     unsound = [p for p in comp if not p["simulated"]]
-    res = {"region": region.to_dict(), "advanced": ac, "grid": [gaps, rel_speeds], "points": pts,
-           "in_phi_safe": len(safe), "computed_recoverable": len(comp), "simulated_recoverable": len(sim),
-           "unsound_points": len(unsound), "completeness": (len([p for p in comp if p["simulated"]]) / len(sim)) if sim else None,
-           "wall_s": round(time.perf_counter() - t0, 1)}
+    res = {
+        "region": region.to_dict(),
+        "advanced": ac,
+        "grid": [gaps, rel_speeds],
+        "points": pts,
+        "in_phi_safe": len(safe),
+        "computed_recoverable": len(comp),
+        "simulated_recoverable": len(sim),
+        "unsound_points": len(unsound),
+        "completeness": (len([p for p in comp if p["simulated"]]) / len(sim)) if sim else None,
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
@@ -118,8 +144,15 @@ def _plot(path: Path, res: dict[str, Any], G: np.ndarray, R: np.ndarray) -> None
             j = int(np.argmin(np.abs(R - p["rel_speed_mps"])))
             grid[j, i] = -1 if not p["in_phi_safe"] else (1 if p[key] else 0)
         dg, dr = (G[1] - G[0]) / 2, (R[1] - R[0]) / 2
-        ax.imshow(grid, origin="lower", aspect="auto", vmin=-1, vmax=1, cmap=ListedColormap(["#444444", "#d62728", "#2ca02c"]),
-                  extent=(G[0] - dg, G[-1] + dg, R[0] - dr, R[-1] + dr))
+        ax.imshow(
+            grid,
+            origin="lower",
+            aspect="auto",
+            vmin=-1,
+            vmax=1,
+            cmap=ListedColormap(["#444444", "#d62728", "#2ca02c"]),
+            extent=(G[0] - dg, G[-1] + dg, R[0] - dr, R[-1] + dr),
+        )
         ax.set_xlim(G[0] - dg, G[-1] + dg)  # the axes end where the grid does
         ax.set_ylim(R[0] - dr, R[-1] + dr)
         ax.set_title(title, fontsize=9)
@@ -127,14 +160,25 @@ def _plot(path: Path, res: dict[str, Any], G: np.ndarray, R: np.ndarray) -> None
     axes[0].set_ylabel(f"v_ego - v_{kind} (m/s)")
     from matplotlib.patches import Patch
 
-    axes[1].legend(handles=[Patch(color="#2ca02c", label="recoverable / recovered"), Patch(color="#d62728", label="not"),
-                            Patch(color="#444444", label="outside phi_safe")], loc="upper right", fontsize=7, framealpha=0.85)
+    axes[1].legend(
+        handles=[
+            Patch(color="#2ca02c", label="recoverable / recovered"),
+            Patch(color="#d62728", label="not"),
+            Patch(color="#444444", label="outside phi_safe"),
+        ],
+        loc="upper right",
+        fontsize=7,
+        framealpha=0.85,
+    )
     comp = res["completeness"]
     ac = res["advanced"]
     ac_name = ac.get("name") or ac.get("path") or ac.get("kind")
     reg = res["region"]
-    fig.suptitle(f"{kind}, ego at {reg['ego_speed_mps']:.1f} m/s, AC {ac_name}: unsound points {res['unsound_points']}, "
-                 f"completeness {'n/a' if comp is None else f'{100 * comp:.0f}%'}", fontsize=10)
+    fig.suptitle(
+        f"{kind}, ego at {reg['ego_speed_mps']:.1f} m/s, AC {ac_name}: unsound points {res['unsound_points']}, "
+        f"completeness {'n/a' if comp is None else f'{100 * comp:.0f}%'}",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

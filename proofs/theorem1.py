@@ -111,7 +111,9 @@ def _model(conditions: set[str], literal_invariant: bool = False) -> tuple[Any, 
     # base case: condition (1) s0 ∈ phi_safe, the system starting in BC
     s0 = z3.Const("s0", State)
     base_premises = [Safe(s0)] if "1" in conditions else []
-    base = z3.Implies(z3.And(*axioms, *base_premises) if (axioms or base_premises) else z3.BoolVal(True), inv(Mode.BC, s0))
+    base = z3.Implies(
+        z3.And(*axioms, *base_premises) if (axioms or base_premises) else z3.BoolVal(True), inv(Mode.BC, s0)
+    )
     return z3, induction, base
 
 
@@ -178,7 +180,9 @@ def _model_filter(check_filtered: bool = True, backup_closed: bool = True) -> tu
     backup's flowpipe from its successor lies in its flowpipe from ``s``). Goal:
     ``Cert(s) ∧ Safe(s)`` is inductive. ``check_filtered=False`` applies the filtered command
     without its check; ``backup_closed=False`` drops the closure axiom."""
-    z3, State, Safe, Cert, Step, (ac, filt, orca, orca_filt, _creep, bk), recoverable, axioms = _command_vocabulary(backup_closed)
+    z3, State, Safe, Cert, Step, (ac, filt, orca, orca_filt, _creep, bk), recoverable, axioms = _command_vocabulary(
+        backup_closed
+    )
     s, s2 = z3.Consts("s s2", State)
     filtered_ok = recoverable(filt, s) if check_filtered else z3.BoolVal(True)
     applied = z3.If(recoverable(ac, s), ac, z3.If(filtered_ok, filt, z3.If(recoverable(orca, s), orca,
@@ -187,8 +191,14 @@ def _model_filter(check_filtered: bool = True, backup_closed: bool = True) -> tu
     return z3, goal
 
 
-def _model_monitor(intervention: str = "switch", *, base_cert: bool = True, check_orca: bool = True, check_creep: bool = True,
-                   backup_closed: bool = True) -> tuple[Any, Any, Any]:
+def _model_monitor(
+    intervention: str = "switch",
+    *,
+    base_cert: bool = True,
+    check_orca: bool = True,
+    check_creep: bool = True,
+    backup_closed: bool = True,
+) -> tuple[Any, Any, Any]:
     """Theorem 1 instantiated for the monitor as it runs (``rta.RuntimeMonitor``, k = 1):
     ``(z3, induction, base)``.
 
@@ -210,7 +220,9 @@ def _model_monitor(intervention: str = "switch", *, base_cert: bool = True, chec
     ``check_creep=False`` the progress rule's creep;
     ``backup_closed=False`` drops the backup's closure (the stopped-vehicle lemma's
     consequence)."""
-    z3, State, Safe, Cert, Step, (ac, filt, orca, orca_filt, creep, bk), rec, axioms = _command_vocabulary(backup_closed)
+    z3, State, Safe, Cert, Step, (ac, filt, orca, orca_filt, creep, bk), rec, axioms = _command_vocabulary(
+        backup_closed
+    )
     Mode = z3.Datatype("Mode")
     Mode.declare("AC")
     Mode.declare("BC")
@@ -297,29 +309,49 @@ def _lemma_stopped(lower_bound: bool = True, bands_fixed: bool = True) -> tuple[
 #: Each premise of the instantiated theorem (:func:`_model_monitor`) and what discharges it:
 #: (premise, the function or test, the kind of evidence).
 PREMISES: tuple[tuple[str, str, str], ...] = (
-    ("base case: s0 ∈ phi_safe and R(s0, BK, ∞) ⊆ phi_safe (condition (1) strengthened)",
-     "proofs.po1_initial_state.check_po1 (each start's measured-state box) and check_po1_cells (cells of starts)",
-     "set-based proof (reachable sets)"),
-    ("rec(u, s): every state of R(R(s, u, Δt), BK, ∞) in phi_safe",
-     "rta.RuntimeMonitor.recoverable at every decision (reach.reach_bicycle + rta.SafetySpec.check)",
-     "set-based proof at run time, sound if reach is (tests/reach: containment of ODE solves and highway-env "
-     "trajectories, sampled) and the assumptions hold"),
-    ("the assumptions about other vehicles (rta.Assumptions)",
-     "tests/rta/test_conformance.py (highway-env's vehicles in adversarial situations); rta.spec.premises at run time",
-     "measurement (conformance), monitored at run time"),
-    ("Cert(s) ⇒ s ∈ phi_safe", "rta.SafetySpec.check checks sub-step 0 (the state set itself)", "by construction (unit test)"),
-    ("backup closure: Cert(s) and a BK step give Cert(s')",
-     "BK is a time-invariant state feedback (R(s', BK, ∞) ⊆ R(s, BK, ∞)); the stopped-invariance lemma makes ∞ "
-     "finite: _lemma_stopped (z3) and proofs.po_stopped.check_stopped (its premises on the prediction, cells)",
-     "z3 proof + set-based check on a time grid"),
-    ("condition (2): Δt > T_AC, T_BC", "proofs.po2_latency.check_po2; the monitor treats a late AC answer as a fault",
-     "measurement (decision-time distribution), enforced at run time for the AC"),
-    ("condition (3) for the composite BC (ORCA-Drive guarded by BK)",
-     "at run time by rec(orca, s) / the backup; offline over regions by proofs.po3_bc_invariance (PO3)",
-     "set-based proof per cell, or sampled falsification"),
-    ("condition (4): R(phi_rec, AC, kΔt) ⊆ phi_safe, landing in Cert",
-     "at run time by rec(ac, s); offline over regions by proofs.po4_ac_horizon (PO4)",
-     "set-based proof per cell, or sampled falsification"),
+    (
+        "base case: s0 ∈ phi_safe and R(s0, BK, ∞) ⊆ phi_safe (condition (1) strengthened)",
+        "proofs.po1_initial_state.check_po1 (each start's measured-state box) and check_po1_cells (cells of starts)",
+        "set-based proof (reachable sets)",
+    ),
+    (
+        "rec(u, s): every state of R(R(s, u, Δt), BK, ∞) in phi_safe",
+        "rta.RuntimeMonitor.recoverable at every decision (reach.reach_bicycle + rta.SafetySpec.check)",
+        "set-based proof at run time, sound if reach is (tests/reach: containment of ODE solves and highway-env "
+        "trajectories, sampled) and the assumptions hold",
+    ),
+    (
+        "the assumptions about other vehicles (rta.Assumptions)",
+        "tests/rta/test_conformance.py (highway-env's vehicles in adversarial situations); rta.spec.premises at run "
+        "time",
+        "measurement (conformance), monitored at run time",
+    ),
+    (
+        "Cert(s) ⇒ s ∈ phi_safe",
+        "rta.SafetySpec.check checks sub-step 0 (the state set itself)",
+        "by construction (unit test)",
+    ),
+    (
+        "backup closure: Cert(s) and a BK step give Cert(s')",
+        "BK is a time-invariant state feedback (R(s', BK, ∞) ⊆ R(s, BK, ∞)); the stopped-invariance lemma makes ∞ "
+        "finite: _lemma_stopped (z3) and proofs.po_stopped.check_stopped (its premises on the prediction, cells)",
+        "z3 proof + set-based check on a time grid",
+    ),
+    (
+        "condition (2): Δt > T_AC, T_BC",
+        "proofs.po2_latency.check_po2; the monitor treats a late AC answer as a fault",
+        "measurement (decision-time distribution), enforced at run time for the AC",
+    ),
+    (
+        "condition (3) for the composite BC (ORCA-Drive guarded by BK)",
+        "at run time by rec(orca, s) / the backup; offline over regions by proofs.po3_bc_invariance (PO3)",
+        "set-based proof per cell, or sampled falsification",
+    ),
+    (
+        "condition (4): R(phi_rec, AC, kΔt) ⊆ phi_safe, landing in Cert",
+        "at run time by rec(ac, s); offline over regions by proofs.po4_ac_horizon (PO4)",
+        "set-based proof per cell, or sampled falsification",
+    ),
 )
 
 
@@ -351,21 +383,38 @@ def check_theorem1(timeout_ms: int = 20_000) -> list[Result]:
     is not inductive."""
     out = []
     z3, induction, base = _model(set(CONDITIONS))
-    out.append(_prove(z3, induction, "induction step (invariant strengthened with s ∈ phi_safe), conditions (1)-(4)", timeout_ms))
+    out.append(
+        _prove(
+            z3, induction, "induction step (invariant strengthened with s ∈ phi_safe), conditions (1)-(4)", timeout_ms
+        )
+    )
     out.append(_prove(z3, base, "base case: s0 ∈ phi_safe ⇒ invariant at t = 0 (mode BC)", timeout_ms))
     for cond in CONDITIONS:
         rest = set(CONDITIONS) - {cond}
         z3, induction, base = _model(rest)
         goal = base if cond == "1" else induction
-        r = _prove(z3, goal, f"without condition ({cond}) the {'base case' if cond == '1' else 'induction step'} holds", timeout_ms)
-        out.append(_necessary(r, f"condition ({cond}) is necessary", f"condition ({cond}) is NOT necessary in this model"))
+        r = _prove(
+            z3,
+            goal,
+            f"without condition ({cond}) the {'base case' if cond == '1' else 'induction step'} holds",
+            timeout_ms,
+        )
+        out.append(
+            _necessary(r, f"condition ({cond}) is necessary", f"condition ({cond}) is NOT necessary in this model")
+        )
     z3, goal = _model_k1(pre_decision=False)
     out.append(_prove(z3, goal, "with k = 1: the invariant read at the mode decided at s (whose controller acts next) "
                                 "is inductive", timeout_ms))
     z3, goal = _model_k1(pre_decision=True)
     r = _prove(z3, goal, "with k = 1 the invariant read at the mode before the decision is inductive", timeout_ms)
-    out.append(_necessary(r, "with k = 1 the invariant read at the mode before the decision is not inductive (why the paper "
-                             "takes k >= 2)", "with k = 1 the pre-decision invariant is inductive"))
+    out.append(
+        _necessary(
+            r,
+            "with k = 1 the invariant read at the mode before the decision is not inductive (why the paper "
+            "takes k >= 2)",
+            "with k = 1 the pre-decision invariant is inductive",
+        )
+    )
     z3, goal = _model_filter()
     out.append(_prove(z3, goal, "filter mode: the applied command (the AC's, the filtered one, ORCA-Drive's or the "
                                 "backup's) keeps s ∈ phi_safe with R(s, BK, ∞) ⊆ phi_safe", timeout_ms))
@@ -375,8 +424,13 @@ def check_theorem1(timeout_ms: int = 20_000) -> list[Result]:
                           "filter mode: the filtered command's check is NOT necessary in this model"))
     z3, goal = _model_filter(backup_closed=False)
     r = _prove(z3, goal, "filter mode without the backup's closure keeps the invariant", timeout_ms)
-    out.append(_necessary(r, "filter mode: the backup's closure (BK from a certified state stays certified) is necessary",
-                          "filter mode: the backup's closure is NOT necessary in this model"))
+    out.append(
+        _necessary(
+            r,
+            "filter mode: the backup's closure (BK from a certified state stays certified) is necessary",
+            "filter mode: the backup's closure is NOT necessary in this model",
+        )
+    )
     for iv in ("switch", "filter"):
         z3, induction, base = _model_monitor(iv)
         out.append(_prove(z3, induction, f"monitor as it runs ({iv}, k = 1): Safe(s) ∧ Cert(s) is inductive and AC is "
@@ -393,8 +447,14 @@ def check_theorem1(timeout_ms: int = 20_000) -> list[Result]:
         r = _prove(z3, induction, f"monitor without {what} keeps the invariant", timeout_ms)
         out.append(_necessary(r, f"monitor: {what} is necessary", f"monitor: {what} is NOT necessary in this model"))
     z3, goal = _lemma_stopped()
-    out.append(_prove(z3, goal, "stopped-invariance lemma: a standing ego clear of every later occupancy at its stop stays clear",
-                      timeout_ms))
+    out.append(
+        _prove(
+            z3,
+            goal,
+            "stopped-invariance lemma: a standing ego clear of every later occupancy at its stop stays clear",
+            timeout_ms,
+        )
+    )
     for kw, what in (({"lower_bound": False}, "the lower x bound after the stop"),
                      ({"bands_fixed": False}, "the lane band")):
         z3, goal = _lemma_stopped(**kw)

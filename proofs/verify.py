@@ -30,8 +30,9 @@ EVIDENCE = {
     "PO2": "measurement on this machine (decision-time distribution), not a bound",
     "PO3": "set-based proof per proven cell (reachable sets); sampled falsification (highway-env) per falsified cell",
     "PO4": "set-based proof per proven cell (reachable sets); sampled falsification (highway-env) per falsified cell",
-    "LEMMA": "z3 proof of the lemma (simplex-drive prove theorem1) + set-based check of its premises on the prediction, "
-             "over cells, on a time grid",
+    "LEMMA": "z3 proof of the lemma (simplex-drive prove theorem1) + set-based check of its premises on the "
+    "prediction, "
+    "over cells, on a time grid",
 }
 
 DEFAULT_REGIONS: tuple[Region, ...] = (
@@ -64,20 +65,39 @@ def _cell_job(job: tuple[str, dict[str, Any], dict[str, Any], int, dict[str, Any
     try:
         if po == "PO3":
             ok, detail = po3.prove_cell(cell, region, spec, opts["guarded"])
-            trace = None if ok else po3.falsify_cell(cell, region, spec, opts["guarded"], samples=opts["samples"], seed=seed,
-                                                     premise=opts["premise"])
+            trace = (
+                None
+                if ok
+                else po3.falsify_cell(
+                    cell, region, spec, opts["guarded"], samples=opts["samples"], seed=seed, premise=opts["premise"]
+                )
+            )
         else:
             ok, detail = po4.prove_cell(cell, region, spec, opts["horizon"])
-            trace = None if ok else po4.falsify_cell(cell, region, spec, opts["horizon"], samples=opts["samples"], seed=seed)
+            trace = (
+                None
+                if ok
+                else po4.falsify_cell(cell, region, spec, opts["horizon"], samples=opts["samples"], seed=seed)
+            )
         status = "proven" if ok else ("falsified" if trace is not None else "open")
     except Exception as exc:  # a cell whose check raised (the controller crashed): an error, with the message
         status, detail, trace = "error", f"check raised {type(exc).__name__}: {exc}", None
     rests_on = None
     if status == "proven" and po == "PO3":
         rests_on = "controller" if detail.startswith("rests on the controller") else "backup"
-    return {"obligation": po, "region": region_d, "i": cell.i, "j": cell.j, "gap_m": list(cell.gap_m),
-            "rel_speed_mps": list(cell.rel_speed_mps), "status": status, "detail": detail, "rests_on": rests_on,
-            "trace": None if trace is None else json.loads(trace.to_json()), "seconds": round(time.perf_counter() - t0, 3)}
+    return {
+        "obligation": po,
+        "region": region_d,
+        "i": cell.i,
+        "j": cell.j,
+        "gap_m": list(cell.gap_m),
+        "rel_speed_mps": list(cell.rel_speed_mps),
+        "status": status,
+        "detail": detail,
+        "rests_on": rests_on,
+        "trace": None if trace is None else json.loads(trace.to_json()),
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
 
 
 def _sweep(jobs: list[Any], workers: int, backend: str, progress: bool) -> list[dict[str, Any]]:
@@ -93,10 +113,22 @@ def _sweep(jobs: list[Any], workers: int, backend: str, progress: bool) -> list[
     return sorted(out, key=lambda r: (r["obligation"], json.dumps(r["region"], sort_keys=True), r["i"], r["j"]))
 
 
-def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str = "all", regions: list[Region] | None = None,
-           out_dir: str | Path = "out/verify", *, workers: int = 1, backend: str = "local", guarded: bool = True,
-           horizon_periods: int = 1, samples: int = 4, seed: int = 0, po1_seeds: int = 10,
-           premise: str = "certified", progress: bool = True) -> dict[str, Any]:
+def verify(
+    controller: str | dict[str, Any],
+    obligations: tuple[str, ...] | str = "all",
+    regions: list[Region] | None = None,
+    out_dir: str | Path = "out/verify",
+    *,
+    workers: int = 1,
+    backend: str = "local",
+    guarded: bool = True,
+    horizon_periods: int = 1,
+    samples: int = 4,
+    seed: int = 0,
+    po1_seeds: int = 10,
+    premise: str = "certified",
+    progress: bool = True,
+) -> dict[str, Any]:
     """Check the obligations and write the report (see the module docstring)."""
     spec = controller_spec_from_name(controller) if isinstance(controller, str) else dict(controller)
     obs = OBLIGATIONS if obligations == "all" else tuple(obligations)
@@ -106,7 +138,9 @@ def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str 
     if premise not in ("certified", "phi_safe"):
         raise InvalidInputError(f"verify: expected premise 'certified' or 'phi_safe', got {premise!r}")
     if horizon_periods < 1 or samples < 0 or workers < 1:
-        raise InvalidInputError(f"verify: expected horizon >= 1, samples >= 0, workers >= 1, got {horizon_periods}, {samples}, {workers}")
+        raise InvalidInputError(
+            f"verify: expected horizon >= 1, samples >= 0, workers >= 1, got {horizon_periods}, {samples}, {workers}"
+        )
     from rta.registry import controller_from_spec
 
     controller_from_spec(spec)  # fail early on a bad controller
@@ -124,10 +158,17 @@ def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str 
         r1 = check_po1(seeds=range(po1_seeds))
         c1 = check_po1_cells(regs, samples=min(samples, 2), seed=seed)
         n1 = Counter(c["status"] for c in c1)
-        report["results"]["PO1"] = {"holds": r1.holds, "checked": len(r1.checked), "counterexamples": r1.counterexamples,
-                                    "cells": len(c1), "proven": n1.get("proven", 0), "falsified": n1.get("falsified", 0),
-                                    "open": n1.get("open", 0), "evidence": EVIDENCE["PO1"],
-                                    "per_region": _per_region(c1, regs)}
+        report["results"]["PO1"] = {
+            "holds": r1.holds,
+            "checked": len(r1.checked),
+            "counterexamples": r1.counterexamples,
+            "cells": len(c1),
+            "proven": n1.get("proven", 0),
+            "falsified": n1.get("falsified", 0),
+            "open": n1.get("open", 0),
+            "evidence": EVIDENCE["PO1"],
+            "per_region": _per_region(c1, regs),
+        }
         report.setdefault("po1_cells", c1)
     if "PO2" in obs:
         from proofs.po2_latency import check_po2
@@ -154,8 +195,15 @@ def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str 
             continue
         for reg in regs:
             for cl in reg.cells():
-                jobs.append((po, reg.to_dict(), {"i": cl.i, "j": cl.j, "gap_m": cl.gap_m, "rel_speed_mps": cl.rel_speed_mps},
-                             seed, opts))
+                jobs.append(
+                    (
+                        po,
+                        reg.to_dict(),
+                        {"i": cl.i, "j": cl.j, "gap_m": cl.gap_m, "rel_speed_mps": cl.rel_speed_mps},
+                        seed,
+                        opts,
+                    )
+                )
     cells: list[dict[str, Any]] = _sweep(jobs, workers, backend, progress) if jobs else []
     n_tr = 0
     for c in cells:
@@ -169,11 +217,16 @@ def verify(controller: str | dict[str, Any], obligations: tuple[str, ...] | str 
             mine = [c for c in cells if c["obligation"] == po]
             counts = Counter(c["status"] for c in mine)
             errors = [c for c in mine if c["status"] == "error"]
-            report["results"][po] = {"cells": len(mine), "proven": counts.get("proven", 0), "falsified": counts.get("falsified", 0),
-                                     "open": counts.get("open", 0), "error": len(errors),
-                                     "first_error": errors[0]["detail"] if errors else None,
-                                     "holds": counts.get("proven", 0) == len(mine),
-                                     "per_region": {}}
+            report["results"][po] = {
+                "cells": len(mine),
+                "proven": counts.get("proven", 0),
+                "falsified": counts.get("falsified", 0),
+                "open": counts.get("open", 0),
+                "error": len(errors),
+                "first_error": errors[0]["detail"] if errors else None,
+                "holds": counts.get("proven", 0) == len(mine),
+                "per_region": {},
+            }
             report["results"][po]["per_region"] = _per_region(mine, regs)
             report["results"][po]["evidence"] = EVIDENCE[po]
             if po == "PO3":
@@ -211,55 +264,84 @@ def _per_region(cells: list[dict[str, Any]], regs: list[Region]) -> dict[str, di
 def _write_md(out: Path, rep: dict[str, Any]) -> None:
     ctrl = rep["controller"]
     title = ctrl.get("path") or ctrl.get("name") or ctrl.get("kind")
-    lines = [f"# Verification report: {title}", "", f"Controller spec: `{json.dumps(ctrl)}`", "",
-             f"Obligations {', '.join(rep['obligations'])}; PO3 BC {'guarded by the certified backup' if rep['guarded'] else 'unguarded'}, "
-             f"premise {rep['premise']}; "
-             f"PO4 horizon k = {rep['horizon_periods']}; {rep['samples_per_cell']} random samples per cell besides corners and centre; "
-             f"{rep['workers']} worker(s), backend {rep['backend']}; {rep['wall_s']} s.", ""]
+    lines = [
+        f"# Verification report: {title}",
+        "",
+        f"Controller spec: `{json.dumps(ctrl)}`",
+        "",
+        f"Obligations {', '.join(rep['obligations'])}; PO3 BC "
+        f"{'guarded by the certified backup' if rep['guarded'] else 'unguarded'}, "
+        f"premise {rep['premise']}; "
+        f"PO4 horizon k = {rep['horizon_periods']}; {rep['samples_per_cell']} random samples per cell besides corners "
+        "and centre; "
+        f"{rep['workers']} worker(s), backend {rep['backend']}; {rep['wall_s']} s.",
+        "",
+    ]
     res = rep["results"]
     if "PO1" in res:
         r = res["PO1"]
-        lines.append(f"* **PO1** s0 in phi_safe and R(s0, BK, inf) in phi_safe (the base case): "
-                     f"{'holds' if r['holds'] else 'FAILS'} on {r['checked']} scenario starts "
-                     f"({len(r['counterexamples'])} counterexamples); cells of starts: {r['proven']} of {r['cells']} proven, "
-                     f"{r['falsified']} with a start outside the base case, {r['open']} open. Evidence: {r['evidence']}")
+        lines.append(
+            f"* **PO1** s0 in phi_safe and R(s0, BK, inf) in phi_safe (the base case): "
+            f"{'holds' if r['holds'] else 'FAILS'} on {r['checked']} scenario starts "
+            f"({len(r['counterexamples'])} counterexamples); cells of starts: {r['proven']} of {r['cells']} proven, "
+            f"{r['falsified']} with a start outside the base case, {r['open']} open. Evidence: {r['evidence']}"
+        )
     if "PO2" in res:
         r = res["PO2"]
-        lines.append(f"* **PO2** dt > T_AC, T_BC: {'holds' if r['holds'] else 'FAILS'} as measured (ms: "
-                     + ", ".join(f"{k} median {v['median']:.1f} / p99 {v['p99']:.1f} / max {v['max']:.1f} over {v.get('n', '?')}"
-                                 for k, v in r["measured_ms"].items()) + f"). Evidence: {r['evidence']}")
+        lines.append(
+            f"* **PO2** dt > T_AC, T_BC: {'holds' if r['holds'] else 'FAILS'} as measured (ms: "
+            + ", ".join(
+                f"{k} median {v['median']:.1f} / p99 {v['p99']:.1f} / max {v['max']:.1f} over {v.get('n', '?')}"
+                for k, v in r["measured_ms"].items()
+            )
+            + f"). Evidence: {r['evidence']}"
+        )
     if "LEMMA" in res:
         r = res["LEMMA"]
-        lines.append(f"* **LEMMA** stopped invariance: {'holds' if r['holds'] else 'FAILS'} — z3 {r['z3']}; its premises on the "
-                     f"prediction over {r['cells']} cells: {len(r['violations'])} violations. Evidence: {r['evidence']}")
+        lines.append(
+            f"* **LEMMA** stopped invariance: {'holds' if r['holds'] else 'FAILS'} — z3 {r['z3']}; its premises on the "
+            f"prediction over {r['cells']} cells: {len(r['violations'])} violations. Evidence: {r['evidence']}"
+        )
         for v in r["violations"][:5]:
             lines.append(f"  * violated: {v}")
     for po in ("PO3", "PO4"):
         if po in res:
             r = res[po]
-            lines.append(f"* **{po}**: {r['cells']} cells — {r['proven']} proven ({100 * r['proven'] / max(r['cells'], 1):.0f}%), "
-                         f"{r['falsified']} falsified, {r['open']} open, {r.get('error', 0)} errors; by region: "
-                         + "; ".join(f"{k}: {dict(v)}" for k, v in r["per_region"].items()) + f". Evidence: {r['evidence']}")
+            lines.append(
+                f"* **{po}**: {r['cells']} cells — {r['proven']} proven "
+                f"({100 * r['proven'] / max(r['cells'], 1):.0f}%), "
+                f"{r['falsified']} falsified, {r['open']} open, {r.get('error', 0)} errors; by region: "
+                + "; ".join(f"{k}: {dict(v)}" for k, v in r["per_region"].items())
+                + f". Evidence: {r['evidence']}"
+            )
             if r.get("rests_on"):
-                lines.append(f"  * proven cells' certificates rest on: {r['rests_on']} (controller: its own command set is "
-                             "recoverable over the cell; backup: the guard's fallback)")
+                lines.append(
+                    f"  * proven cells' certificates rest on: {r['rests_on']} (controller: its own command set is "
+                    "recoverable over the cell; backup: the guard's fallback)"
+                )
             if r.get("error"):
-                lines.append(f"  * **ERROR**: the check raised in {r['error']} cells (the controller, not the obligation); "
-                             f"the first: {r['first_error']}")
+                lines.append(
+                    f"  * **ERROR**: the check raised in {r['error']} cells (the controller, not the obligation); "
+                    f"the first: {r['first_error']}"
+                )
     lines += ["", "Maps: " + ", ".join(f"`{p.name}`" for p in sorted(out.glob("map_*.png"))), ""]
     fals = [c for c in rep["cells"] if c["status"] == "falsified"]
     if fals:
         lines += ["## Counterexamples (replay with `simplex-drive replay FILE`)", ""]
         for c in fals[:30]:
             seen = (c.get("trace") or {}).get("violation") or "?"
-            lines.append(f"* {c['obligation']} {c['region']['kind']} gap {c['gap_m']} m, rel. speed {c['rel_speed_mps']} m/s: "
-                         f"{seen} — replay: `simplex-drive replay {out / c['trace_file']}`")
+            lines.append(
+                f"* {c['obligation']} {c['region']['kind']} gap {c['gap_m']} m, rel. speed {c['rel_speed_mps']} m/s: "
+                f"{seen} — replay: `simplex-drive replay {out / c['trace_file']}`"
+            )
     opened = [c for c in rep["cells"] if c["status"] == "open"]
     if opened:
         lines += ["", "## Open cells: the check that did not prove them", ""]
         for c in opened[:30]:
-            lines.append(f"* {c['obligation']} {c['region']['kind']} gap {c['gap_m']} m, rel. speed {c['rel_speed_mps']} m/s: "
-                         f"{c['detail']}")
+            lines.append(
+                f"* {c['obligation']} {c['region']['kind']} gap {c['gap_m']} m, rel. speed {c['rel_speed_mps']} m/s: "
+                f"{c['detail']}"
+            )
         if len(opened) > 30:
             lines.append(f"* ... {len(opened) - 30} more in report.json")
     (out / "report.md").write_text("\n".join(lines) + "\n")

@@ -9,7 +9,8 @@ The package sees numbers and sets, never an environment. Public API:
   :class:`TaylorMethod`; behind them :func:`reach_bicycle` -> :class:`Flowpipe` (zonotopes) and
   :func:`reach_bicycle_taylor` -> :class:`TaylorFlowpipe` (Taylor models: tighter where the
   heading spreads), one protocol (:class:`FlowpipeLike`);
-* occupancy: :func:`ego_occupancy` (and its boxes, :func:`ego_occupancy_hulls`), :func:`other_vehicle_occupancy`, :func:`clearance`.
+* occupancy: :func:`ego_occupancy` (and its boxes, :func:`ego_occupancy_hulls`), :func:`other_vehicle_occupancy`,
+  :func:`clearance`.
 """
 
 from reach.bicycle import BicycleParams, bicycle_euler_step, bicycle_ode_rhs, simulate_bicycle

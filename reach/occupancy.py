@@ -181,7 +181,9 @@ class OtherVehicleBounds:
         if (self.y_min_m is None) != (self.y_max_m is None) or (
             self.y_min_m is not None and self.y_max_m is not None and self.y_min_m > self.y_max_m
         ):
-            raise InvalidInputError(f"{w}: expected y_min <= y_max, both or neither, got {self.y_min_m}, {self.y_max_m}")
+            raise InvalidInputError(
+                f"{w}: expected y_min <= y_max, both or neither, got {self.y_min_m}, {self.y_max_m}"
+            )
         if self.length_m <= 0 or self.width_m <= 0:
             raise InvalidInputError(f"{w}: expected a positive footprint, got {self.length_m} x {self.width_m}")
         if not 0.0 <= self.slip_max_rad < math.pi / 2:
@@ -244,7 +246,9 @@ def _direction_table(heading_max: float, slip_max: float, k_h: float, k_lat: flo
     return np.minimum(np.maximum.accumulate(out[::-1])[::-1], math.pi / 2)
 
 
-def motion_direction_max_rad(speed_mps: Any, bounds: OtherVehicleBounds, heading_now_rad: float | None = None) -> np.ndarray:
+def motion_direction_max_rad(
+    speed_mps: Any, bounds: OtherVehicleBounds, heading_now_rad: float | None = None
+) -> np.ndarray:
     """A bound on ``|heading + beta|``, the direction in which highway-env moves the vehicle,
     at each speed: ``min(h + slip_max, max(h, psi_ref(v) + overshoot(v)))`` with
     ``psi_ref(v) = min(ref_max, arcsin(k_lat * offset_max / v))`` and the overshoot of the
@@ -254,7 +258,9 @@ def motion_direction_max_rad(speed_mps: Any, bounds: OtherVehicleBounds, heading
     ``bounds.heading_from_steering`` and ``heading_now_rad``, ``h`` is ``max(|heading now|,
     psi_ref(v))`` and ``v`` must be the lowest speed since now."""
     b = bounds
-    tab = _direction_table(*_direction_key(b, b.heading_max_rad, None if heading_now_rad is None else abs(heading_now_rad)))
+    tab = _direction_table(
+        *_direction_key(b, b.heading_max_rad, None if heading_now_rad is None else abs(heading_now_rad))
+    )
     v = np.clip(np.asarray(speed_mps, dtype=float), 0.0, _SPEED_GRID[-1])
     idx = np.clip(np.searchsorted(_SPEED_GRID, v, side="right") - 1, 0, len(_SPEED_GRID) - 1)
     return tab[idx]
@@ -272,7 +278,9 @@ def _direction_key(b: OtherVehicleBounds, heading_bound: float, heading_now: flo
             b.heading_ref_max_rad, b.lateral_offset_max_m, b.length_m, False)
 
 
-def _x_lower_with_slip(v0: float, b: OtherVehicleBounds, t: np.ndarray, key: tuple[Any, ...] | None = None) -> np.ndarray:
+def _x_lower_with_slip(
+    v0: float, b: OtherVehicleBounds, t: np.ndarray, key: tuple[Any, ...] | None = None
+) -> np.ndarray:
     """A lower bound on the x displacement over [0, t] when the vehicle moves along a direction
     within :func:`motion_direction_max_rad` of the road: ``int_0^t g(v_lo(tau)) dtau`` with
     ``g(v) = v cos(theta_max(v))`` (non-decreasing in v) and ``v_lo`` the slowest speed
@@ -319,7 +327,12 @@ def _travel_bounds(v0: float, b: OtherVehicleBounds, t: np.ndarray) -> tuple[np.
 
 
 def other_vehicle_reach_bounds(
-    state: Any, bounds: OtherVehicleBounds, times_s: Any, *, position_error_m: float = 0.0, speed_error_mps: float = 0.0,
+    state: Any,
+    bounds: OtherVehicleBounds,
+    times_s: Any,
+    *,
+    position_error_m: float = 0.0,
+    speed_error_mps: float = 0.0,
     x_lower_alt_m: Any = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Arrays ``(lower, upper)``, shape ``(T, 2)``: boxes over (x_m, y_m) containing the
@@ -507,7 +520,9 @@ def other_vehicle_reach(
     ``|dy| <= min(s_hi sin h, lateral_speed_max t)``. A heading measured beyond ``h``
     widens ``h`` to it.
     """
-    lo, hi = other_vehicle_reach_bounds(state, bounds, times_s, position_error_m=position_error_m, speed_error_mps=speed_error_mps)
+    lo, hi = other_vehicle_reach_bounds(
+        state, bounds, times_s, position_error_m=position_error_m, speed_error_mps=speed_error_mps
+    )
     return [Interval._trusted_bounds(lo[i], hi[i]) for i in range(lo.shape[0])]
 
 

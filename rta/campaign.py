@@ -33,7 +33,10 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("AVO", "avo"),
     ("Attention PPO", "ppo"),
     ("DQN & IDM", "dqn-idm"),
-    ("Simplex-Drive", "simplex/ppo-shield"),  # the headline: the shield-trained PPO beat the first one (docs/results.md)
+    (
+        "Simplex-Drive",
+        "simplex/ppo-shield",
+    ),  # the headline: the shield-trained PPO beat the first one (docs/results.md)
     ("Simplex-Drive, first shipped PPO as AC", "simplex/ppo"),
     ("IDM/MOBIL (highway-env)", "idm-mobil"),
     ("Simplex-Drive, AVO as AC", "simplex/avo"),
@@ -187,7 +190,10 @@ def _speed_ratios(report: dict[str, Any]) -> None:
         ref = orca.get(r["density"])
         if not ref:
             continue
-        for key, out in (("avg_speed_mps", "speed_ratio_to_orca"), ("speed_first20_mps", "speed_first20_ratio_to_orca")):
+        for key, out in (
+            ("avg_speed_mps", "speed_ratio_to_orca"),
+            ("speed_first20_mps", "speed_first20_ratio_to_orca"),
+        ):
             pairs = [(e.get(key), ref[e["seed"]].get(key)) for e in r["per_episode"]
                      if e.get("error") is None and e["seed"] in ref]
             pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
@@ -215,10 +221,13 @@ def write_report(out_dir: str | Path) -> dict[str, Any]:
         for d in meta["densities"]:
             mine = sorted((r for r in recs if r["controller_spec"] == c and float(r["density"]) == float(d)
                            and int(r["seed"]) < int(meta["episodes"])), key=lambda r: r["seed"])
-            built = [record_from_dict({k: v for k, v in r.items() if k not in ("controller_spec", "scenario")}) for r in mine]
+            built = [
+                record_from_dict({k: v for k, v in r.items() if k not in ("controller_spec", "scenario")}) for r in mine
+            ]
             m = aggregate(built) if built else {"episodes": 0}
-            not_built = bool(mine) and all((r.get("error") or "").startswith(("InvalidInputError: make_controller", "NotBuilt"))
-                                           for r in mine)
+            not_built = bool(mine) and all(
+                (r.get("error") or "").startswith(("InvalidInputError: make_controller", "NotBuilt")) for r in mine
+            )
             per = []
             for r in mine:
                 r2 = dict(r)
@@ -250,17 +259,25 @@ def _viol(m: dict[str, Any]) -> str:
 
 def _write_md(out: Path, report: dict[str, Any]) -> None:
     meta = report["campaign"]
-    lines = [f"# Table I — {meta['episodes']} episodes per row and density, scenario {meta['scenario']}, "
-             f"Simplex horizon k = {meta['horizon_periods']}", "",
-             "Each cell: ours (the paper's). Distances centre-to-centre as the paper; the footprint gap, the "
-             "ego-caused share of collisions, the mean speed of the other vehicles (the traffic's pace; — where the row "
-             "was run before it was recorded), the BC active ratio, switches and decision times beside.", ""]
+    lines = [
+        f"# Table I — {meta['episodes']} episodes per row and density, scenario {meta['scenario']}, "
+        f"Simplex horizon k = {meta['horizon_periods']}",
+        "",
+        "Each cell: ours (the paper's). Distances centre-to-centre as the paper; the footprint gap, the "
+        "ego-caused share of collisions, the mean speed of the other vehicles (the traffic's pace; — where the row "
+        "was run before it was recorded), the BC active ratio, switches and decision times beside.",
+        "",
+    ]
     for d in meta["densities"]:
-        lines += [f"## Density = {d:g} (vehicle/lane)", "",
-                  "| | Target Lane Rate | Collision Rate [ego-caused] | Avg_Speed (m/s) | Min_Dis (m) | Avg_Min_Dis (m) "
-                  "| Speed first 20 s (m/s) | Speed ratio to ORCA-Drive | Min gap (m) | Traffic speed (m/s) | BC active | Switches/ep "
-                  "| Decision ms median / p99 | Assumption violations [episodes outside the guarantee] | Episodes (failed) |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            f"## Density = {d:g} (vehicle/lane)",
+            "",
+            "| | Target Lane Rate | Collision Rate [ego-caused] | Avg_Speed (m/s) | Min_Dis (m) | Avg_Min_Dis (m) "
+            "| Speed first 20 s (m/s) | Speed ratio to ORCA-Drive | Min gap (m) | Traffic speed (m/s) | BC active | "
+            "Switches/ep "
+            "| Decision ms median / p99 | Assumption violations [episodes outside the guarantee] | Episodes (failed) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
         for row in report["rows"]:
             if row["density"] != d:
                 continue
@@ -276,10 +293,13 @@ def _write_md(out: Path, report: dict[str, Any]) -> None:
                     ours += f" [ego {_fmt(m.get('ego_caused_collision_rate'), True)}]"
                 cells.append(f"{ours} ({_fmt(p[i], pct)})" if p else ours)
             dec = f"{_fmt(m.get('decision_ms_median'))} / {_fmt(m.get('decision_ms_p99'))}"
-            lines.append(f"| **{row['row']}** | " + " | ".join(cells) + f" | {_fmt(m.get('speed_first20_mps'))} | "
-                         f"{_fmt(m.get('speed_ratio_to_orca'))} | {_fmt(m.get('min_gap_m'))} | "
-                         f"{_fmt(m.get('traffic_speed_mps'))} | {_fmt(m.get('bc_active_ratio'), True)} | {_fmt(m.get('switches_per_episode'))} | {dec} | "
-                         f"{_viol(m)} | {m.get('episodes', 0)} ({m.get('failed_episodes', 0)}) |")
+            lines.append(
+                f"| **{row['row']}** | " + " | ".join(cells) + f" | {_fmt(m.get('speed_first20_mps'))} | "
+                f"{_fmt(m.get('speed_ratio_to_orca'))} | {_fmt(m.get('min_gap_m'))} | "
+                f"{_fmt(m.get('traffic_speed_mps'))} | {_fmt(m.get('bc_active_ratio'), True)} | "
+                f"{_fmt(m.get('switches_per_episode'))} | {dec} | "
+                f"{_viol(m)} | {m.get('episodes', 0)} ({m.get('failed_episodes', 0)}) |"
+            )
         lines.append("")
     lines += _speed_accounting_md(report)
     (out / "table1.md").write_text("\n".join(lines) + "\n")
@@ -291,9 +311,13 @@ def _speed_accounting_md(report: dict[str, Any]) -> list[str]:
     rows = [r for r in report["rows"] if (r["metrics"].get("time_share_by_source") or {})]
     if not rows:
         return []
-    out = ["## Where the speed goes (monitor rows)", "",
-           "| Row | Density | Time [speed m/s] per source | Speed lost 2 s after a switch (m/s) | Top switch reasons (count) |",
-           "|---|---|---|---|---|"]
+    out = [
+        "## Where the speed goes (monitor rows)",
+        "",
+        "| Row | Density | Time [speed m/s] per source | Speed lost 2 s after a switch (m/s) | Top switch reasons "
+        "(count) |",
+        "|---|---|---|---|---|",
+    ]
     for r in rows:
         m = r["metrics"]
         src = ", ".join(f"{k} {100 * v:.0f}% [{m['speed_by_source_mps'][k]:.1f}]"
@@ -312,8 +336,20 @@ def _write_csv(out: Path, report: dict[str, Any]) -> None:
             "failed_episodes"]
     with (out / "table1.csv").open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["row", "controller", "density", "not_built", *keys, "paper_target_lane_rate", "paper_collision_rate",
-                    "paper_avg_speed_mps", "paper_min_distance_m", "paper_avg_min_distance_m"])
+        w.writerow(
+            [
+                "row",
+                "controller",
+                "density",
+                "not_built",
+                *keys,
+                "paper_target_lane_rate",
+                "paper_collision_rate",
+                "paper_avg_speed_mps",
+                "paper_min_distance_m",
+                "paper_avg_min_distance_m",
+            ]
+        )
         for row in report["rows"]:
             m, p = row["metrics"], row["paper"] or (None,) * 5
             w.writerow([row["row"], row["controller"], row["density"], row["not_built"], *[m.get(k) for k in keys], *p])
@@ -349,17 +385,26 @@ def _plots(out: Path, report: dict[str, Any]) -> None:
             # the traffic's pace (mean speed of the other vehicles, over the rows that recorded it)
             line = None
             for j, d in enumerate(dens):
-                tr = [r["metrics"].get("traffic_speed_mps") for r in report["rows"] if r["density"] == d and not r["not_built"]]
+                tr = [
+                    r["metrics"].get("traffic_speed_mps")
+                    for r in report["rows"]
+                    if r["density"] == d and not r["not_built"]
+                ]
                 tr = [t for t in tr if t is not None]
                 if tr:
-                    line = ax.hlines(float(np.mean(tr)), j - w / 2, j + 0.8 - w / 2, colors="black", linestyles="dashed")
+                    line = ax.hlines(
+                        float(np.mean(tr)), j - w / 2, j + 0.8 - w / 2, colors="black", linestyles="dashed"
+                    )
             if line is not None:
                 ax.legend([line], ["traffic speed (mean of the other vehicles)"], loc="lower right", fontsize=7)
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=min(len(names), 5), fontsize=8)
     n_ep = meta.get("episodes")
-    fig.suptitle(f"Table I on the Table II scenario: {n_ep if n_ep is not None else '?'} seeded episodes per row and density"
-                 f", {meta.get('max_steps', 200) * 0.5:.0f} s each", fontsize=10)
+    fig.suptitle(
+        f"Table I on the Table II scenario: {n_ep if n_ep is not None else '?'} seeded episodes per row and density"
+        f", {meta.get('max_steps', 200) * 0.5:.0f} s each",
+        fontsize=10,
+    )
     fig.tight_layout(rect=(0, 0.12, 1, 0.95))
     fig.savefig(out / "table1_bars.png", dpi=120)
     plt.close(fig)

@@ -2,8 +2,9 @@
 
 Every episode loop of the project runs through :func:`run` — the evaluation
 (:func:`rta.evaluation.run_episode`), every trace (:func:`rta.trace.run_trace`: the property
-traces and the proof obligations' counterexamples, in one format), PO2's timing, the GIF renderer, the snapshot and the decision-time benchmark — so the order of
-reading, deciding, applying and stopping is written once::
+traces and the proof obligations' counterexamples, in one format), PO2's timing, the GIF
+renderer, the snapshot and the decision-time benchmark — so the order of reading, deciding,
+applying and stopping is written once::
 
     for step in closed_loop.run(env, closed_loop.policy(controller), 200):
         ...  # step.world, step.command, step.decision, step.after, step.decision_ms, ...

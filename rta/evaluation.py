@@ -115,7 +115,9 @@ def _ego_caused(before: WorldState, after: WorldState, threshold_rad: float = 0.
     i = min(crashed, key=lambda j: math.hypot(before.others[j].x_m - ego.x_m, before.others[j].y_m - ego.y_m))
     o = before.others[i]
     behind = o.x_m + o.length_m / 2 <= ego.x_m - ego.length_m / 2
-    cutting_in = abs(o.heading_rad) > threshold_rad and math.copysign(1.0, o.heading_rad) == math.copysign(1.0, ego.y_m - o.y_m)
+    cutting_in = abs(o.heading_rad) > threshold_rad and math.copysign(1.0, o.heading_rad) == math.copysign(
+        1.0, ego.y_m - o.y_m
+    )
     if ego.speed_mps < 0.0 or after.ego.speed_mps < 0.0:
         return True, i  # the ego moving backwards is responsible for what is behind it
     if o.speed_mps < 0.0 or after.others[i].speed_mps < 0.0:
@@ -192,7 +194,11 @@ def run_episode(
             d, g = _nearest(new_world)
             dists.append(d)
             gaps.append(g)
-            if not rec.reached_target_lane and abs(ego.y_m - target * lane_w) < lane_w / 2 and abs(ego.heading_rad) < 0.1:
+            if (
+                not rec.reached_target_lane
+                and abs(ego.y_m - target * lane_w) < lane_w / 2
+                and abs(ego.heading_rad) < 0.1
+            ):
                 rec.reached_target_lane = True
                 rec.target_lane_step = k + 1
             if step_hook is not None:
@@ -317,7 +323,9 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
             for k, c in (r.extra.get("switch_reasons") or {}).items():
                 reasons[k] = reasons.get(k, 0) + int(c)
         out["switch_reasons"] = dict(sorted(reasons.items(), key=lambda kv: -kv[1])[:8])
-        lost = [r.extra["speed_lost_after_switch_mps"] for r in ok if r.extra.get("speed_lost_after_switch_mps") is not None]
+        lost = [
+            r.extra["speed_lost_after_switch_mps"] for r in ok if r.extra.get("speed_lost_after_switch_mps") is not None
+        ]
         out["speed_lost_after_switch_mps"] = float(np.mean(lost)) if lost else None
     sw = [r.switches for r in ok if r.switches is not None]
     bc = [r.bc_active_ratio for r in ok if r.bc_active_ratio is not None]
@@ -331,12 +339,17 @@ def aggregate(records: list[EpisodeRecord]) -> dict[str, Any]:
 class SimplexController:
     """The monitor as a controller (for ``run_episode``): counts modes and switches."""
 
-    def __init__(self, advanced: Any, horizon_periods: int = 4, intervention: str = "switch", bc_filter: bool = False) -> None:
+    def __init__(
+        self, advanced: Any, horizon_periods: int = 4, intervention: str = "switch", bc_filter: bool = False
+    ) -> None:
         from rta.controllers import OrcaDrive
         from rta.monitor import RuntimeMonitor
 
-        self.name = (f"simplex/{getattr(advanced, 'name', 'ac')}" + ("" if intervention == "switch" else f"+{intervention}")
-                     + ("+bcfilter" if bc_filter else ""))
+        self.name = (
+            f"simplex/{getattr(advanced, 'name', 'ac')}"
+            + ("" if intervention == "switch" else f"+{intervention}")
+            + ("+bcfilter" if bc_filter else "")
+        )
         self.monitor = RuntimeMonitor(advanced, OrcaDrive(), horizon_periods=horizon_periods, intervention=intervention,
                                       bc_filter=bc_filter)
         self.modes: list[str] = []
@@ -397,7 +410,9 @@ def evaluate(name: str, density: float, episodes: int, seed: int = 0, *, workers
     if intervention is not None and not name.startswith("simplex/"):
         raise InvalidInputError(f"evaluate: intervention applies to simplex/<ac> controllers, got {name!r}")
     make_controller(name, horizon_periods, intervention)  # a typed error for a bad name, before any work
-    jobs = [(name, float(density), seed + i, max_steps, horizon_periods, scenario, intervention) for i in range(episodes)]
+    jobs = [
+        (name, float(density), seed + i, max_steps, horizon_periods, scenario, intervention) for i in range(episodes)
+    ]
     by_index: dict[int, dict[str, Any]] = {}
     with tqdm(total=len(jobs), desc=f"{name} density {density}", disable=not progress, unit="ep") as bar:
         for i, r in run_jobs(_run_one, jobs, workers=workers):

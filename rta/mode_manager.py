@@ -101,7 +101,12 @@ def next_source(mode: Mode, bc_recoverable: bool | str | None, *, ac_certified: 
     if not isinstance(mode, Mode):
         raise InvalidInputError(f"next_source: expected a Mode, got {mode!r}")
     if mode is Mode.AC:
-        key = (mode, True if ac_certified is None else bool(ac_certified), None if filtered is None else bool(filtered), None)
+        key = (
+            mode,
+            True if ac_certified is None else bool(ac_certified),
+            None if filtered is None else bool(filtered),
+            None,
+        )
     else:
         if bc_recoverable is None:
             raise InvalidInputError("next_source: in BC mode, expected whether ORCA-Drive's command is recoverable")

@@ -119,6 +119,10 @@ class Proposal:
 
 #: the evidence's flowpipe and verdict fields, by the names Decision.flowpipes / checks use
 _CREEP_FIRST_MPS = 4.0  # below this speed, behind a block, the progress rule tries the creep first
+def _blocked_why(lane: int | None) -> str:
+    return f"a standing vehicle ahead in the ego's lane and ORCA-Drive plans lane {lane}"
+
+
 _CREEP_ROLLING_MPS = 0.5  # the creep may brake while the ego rolls faster than this (its steering acts)
 _EVIDENCE_KEYS = ("ac_horizon", "ac_recovery", "filtered", "bc_recovery", "bc_filtered", "creep", "backup_from_state")
 
@@ -281,21 +285,31 @@ class RuntimeMonitor:
         if isinstance(horizon_periods, bool) or not isinstance(horizon_periods, int) or horizon_periods < 1:
             raise InvalidInputError(f"RuntimeMonitor: expected horizon_periods an int >= 1, got {horizon_periods!r}")
         if intervention not in INTERVENTIONS:
-            raise InvalidInputError(f"RuntimeMonitor: expected intervention one of {INTERVENTIONS}, got {intervention!r}")
+            raise InvalidInputError(
+                f"RuntimeMonitor: expected intervention one of {INTERVENTIONS}, got {intervention!r}"
+            )
         if progress_periods is not None and (isinstance(progress_periods, bool) or not isinstance(progress_periods, int)
                                              or progress_periods < 1):
-            raise InvalidInputError(f"RuntimeMonitor: expected progress_periods an int >= 1 or None, got {progress_periods!r}")
+            raise InvalidInputError(
+                f"RuntimeMonitor: expected progress_periods an int >= 1 or None, got {progress_periods!r}"
+            )
         if not (0.0 <= stall_speed_mps < resume_speed_mps):
             raise InvalidInputError("RuntimeMonitor: expected 0 <= stall_speed_mps < resume_speed_mps, got "
                                     f"{stall_speed_mps!r} and {resume_speed_mps!r}")
         if isinstance(creep_accel_mps2, bool) or not isinstance(creep_accel_mps2, (int, float)) \
                 or not 0.0 <= creep_accel_mps2 <= ACCEL_MAX_MPS2:
-            raise InvalidInputError(f"RuntimeMonitor: expected creep_accel_mps2 in [0, {ACCEL_MAX_MPS2}], got {creep_accel_mps2!r}")
+            raise InvalidInputError(
+                f"RuntimeMonitor: expected creep_accel_mps2 in [0, {ACCEL_MAX_MPS2}], got {creep_accel_mps2!r}"
+            )
         if isinstance(block_lookahead_m, bool) or not isinstance(block_lookahead_m, (int, float)) \
                 or not 0.0 <= block_lookahead_m < math.inf:
-            raise InvalidInputError(f"RuntimeMonitor: expected block_lookahead_m a finite number >= 0, got {block_lookahead_m!r}")
+            raise InvalidInputError(
+                f"RuntimeMonitor: expected block_lookahead_m a finite number >= 0, got {block_lookahead_m!r}"
+            )
         if isinstance(filter_iterations, bool) or not isinstance(filter_iterations, int) or filter_iterations < 0:
-            raise InvalidInputError(f"RuntimeMonitor: expected filter_iterations an int >= 0, got {filter_iterations!r}")
+            raise InvalidInputError(
+                f"RuntimeMonitor: expected filter_iterations an int >= 0, got {filter_iterations!r}"
+            )
         self.advanced = advanced
         self.baseline = baseline
         self.spec = spec or SafetySpec()
@@ -347,7 +361,9 @@ class RuntimeMonitor:
     # ------------------------------------------------------------------ sets
     def world_set(self, world: WorldState) -> WorldSet:
         A = self.assumptions
-        return WorldSet.around(world, position_m=A.position_error_m, heading_rad=A.heading_error_rad, speed_mps=A.speed_error_mps)
+        return WorldSet.around(
+            world, position_m=A.position_error_m, heading_rad=A.heading_error_rad, speed_mps=A.speed_error_mps
+        )
 
     def _stop_periods(self, v_max: float) -> int:
         return int(math.ceil(max(v_max, 0.0) / (self.backup.brake_mps2 * self.backup.period_s) + 1e-9)) + 1
@@ -401,7 +417,9 @@ class RuntimeMonitor:
 
         return reach_bicycle(S0, inputs, self.k, params=self.params)
 
-    def predicted_other_sets(self, ws: WorldSet, t_s: float, *, cache: dict[Any, Any] | None = None) -> tuple[Interval, ...]:
+    def predicted_other_sets(
+        self, ws: WorldSet, t_s: float, *, cache: dict[Any, Any] | None = None
+    ) -> tuple[Interval, ...]:
         """Boxes over (x, y, heading, speed) containing every other vehicle's state at time
         ``t_s`` under the assumptions (centre from ``reach.other_vehicle_reach_bounds``, heading
         within the assumption's bound, speed within the acceleration and speed bounds), from
@@ -432,7 +450,9 @@ class RuntimeMonitor:
         return tuple(out)
 
     # ------------------------------------------------------------------ the AC
-    def propose(self, world: WorldState, proposal: Proposal | None = None) -> tuple[tuple[float, float] | None, str | None]:
+    def propose(
+        self, world: WorldState, proposal: Proposal | None = None
+    ) -> tuple[tuple[float, float] | None, str | None]:
         """The AC's proposal (``proposal``: given by the caller, e.g. an agent through the
         shield; else asked of the AC), or a fault description (never raises)."""
         if proposal is not None:
@@ -495,9 +515,16 @@ class RuntimeMonitor:
         iff the recovery check's violation lies in the first period."""
         ok_r, vr, fp_r = self.recoverable(p.ws, proposal, cache=p.cache)
         m = fp_r.substeps
-        fp_h = Flowpipe(step_sets=fp_r.step_sets[: m + 1], times_s=fp_r.times_s[: m + 1], policy_period_s=fp_r.policy_period_s,
-                        substeps=m, integration=fp_r.integration, params=fp_r.params, pieces=fp_r.pieces,
-                        _interval_builder=lambda: fp_r.interval_sets[:m])
+        fp_h = Flowpipe(
+            step_sets=fp_r.step_sets[: m + 1],
+            times_s=fp_r.times_s[: m + 1],
+            policy_period_s=fp_r.policy_period_s,
+            substeps=m,
+            integration=fp_r.integration,
+            params=fp_r.params,
+            pieces=fp_r.pieces,
+            _interval_builder=lambda: fp_r.interval_sets[:m],
+        )
         if vr.violation is not None and vr.violation.step <= m:
             p.add("ac_horizon", fp_h, vr)
             return False, f"R(s, AC, 1Δt) leaves phi_safe: {vr.describe()}"
@@ -509,7 +536,8 @@ class RuntimeMonitor:
     def _recovery_reason(ok: bool, vr: Verdict) -> str:
         if ok:
             return "AC reach safe and recoverable"
-        return f"AC proposal not recoverable: {vr.describe() if vr.violation else 'backup does not stop within its horizon'}"
+        why = vr.describe() if vr.violation else "backup does not stop within its horizon"
+        return f"AC proposal not recoverable: {why}"
 
     def _no_reverse(self, ws: WorldSet, cmd: tuple[float, float]) -> tuple[float, float]:
         """The ego never reverses: a braking command harder than what stops it within the
@@ -527,7 +555,11 @@ class RuntimeMonitor:
         try:
             bc_cmd = tuple(float(x) for x in self.baseline.command(p.world))
             if not (len(bc_cmd) == 2 and all(math.isfinite(x) for x in bc_cmd) and self.limits.contains(*bc_cmd)):
-                return False, (0.0, 0.0), f"BC FAULT: BC returned {bc_cmd!r}, expected a finite command in the actuator box"
+                return (
+                    False,
+                    (0.0, 0.0),
+                    f"BC FAULT: BC returned {bc_cmd!r}, expected a finite command in the actuator box",
+                )
             cmd = self._no_reverse(p.ws, (bc_cmd[0], bc_cmd[1]))
             ok_o, vo, fp_o = self.recoverable(p.ws, cmd, cache=p.cache)
         except Exception as exc:  # a BC fault is reported loudly and the backup drives
@@ -643,7 +675,9 @@ class RuntimeMonitor:
         elif source is Source.BACKUP:
             reason_ac = (reason_ac + "; " if reason_ac else "") + backup_why
         elif source is Source.ORCA_FILTERED:
-            reason_ac = (reason_ac + "; " if reason_ac else "") + f"ORCA-Drive's acceleration lowered to {bc_cmd[0]:.2f} m/s²"
+            reason_ac = (
+                reason_ac + "; " if reason_ac else ""
+            ) + f"ORCA-Drive's acceleration lowered to {bc_cmd[0]:.2f} m/s²"
         cmd = bc_cmd if source in (Source.ORCA, Source.ORCA_FILTERED) else self.backup.command(p.world)
         return cmd, f"BC ({source.value}): " + (reason_ac or default)
 
@@ -672,8 +706,15 @@ class RuntimeMonitor:
             assert cmd_ac is not None and filtered is not None
             return mode, source, filtered, (f"filtered: acceleration {cmd_ac[0]:.2f} -> {filtered[0]:.2f} m/s² "
                                             f"(steering kept); {reason_ac}"), verdicts
-        cmd, reason = self._bc_outcome(p, source, bc_cmd, bc_fault, reason_ac,
-                                       "no filtered command and ORCA-Drive's command not recoverable", "no recoverable AC command")
+        cmd, reason = self._bc_outcome(
+            p,
+            source,
+            bc_cmd,
+            bc_fault,
+            reason_ac,
+            "no filtered command and ORCA-Drive's command not recoverable",
+            "no recoverable AC command",
+        )
         return mode, source, cmd, reason, verdicts
 
     def _progress_rule(self, p: _Pass, mode: Mode, source: Source, cmd: tuple[float, float],
@@ -701,29 +742,19 @@ class RuntimeMonitor:
             creep = self._creep(p) if blocked is not None else None
             if creep is None:
                 return mode, source, cmd, reason, False
-            self._progress_hold = True
-            self._stalled = 0
-            (a, d), lane = creep
-            return (Mode.BC, Source.CREEP, (a, d),
-                    f"BC (creep): progress rule: a standing vehicle ahead in the ego's lane and ORCA-Drive plans lane "
-                    f"{blocked}: creeping toward lane {lane} with ({a:.2f}, {d:.3f}), recoverable (instead of "
-                    f"{source.value}'s ({cmd[0]:.2f}, {cmd[1]:.3f}))", True)
+            return self._creep_decision(creep, f"{_blocked_why(blocked)}: ",
+                                        f" (instead of {source.value}'s ({cmd[0]:.2f}, {cmd[1]:.3f}))")
         blocked = self._blocked_ahead(p.world)
         if not (self._progress_hold or blocked is not None or stalled_before >= self.progress_periods):
             return mode, source, cmd, reason, False
-        why = (f"a standing vehicle ahead in the ego's lane and ORCA-Drive plans lane {blocked}" if blocked is not None
+        why = (_blocked_why(blocked) if blocked is not None
                else f"the ego was slow for {self.progress_periods} periods without speeding up")
         if blocked is not None and v < _CREEP_FIRST_MPS:
             # slow behind a block: turn out by the creep before ORCA-Drive (which, this close,
             # tends to steer away from the standing vehicle and back into the blocked lane)
             creep = self._creep(p)
             if creep is not None:
-                self._progress_hold = True
-                self._stalled = 0
-                (a, d), lane = creep
-                return (Mode.BC, Source.CREEP, (a, d),
-                        f"BC (creep): progress rule: {why}: creeping toward lane {lane} with ({a:.2f}, {d:.3f}), "
-                        f"recoverable", True)
+                return self._creep_decision(creep, f"{why}: ")
         bc_ok, bc_cmd, bc_fault = self._bc_command(p)
         if bc_ok is False and bc_fault is None and not self.bc_filter:
             # ORCA-Drive's steering with the largest recoverable acceleration (e.g. braking while
@@ -736,12 +767,8 @@ class RuntimeMonitor:
             creep = self._creep(p)
             if creep is None:
                 return mode, source, cmd, reason, False
-            self._progress_hold = True
-            self._stalled = 0
-            (a, d), lane = creep
-            return (Mode.BC, Source.CREEP, (a, d),
-                    f"BC (creep): progress rule: {why}, and ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) "
-                    f"does not move it: creeping toward lane {lane} with ({a:.2f}, {d:.3f}), recoverable", True)
+            return self._creep_decision(
+                creep, f"{why}, and ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) does not move it: ")
         self._progress_hold = True
         self._stalled = 0
         if bc_ok == "filtered":
@@ -752,6 +779,15 @@ class RuntimeMonitor:
                 f"BC (orca-drive): progress rule: {why}, and ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) "
                 f"moves it and is recoverable", True)
 
+    def _creep_decision(self, creep: tuple[tuple[float, float], int], why: str,
+                        after: str = "") -> tuple[Mode, Source, tuple[float, float], str, bool]:
+        """The progress rule's decision for the creep's ``((accel, steering), lane)``."""
+        self._progress_hold = True
+        self._stalled = 0
+        (a, d), lane = creep
+        reason = f"BC (creep): progress rule: {why}creeping toward lane {lane} with ({a:.2f}, {d:.3f}), recoverable"
+        return Mode.BC, Source.CREEP, (a, d), reason + after, True
+
     def _blocked_ahead(self, world: WorldState) -> int | None:
         """The lane ORCA-Drive plans to leave a blocked lane for: a standing or crashed vehicle
         ahead in the ego's lane within ``block_lookahead_m`` while ORCA-Drive's preferred lane
@@ -761,8 +797,12 @@ class RuntimeMonitor:
         ego = world.ego
         w = self.spec.lane_width_m
         lane = int(round(ego.y_m / w))
-        if not any((o.crashed or o.speed_mps < 1.0) and abs(o.y_m - lane * w) < w / 2 and 0.0 < o.x_m - ego.x_m < self.block_lookahead_m
-                   for o in world.others):
+        if not any(
+            (o.crashed or o.speed_mps < 1.0)
+            and abs(o.y_m - lane * w) < w / 2
+            and 0.0 < o.x_m - ego.x_m < self.block_lookahead_m
+            for o in world.others
+        ):
             return None
         try:
             plan = int(self.baseline.preferred_lane(world))
@@ -802,29 +842,9 @@ class RuntimeMonitor:
             # before a standing vehicle ahead when that is less, steering hard at a standstill (the
             # bicycle turns only while it moves)
             want = math.atan2(k * w - ego.y_m, max(min(2.0 * w, room), 1.0))
-            steer = float(np.clip(2.0 * (want - ego.heading_rad), -self.limits.steering_max_rad, self.limits.steering_max_rad))
-            got = self._filtered(p, (self.creep_accel_mps2, steer), name="creep")
-            # it moves the ego: accelerating, or steering while the ego still rolls (braking)
-            if got is not None and (got[0] > 1e-3 or ego.speed_mps > _CREEP_ROLLING_MPS):
-                return got, k
-        return None
-        ego = p.world.ego
-        w = self.spec.lane_width_m
-        lane = int(round(ego.y_m / w))
-        target = getattr(getattr(self.baseline, "config", None), "target_lane", None)
-        target = TARGET_LANE if target is None else int(target)
-        sides = sorted((lane - 1, lane + 1), key=lambda k: (abs(k - target), k))
-        ahead = [o.x_m - o.length_m / 2 - (ego.x_m + ego.length_m / 2) for o in p.world.others
-                 if (o.crashed or o.speed_mps < 1.0) and abs(o.y_m - lane * w) < w / 2 and o.x_m > ego.x_m]
-        room = min(ahead, default=math.inf)
-        for k in sides:
-            if not 0 <= k < self.spec.lanes:
-                continue
-            # head for the lane centre over about two lane widths of travel, or over the room left
-            # before a standing vehicle ahead when that is less, steering hard at a standstill (the
-            # bicycle turns only while it moves)
-            want = math.atan2(k * w - ego.y_m, max(min(2.0 * w, room), 1.0))
-            steer = float(np.clip(2.0 * (want - ego.heading_rad), -self.limits.steering_max_rad, self.limits.steering_max_rad))
+            steer = float(
+                np.clip(2.0 * (want - ego.heading_rad), -self.limits.steering_max_rad, self.limits.steering_max_rad)
+            )
             got = self._filtered(p, (self.creep_accel_mps2, steer), name="creep")
             # it moves the ego: accelerating, or steering while the ego still rolls (braking)
             if got is not None and (got[0] > 1e-3 or ego.speed_mps > _CREEP_ROLLING_MPS):

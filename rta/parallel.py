@@ -23,7 +23,9 @@ def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], *, workers: int = 1,
         try:
             import ray
         except ImportError:
-            raise InvalidInputError("backend 'ray' needs the optional dependency ray (pip install 'simplex-drive[ray]')") from None
+            raise InvalidInputError(
+                "backend 'ray' needs the optional dependency ray (pip install 'simplex-drive[ray]')"
+            ) from None
         if not ray.is_initialized():
             ray.init(address=ray_address, include_dashboard=False, log_to_driver=False)
         task = ray.remote(fn)

@@ -3,8 +3,8 @@
 Fixtures and options:
 
 * ``simplex_shield`` — a factory ``simplex_shield(density=1.5, seed=0, advanced=None,
-  horizon_periods=1)`` (k = 1: a black-box proposal needs no bound; docs/evaluation.md) returning a reset :class:`rta.highway.SimplexShield` around the Table II
-  scenario with ORCA-Drive as the baseline;
+  horizon_periods=1)`` (k = 1: a black-box proposal needs no bound; docs/evaluation.md) returning a reset
+  :class:`rta.highway.SimplexShield` around the Table II scenario with ORCA-Drive as the baseline;
 * ``rta_examples`` — the number of examples asked for with ``--rta-examples N`` (default 5),
   for ``hypothesis.settings(max_examples=...)`` or a plain loop over seeds.
 """
@@ -43,7 +43,9 @@ def simplex_shield() -> Any:
 
     made: list[Any] = []
 
-    def factory(density: float = 1.5, seed: int = 0, advanced: Any = None, horizon_periods: int = 1, **overrides: Any) -> Any:
+    def factory(
+        density: float = 1.5, seed: int = 0, advanced: Any = None, horizon_periods: int = 1, **overrides: Any
+    ) -> Any:
         env = make_env(density, seed=seed, **overrides)
         shield = SimplexShield(env, baseline=OrcaDrive(), advanced=advanced, horizon_periods=horizon_periods)
         shield.reset(seed=seed)

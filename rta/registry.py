@@ -124,7 +124,9 @@ def controller_from_spec(spec: dict[str, Any]) -> Any:
     kind = spec["kind"]
     try:
         if kind == "constant":
-            return ConstantController(str(spec.get("name", "constant")), float(spec["accel"]), float(spec.get("steering", 0.0)))
+            return ConstantController(
+                str(spec.get("name", "constant")), float(spec["accel"]), float(spec.get("steering", 0.0))
+            )
         if kind == "bang-bang":
             return BangBang(tuple(spec["first"]), tuple(spec["second"]), int(spec.get("every", 2)))
         if kind == "toward-nearest":
@@ -149,7 +151,8 @@ def controller_from_spec(spec: dict[str, Any]) -> Any:
     except KeyError as exc:
         raise InvalidInputError(f"controller_from_spec: spec {spec!r} lacks key {exc}") from None
     raise InvalidInputError(
-        f"controller_from_spec: unknown kind {kind!r}; expected constant, bang-bang, toward-nearest, ppo, noisy, orca-drive, "
+        f"controller_from_spec: unknown kind {kind!r}; expected constant, bang-bang, toward-nearest, ppo, noisy, "
+        "orca-drive, "
         "mlp, import"
     )
 
@@ -192,7 +195,9 @@ def import_object(path: str, where: str = "make") -> Any:
     try:
         ctrl = obj() if isinstance(obj, type) or (callable(obj) and not hasattr(obj, "command")) else obj
     except Exception as exc:
-        raise InvalidInputError(f"{where}: {path!r}: building the controller raised {type(exc).__name__}: {exc}") from None
+        raise InvalidInputError(
+            f"{where}: {path!r}: building the controller raised {type(exc).__name__}: {exc}"
+        ) from None
     check_controller(ctrl, path, where)
     return ctrl
 
@@ -208,7 +213,9 @@ def check_controller(ctrl: Any, name: str = "controller", where: str = "make") -
                                 f"(accel_mps2, steering_rad), got {type(ctrl).__name__} without it")
     for meth in ("command_set", "reset"):
         if hasattr(ctrl, meth) and not callable(getattr(ctrl, meth)):
-            raise InvalidInputError(f"{where}: {name!r}: expected {meth} to be a method, got {type(getattr(ctrl, meth)).__name__}")
+            raise InvalidInputError(
+                f"{where}: {name!r}: expected {meth} to be a method, got {type(getattr(ctrl, meth)).__name__}"
+            )
     # one probe call on a plain world: a wrong return type is caught here, not deep in a run
     from rta.world import VehicleState
 
@@ -217,8 +224,10 @@ def check_controller(ctrl: Any, name: str = "controller", where: str = "make") -
         out = ctrl.command(probe)
         a, s = (float(x) for x in out)
     except Exception as exc:
-        raise InvalidInputError(f"{where}: {name!r}: command(world) on a plain world (ego at 15 m/s, a leader 40 m "
-                                f"ahead) must return (accel_mps2, steering_rad), got {type(exc).__name__}: {exc}") from None
+        raise InvalidInputError(
+            f"{where}: {name!r}: command(world) on a plain world (ego at 15 m/s, a leader 40 m "
+            f"ahead) must return (accel_mps2, steering_rad), got {type(exc).__name__}: {exc}"
+        ) from None
     if hasattr(ctrl, "reset") and callable(ctrl.reset):
         ctrl.reset()  # the probe leaves no state behind
 
@@ -310,7 +319,11 @@ def make(name: str, horizon_periods: int = 4, intervention: str | None = None) -
         bc_filter = "bcfilter" in opts
         rest = [o for o in opts if o != "bcfilter"]
         mode = intervention or (rest[0] if rest else "switch")
-        if mode not in INTERVENTIONS or len(rest) > 1 or (adv not in ADVANCED and ":" not in adv and not _mlp_weights(adv)):
+        if (
+            mode not in INTERVENTIONS
+            or len(rest) > 1
+            or (adv not in ADVANCED and ":" not in adv and not _mlp_weights(adv))
+        ):
             raise InvalidInputError(f"make_controller: expected simplex/<one of {list(ADVANCED)}, an MLP policy's .pt "
                                     f"or module:attr>[+filter][+bcfilter], got {name!r}")
         ac = make(adv) if adv not in BUILTINS else BUILTINS[adv]()
@@ -323,7 +336,9 @@ def make(name: str, horizon_periods: int = 4, intervention: str | None = None) -
         return MLPPolicy.load(name)
     if ":" in name:
         return import_object(name, "make_controller")
-    raise InvalidInputError(f"make_controller: expected one of {sorted(BUILTINS)}, simplex/<ac> or module:attr, got {name!r}")
+    raise InvalidInputError(
+        f"make_controller: expected one of {sorted(BUILTINS)}, simplex/<ac> or module:attr, got {name!r}"
+    )
 
 
 _NAMED_SPECS: dict[str, dict[str, Any]] = {

@@ -29,7 +29,11 @@ def _hull_rects(fp: Any, every: int = 2) -> list[tuple[float, float, float, floa
     return out
 
 
-_KEY = (("R(s, AC, k dt)", (40, 160, 40)), ("AC then backup", (40, 90, 200)), ("ORCA-Drive then backup", (200, 120, 30)))
+_KEY = (
+    ("R(s, AC, k dt)", (40, 160, 40)),
+    ("AC then backup", (40, 90, 200)),
+    ("ORCA-Drive then backup", (200, 120, 30)),
+)
 
 
 def _frame(img: Any, surf: Any, mode: str | None, label: str, with_sets: bool) -> Any:
@@ -45,8 +49,10 @@ def _frame(img: Any, surf: Any, mode: str | None, label: str, with_sets: bool) -
     out = Image.new("RGB", (img.width, img.height + 32), (255, 255, 255))
     out.paste(img, (0, 16))
     draw = ImageDraw.Draw(out, "RGBA")
-    draw.rectangle([0, 0, out.width, 16], fill=((30, 130, 30, 230) if mode == "AC" else (170, 30, 30, 230) if mode == "BC"
-                                                else (40, 40, 40, 230)))
+    draw.rectangle(
+        [0, 0, out.width, 16],
+        fill=((30, 130, 30, 230) if mode == "AC" else (170, 30, 30, 230) if mode == "BC" else (40, 40, 40, 230)),
+    )
     draw.text((4, 2), label, fill=(255, 255, 255, 255))
     y = out.height - 15
     if with_sets:
@@ -83,7 +89,9 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
         raise InvalidInputError(f"render: expected steps >= 1, got {steps}")
     if controller == "simplex":
         if advanced not in ADVANCED and ":" not in str(advanced) and not str(advanced).endswith(".pt"):
-            raise InvalidInputError(f"render: expected --advanced one of {list(ADVANCED)} or module:attr, got {advanced!r}")
+            raise InvalidInputError(
+                f"render: expected --advanced one of {list(ADVANCED)} or module:attr, got {advanced!r}"
+            )
         name = f"simplex/{advanced}"
     else:
         name = controller
@@ -127,4 +135,10 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
     env.close()
     outp.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(outp, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
-    return {"out": str(outp), "frames": len(frames), "crashed": crashed, "bc_frames": modes.count("BC"), "ac_frames": modes.count("AC")}
+    return {
+        "out": str(outp),
+        "frames": len(frames),
+        "crashed": crashed,
+        "bc_frames": modes.count("BC"),
+        "ac_frames": modes.count("AC"),
+    }

@@ -2,7 +2,8 @@
 
 The schemas (draft 2020-12, the subset below) are the single definition of each format; the
 loaders (:meth:`rta.trace.Trace.from_json`, which also reads the earlier ``simplex-trace`` and
-``controller-trace`` formats, and :meth:`proofs.cells.Region.from_dict`) validate against them before reading, so a malformed
+``controller-trace`` formats, and :meth:`proofs.cells.Region.from_dict`) validate against them before reading, so a
+malformed
 file is one :class:`~reach.errors.InvalidInputError` naming the first offending key, never a
 traceback. ``python -m rta.schemas DIR`` writes them as ``DIR/<name>.schema.json``
 (``docs/schemas/``).
@@ -30,8 +31,16 @@ _INT = {"type": "integer"}
 _VEHICLE = {
     "type": "object",
     "required": ["x_m", "y_m", "heading_rad", "speed_mps"],
-    "properties": {"x_m": _NUM, "y_m": _NUM, "heading_rad": _NUM, "speed_mps": _NUM, "length_m": {"type": "number", "exclusiveMinimum": 0},
-                   "width_m": {"type": "number", "exclusiveMinimum": 0}, "lane": _INT, "crashed": {"type": "boolean"}},
+    "properties": {
+        "x_m": _NUM,
+        "y_m": _NUM,
+        "heading_rad": _NUM,
+        "speed_mps": _NUM,
+        "length_m": {"type": "number", "exclusiveMinimum": 0},
+        "width_m": {"type": "number", "exclusiveMinimum": 0},
+        "lane": _INT,
+        "crashed": {"type": "boolean"},
+    },
 }
 _WORLD = {
     "type": "object",
@@ -41,16 +50,29 @@ _WORLD = {
 _CONTROLLER = {
     "type": "object",
     "required": ["kind"],
-    "properties": {"kind": {"enum": ["constant", "bang-bang", "toward-nearest", "ppo", "noisy", "orca-drive", "mlp", "import"]},
-                   "name": {"type": "string"}, "accel": _NUM, "steering": _NUM, "weights": {"type": "string"},
-                   "path": {"type": "string"}, "method": {"type": ["string", "null"]}},
+    "properties": {
+        "kind": {"enum": ["constant", "bang-bang", "toward-nearest", "ppo", "noisy", "orca-drive", "mlp", "import"]},
+        "name": {"type": "string"},
+        "accel": _NUM,
+        "steering": _NUM,
+        "weights": {"type": "string"},
+        "path": {"type": "string"},
+        "method": {"type": ["string", "null"]},
+    },
 }
 _DISTURBANCE = {
     "type": "object",
-    "properties": {"position_error_m": {"type": "number", "minimum": 0}, "heading_error_rad": {"type": "number", "minimum": 0},
-                   "speed_error_mps": {"type": "number", "minimum": 0}, "brake_rank": {"type": ["integer", "null"], "minimum": 0},
-                   "brake_start_step": {"type": "integer", "minimum": 0}, "brake_steps": {"type": "integer", "minimum": 0},
-                   "brake_accel_mps2": _NUM, "jitter_mps2": {"type": "number", "minimum": 0}, "seed": _INT},
+    "properties": {
+        "position_error_m": {"type": "number", "minimum": 0},
+        "heading_error_rad": {"type": "number", "minimum": 0},
+        "speed_error_mps": {"type": "number", "minimum": 0},
+        "brake_rank": {"type": ["integer", "null"], "minimum": 0},
+        "brake_start_step": {"type": "integer", "minimum": 0},
+        "brake_steps": {"type": "integer", "minimum": 0},
+        "brake_accel_mps2": _NUM,
+        "jitter_mps2": {"type": "number", "minimum": 0},
+        "seed": _INT,
+    },
     "additionalProperties": False,
 }
 _RANGE3 = {"type": "array", "items": _NUM, "minItems": 3, "maxItems": 3}
@@ -63,12 +85,19 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "type": "object",
         "required": ["kind", "controller"],
         "properties": {
-            "kind": {"const": "trace"}, "role": {"enum": ["ac", "guarded", "alone"]}, "controller": _CONTROLLER,
-            "density": {"type": "number", "exclusiveMinimum": 0}, "seed": {"type": "integer", "minimum": 0},
-            "world": _WORLD, "lanes": {"type": "integer", "minimum": 1}, "disturbance": _DISTURBANCE,
-            "horizon_periods": {"type": "integer", "minimum": 1}, "steps": {"type": "integer", "minimum": 1},
+            "kind": {"const": "trace"},
+            "role": {"enum": ["ac", "guarded", "alone"]},
+            "controller": _CONTROLLER,
+            "density": {"type": "number", "exclusiveMinimum": 0},
+            "seed": {"type": "integer", "minimum": 0},
+            "world": _WORLD,
+            "lanes": {"type": "integer", "minimum": 1},
+            "disturbance": _DISTURBANCE,
+            "horizon_periods": {"type": "integer", "minimum": 1},
+            "steps": {"type": "integer", "minimum": 1},
             "first_command": {"type": ["array", "null"], "items": _NUM, "minItems": 2, "maxItems": 2},
-            "obligation": {"type": "string"}, "violation": {"type": "string"},
+            "obligation": {"type": "string"},
+            "violation": {"type": "string"},
         },
         "additionalProperties": False,
     },
@@ -78,21 +107,33 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "type": "object",
         "required": ["kind", "density", "seed", "advanced"],
         "properties": {
-            "kind": {"const": "simplex-trace"}, "density": {"type": "number", "exclusiveMinimum": 0},
-            "seed": {"type": "integer", "minimum": 0}, "advanced": _CONTROLLER, "disturbance": _DISTURBANCE,
-            "horizon_periods": {"type": "integer", "minimum": 1}, "decisions": {"type": "integer", "minimum": 1},
-            "world": _WORLD, "lanes": {"type": "integer", "minimum": 1}, "monitored": {"type": "boolean"},
+            "kind": {"const": "simplex-trace"},
+            "density": {"type": "number", "exclusiveMinimum": 0},
+            "seed": {"type": "integer", "minimum": 0},
+            "advanced": _CONTROLLER,
+            "disturbance": _DISTURBANCE,
+            "horizon_periods": {"type": "integer", "minimum": 1},
+            "decisions": {"type": "integer", "minimum": 1},
+            "world": _WORLD,
+            "lanes": {"type": "integer", "minimum": 1},
+            "monitored": {"type": "boolean"},
         },
         "additionalProperties": False,
     },
     "controller-trace": {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "controller-trace: the earlier counterexample format of the proof obligations (read by rta.trace.Trace.from_json)",
+        "title": "controller-trace: the earlier counterexample format of the proof obligations "
+        "(read by rta.trace.Trace.from_json)",
         "type": "object",
         "required": ["kind", "world", "controller"],
         "properties": {
-            "kind": {"const": "controller-trace"}, "world": _WORLD, "controller": _CONTROLLER, "guarded": {"type": "boolean"},
-            "disturbance": _DISTURBANCE, "steps": {"type": "integer", "minimum": 1}, "obligation": {"type": "string"},
+            "kind": {"const": "controller-trace"},
+            "world": _WORLD,
+            "controller": _CONTROLLER,
+            "guarded": {"type": "boolean"},
+            "disturbance": _DISTURBANCE,
+            "steps": {"type": "integer", "minimum": 1},
+            "obligation": {"type": "string"},
             "first_command": {"type": ["array", "null"], "items": _NUM, "minItems": 2, "maxItems": 2},
             "violation": {"type": "string"},
         },
@@ -100,14 +141,22 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     },
     "region": {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "region: a grid of relative states for `simplex-drive verify --region` (proofs.cells.Region); a file holds one or a list",
+        "title": "region: a grid of relative states for `simplex-drive verify --region` (proofs.cells.Region); "
+        "a file holds one or a list",
         "type": "object",
         "properties": {
-            "kind": {"enum": ["leader", "follower"]}, "gap_m": _RANGE3, "rel_speed_mps": _RANGE3,
-            "ego_speed_mps": {"type": "number", "minimum": 0}, "ego_speed_width_mps": {"type": "number", "minimum": 0},
-            "lane": {"type": "integer", "minimum": 0}, "other_lane": {"type": ["integer", "null"], "minimum": 0},
-            "lane_width_m": {"type": "number", "exclusiveMinimum": 0}, "length_m": {"type": "number", "exclusiveMinimum": 0},
-            "width_m": {"type": "number", "exclusiveMinimum": 0}, "ego_heading_rad": _RANGE2, "ego_offset_m": _RANGE2,
+            "kind": {"enum": ["leader", "follower"]},
+            "gap_m": _RANGE3,
+            "rel_speed_mps": _RANGE3,
+            "ego_speed_mps": {"type": "number", "minimum": 0},
+            "ego_speed_width_mps": {"type": "number", "minimum": 0},
+            "lane": {"type": "integer", "minimum": 0},
+            "other_lane": {"type": ["integer", "null"], "minimum": 0},
+            "lane_width_m": {"type": "number", "exclusiveMinimum": 0},
+            "length_m": {"type": "number", "exclusiveMinimum": 0},
+            "width_m": {"type": "number", "exclusiveMinimum": 0},
+            "ego_heading_rad": _RANGE2,
+            "ego_offset_m": _RANGE2,
             "other_offset_m": _RANGE2,
         },
         "additionalProperties": False,

@@ -56,7 +56,12 @@ def snapshot(seed: int, step: int, out: str | Path, *, scenario: str = "blocked-
     x0 = ego.x_m
     for y in (-2.0, 2.0, 6.0, 10.0):
         ax.axhline(y, color="k", lw=1.0 if y in (-2.0, 10.0) else 0.5, ls="-" if y in (-2.0, 10.0) else "--")
-    colours = {"ac_horizon": "tab:green", "ac_recovery": "tab:blue", "bc_recovery": "tab:orange", "backup_from_state": "tab:purple"}
+    colours = {
+        "ac_horizon": "tab:green",
+        "ac_recovery": "tab:blue",
+        "bc_recovery": "tab:orange",
+        "backup_from_state": "tab:purple",
+    }
     for key, fp in dec.flowpipes.items():
         # the footprint occupied over each step set (its (x, y) hull grown by the ego's box)
         for j, S in enumerate(fp.step_sets[1::2]):
@@ -78,7 +83,10 @@ def snapshot(seed: int, step: int, out: str | Path, *, scenario: str = "blocked-
     ax.set_xlabel("x - x_ego (m)")
     ax.set_ylabel("y (m)")
     ax.legend(loc="upper right", fontsize=7)
-    ax.set_title(f"{scenario}, seed {seed}, t = {0.5 * step:.1f} s: mode {dec.mode.value} [{dec.source}] — {dec.reason[:90]}", fontsize=8)
+    ax.set_title(
+        f"{scenario}, seed {seed}, t = {0.5 * step:.1f} s: mode {dec.mode.value} [{dec.source}] — {dec.reason[:90]}",
+        fontsize=8,
+    )
     # velocity space
     vx = np.linspace(-2, 24, 261)
     vy = np.linspace(-5, 5, 101)

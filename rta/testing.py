@@ -61,7 +61,10 @@ def world_states(draw: st.DrawFn, lanes: int = 3, max_others: int = 6, lane_widt
     the layout, none overlapping the ego or each other (centres at least 7 m apart in a
     lane). Shrinks toward fewer vehicles, lane 0, lower speeds."""
     if lanes < 1 or max_others < 0 or max_speed_mps <= 0:
-        raise InvalidInputError(f"world_states: expected lanes >= 1, max_others >= 0, max_speed > 0, got {lanes}, {max_others}, {max_speed_mps}")
+        raise InvalidInputError(
+            f"world_states: expected lanes >= 1, max_others >= 0, max_speed > 0, got {lanes}, {max_others}, "
+            f"{max_speed_mps}"
+        )
     ego_lane = draw(st.integers(0, lanes - 1))
     ego = VehicleState(0.0, ego_lane * lane_width_m, 0.0, draw(st.floats(0.0, min(20.0, max_speed_mps))))
     n = draw(st.integers(0, max_others))
@@ -103,8 +106,10 @@ def traffic_scenarios(draw: st.DrawFn, density: tuple[float, float] = (0.5, 2.0)
     to a failure (not only the last drawn), and moves the rest toward the ego, lane 0, lower
     speeds."""
     if not (0 < density[0] <= density[1]) or not (1 <= lanes[0] <= lanes[1]) or max_vehicles < 0:
-        raise InvalidInputError(f"traffic_scenarios: expected 0 < density lo <= hi, 1 <= lanes lo <= hi, max_vehicles >= 0, "
-                                f"got {density}, {lanes}, {max_vehicles}")
+        raise InvalidInputError(
+            f"traffic_scenarios: expected 0 < density lo <= hi, 1 <= lanes lo <= hi, max_vehicles >= 0, "
+            f"got {density}, {lanes}, {max_vehicles}"
+        )
     n_lanes = draw(st.integers(*lanes))
     d = draw(st.floats(*density))
     ego_lane = draw(st.integers(0, n_lanes - 1))
@@ -122,10 +127,14 @@ def traffic_scenarios(draw: st.DrawFn, density: tuple[float, float] = (0.5, 2.0)
     return TrafficScenario(n_lanes, d, WorldState(ego, tuple(others)))
 
 
-def scenario_seeds(densities: tuple[float, ...] = (1.0, 1.5, 2.0), max_seed: int = 10_000) -> st.SearchStrategy[tuple[float, int]]:
+def scenario_seeds(
+    densities: tuple[float, ...] = (1.0, 1.5, 2.0), max_seed: int = 10_000
+) -> st.SearchStrategy[tuple[float, int]]:
     """(density, seed) pairs of the Table II scenario; shrinks toward the first density, seed 0."""
     if not densities or any(d <= 0 for d in densities) or max_seed < 0:
-        raise InvalidInputError(f"scenario_seeds: expected positive densities and max_seed >= 0, got {densities}, {max_seed}")
+        raise InvalidInputError(
+            f"scenario_seeds: expected positive densities and max_seed >= 0, got {densities}, {max_seed}"
+        )
     return st.tuples(st.sampled_from(list(densities)), st.integers(0, max_seed))
 
 
@@ -133,21 +142,37 @@ _AC_KINDS = ("constant", "random", "bang-bang", "adversarial", "ppo", "ppo-noise
 
 
 @st.composite
-def advanced_controller_specs(draw: st.DrawFn, include: tuple[str, ...] = ("constant", "random", "bang-bang", "adversarial"),
-                              ppo_weights: str | None = None) -> dict[str, Any]:
+def advanced_controller_specs(
+    draw: st.DrawFn,
+    include: tuple[str, ...] = ("constant", "random", "bang-bang", "adversarial"),
+    ppo_weights: str | None = None,
+) -> dict[str, Any]:
     """The spec dict of an AC (see :func:`advanced_controllers`)."""
     if not include or set(include) - set(_AC_KINDS):
         raise InvalidInputError(f"advanced_controllers: expected kinds among {list(_AC_KINDS)}, got {include!r}")
     kind = draw(st.sampled_from(list(include)))
     lim = ActuatorLimits()
     if kind == "constant":
-        return {"kind": "constant", "name": "constant", "accel": draw(st.sampled_from([0.5, 5.0, -1.0])), "steering": 0.0}
+        return {
+            "kind": "constant",
+            "name": "constant",
+            "accel": draw(st.sampled_from([0.5, 5.0, -1.0])),
+            "steering": 0.0,
+        }
     if kind == "random":
-        return {"kind": "constant", "name": "random-constant", "accel": draw(st.floats(lim.accel_min_mps2, lim.accel_max_mps2)),
-                "steering": draw(st.floats(-lim.steering_max_rad, lim.steering_max_rad))}
+        return {
+            "kind": "constant",
+            "name": "random-constant",
+            "accel": draw(st.floats(lim.accel_min_mps2, lim.accel_max_mps2)),
+            "steering": draw(st.floats(-lim.steering_max_rad, lim.steering_max_rad)),
+        }
     if kind == "bang-bang":
-        return {"kind": "bang-bang", "first": [5.0, draw(st.floats(-0.2, 0.2))], "second": [-5.0, draw(st.floats(-0.2, 0.2))],
-                "every": draw(st.integers(1, 4))}
+        return {
+            "kind": "bang-bang",
+            "first": [5.0, draw(st.floats(-0.2, 0.2))],
+            "second": [-5.0, draw(st.floats(-0.2, 0.2))],
+            "every": draw(st.integers(1, 4)),
+        }
     if kind == "adversarial":
         return {"kind": "toward-nearest"}
     if kind == "orca-drive":

@@ -75,7 +75,9 @@ class Trace:
         if not isinstance(self.disturbance, Disturbance):
             raise InvalidInputError(f"Trace: expected disturbance a Disturbance, got {type(self.disturbance).__name__}")
         if self.first_command is not None and self.role == "ac":
-            raise InvalidInputError("Trace: expected no first_command with role 'ac' (the monitor decides every period)")
+            raise InvalidInputError(
+                "Trace: expected no first_command with role 'ac' (the monitor decides every period)"
+            )
         if int(self.steps) < 1 or int(self.horizon_periods) < 1 or int(self.lanes) < 1:
             raise InvalidInputError(f"Trace: expected steps, horizon_periods and lanes >= 1, got {self.steps}, "
                                     f"{self.horizon_periods}, {self.lanes}")
@@ -122,18 +124,42 @@ class Trace:
             first = d.get("first_command")
             first_cmd = None if first is None else (float(first[0]), float(first[1]))
             if kind == "simplex-trace":
-                return cls(dict(d["advanced"]), "ac" if d.get("monitored", True) else "alone", float(d["density"]),
-                           int(d["seed"]), d.get("world"), int(d.get("lanes", 3)), Disturbance(**d.get("disturbance", {})),
-                           int(d.get("horizon_periods", 4)), int(d.get("decisions", 16)))
+                return cls(
+                    dict(d["advanced"]),
+                    "ac" if d.get("monitored", True) else "alone",
+                    float(d["density"]),
+                    int(d["seed"]),
+                    d.get("world"),
+                    int(d.get("lanes", 3)),
+                    Disturbance(**d.get("disturbance", {})),
+                    int(d.get("horizon_periods", 4)),
+                    int(d.get("decisions", 16)),
+                )
             if kind == "controller-trace":
-                return cls(dict(d["controller"]), "guarded" if d.get("guarded", True) else "alone", world=dict(d["world"]),
-                           disturbance=Disturbance(**d.get("disturbance", {})), steps=int(d.get("steps", 20)),
-                           first_command=first_cmd, obligation=str(d.get("obligation", "")),
-                           violation=str(d.get("violation", "")))
-            return cls(dict(d["controller"]), str(d.get("role", "ac")), float(d.get("density", 1.5)), int(d.get("seed", 0)),
-                       d.get("world"), int(d.get("lanes", 3)), Disturbance(**d.get("disturbance", {})),
-                       int(d.get("horizon_periods", 4)), int(d.get("steps", 16)), first_cmd, str(d.get("obligation", "")),
-                       str(d.get("violation", "")))
+                return cls(
+                    dict(d["controller"]),
+                    "guarded" if d.get("guarded", True) else "alone",
+                    world=dict(d["world"]),
+                    disturbance=Disturbance(**d.get("disturbance", {})),
+                    steps=int(d.get("steps", 20)),
+                    first_command=first_cmd,
+                    obligation=str(d.get("obligation", "")),
+                    violation=str(d.get("violation", "")),
+                )
+            return cls(
+                dict(d["controller"]),
+                str(d.get("role", "ac")),
+                float(d.get("density", 1.5)),
+                int(d.get("seed", 0)),
+                d.get("world"),
+                int(d.get("lanes", 3)),
+                Disturbance(**d.get("disturbance", {})),
+                int(d.get("horizon_periods", 4)),
+                int(d.get("steps", 16)),
+                first_cmd,
+                str(d.get("obligation", "")),
+                str(d.get("violation", "")),
+            )
         except (TypeError, ValueError, IndexError) as exc:
             raise InvalidInputError(f"Trace: a field has the wrong type: {exc}") from None
 
@@ -142,8 +168,11 @@ class Trace:
 
     def describe(self) -> str:
         start = f"density {self.density}, seed {self.seed}" if self.world is None else "a given world"
-        who = {"ac": f"AC {self.controller}, k = {self.horizon_periods}",
-               "guarded": f"controller {self.controller} guarded by the backup", "alone": f"controller {self.controller} alone"}
+        who = {
+            "ac": f"AC {self.controller}, k = {self.horizon_periods}",
+            "guarded": f"controller {self.controller} guarded by the backup",
+            "alone": f"controller {self.controller} alone",
+        }
         return (f"{self.obligation + ': ' if self.obligation else ''}{start}, {who[self.role]}, {self.steps} steps, "
                 f"disturbance {self.disturbance.to_dict()}")
 
@@ -215,11 +244,21 @@ def _collision(step: Any) -> tuple[bool, bool, str]:
     if not step.collided:
         return False, False, ""
     caused, other = _ego_caused(step.world, step.after)
-    return True, caused, f"t={step.after.time_s:.1f}s: collision with vehicle {other} ({'ego' if caused else 'other'} responsible)"
+    return (
+        True,
+        caused,
+        f"t={step.after.time_s:.1f}s: collision with vehicle {other} ({'ego' if caused else 'other'} responsible)",
+    )
 
 
-_RENDER = {"render_mode": "rgb_array", "offscreen_rendering": True, "screen_width": 900, "screen_height": 220, "scaling": 5.0,
-           "centering_position": [0.35, 0.5]}
+_RENDER = {
+    "render_mode": "rgb_array",
+    "offscreen_rendering": True,
+    "screen_width": 900,
+    "screen_height": 220,
+    "scaling": 5.0,
+    "centering_position": [0.35, 0.5],
+}
 
 
 class _Frames:
@@ -317,8 +356,13 @@ def _run_controller(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any) -> 
 
     def before_step(k: int, world: WorldState, cmd: tuple[float, float], _d: Any) -> None:
         if frames is not None:
-            frames.add(env, None, f"t={world.time_s:5.1f} s  {trace.role}  [{sources[-1]}]  v={world.ego.speed_mps:4.1f} m/s  "
-                                  f"accel {cmd[0]:+.1f} m/s^2  steering {cmd[1]:+.3f} rad", False)
+            frames.add(
+                env,
+                None,
+                f"t={world.time_s:5.1f} s  {trace.role}  [{sources[-1]}]  v={world.ego.speed_mps:4.1f} m/s  "
+                f"accel {cmd[0]:+.1f} m/s^2  steering {cmd[1]:+.3f} rad",
+                False,
+            )
 
     def unsafe(world: WorldState) -> bool:
         if spec_.is_safe(world):
@@ -329,7 +373,9 @@ def _run_controller(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any) -> 
     collided = caused = False
     n = 0
     if not unsafe(world_from_env(env)):
-        for step in closed_loop.run(env, decide, trace.steps, measure=trace.disturbance.measure, before_step=before_step):
+        for step in closed_loop.run(
+            env, decide, trace.steps, measure=trace.disturbance.measure, before_step=before_step
+        ):
             n = step.index + 1
             collided, caused, what = _collision(step)
             if collided:
@@ -338,7 +384,9 @@ def _run_controller(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any) -> 
                 break
             if unsafe(step.after):
                 break
-    return TraceResult(trace, modes, cmds, sources, reasons, violations, collided, caused, [], n, errors[0] if errors else None)
+    return TraceResult(
+        trace, modes, cmds, sources, reasons, violations, collided, caused, [], n, errors[0] if errors else None
+    )
 
 
 def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, check_invariant: bool) -> TraceResult:
@@ -370,8 +418,13 @@ def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, chec
 
     def before_step(i: int, world: WorldState, cmd: tuple[float, float], d: Any) -> None:
         if frames is not None:
-            frames.add(env, d.mode.value, f"t={world.time_s:5.1f} s  {d.mode.value}  [{d.source}]  v={world.ego.speed_mps:4.1f} m/s  "
-                                          f"accel {d.command[0]:+.1f} m/s^2  steering {d.command[1]:+.3f} rad", True)
+            frames.add(
+                env,
+                d.mode.value,
+                f"t={world.time_s:5.1f} s  {d.mode.value}  [{d.source}]  v={world.ego.speed_mps:4.1f} m/s  "
+                f"accel {d.command[0]:+.1f} m/s^2  steering {d.command[1]:+.3f} rad",
+                True,
+            )
 
     n = 0
     for step in closed_loop.run(env, closed_loop.policy(monitor), trace.steps, measure=trace.disturbance.measure,
@@ -398,9 +451,16 @@ def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, chec
             violations.append(what)
         world = step.after
     if check_invariant and not collided and not spec_.is_safe(world):  # the state after the last step
-        violations.append(f"t={world.time_s:.1f} (after the last step): s not in phi_safe: {spec_.explain(world).describe()}")
-    replay = RuntimeMonitor(controller_from_spec(trace.controller), OrcaDrive(lanes=trace.lanes), spec=spec_, assumptions=A,
-                            horizon_periods=k)
+        violations.append(
+            f"t={world.time_s:.1f} (after the last step): s not in phi_safe: {spec_.explain(world).describe()}"
+        )
+    replay = RuntimeMonitor(
+        controller_from_spec(trace.controller),
+        OrcaDrive(lanes=trace.lanes),
+        spec=spec_,
+        assumptions=A,
+        horizon_periods=k,
+    )
     replay_modes = [replay.decide(h.world).mode.value for h in monitor.history if h.world is not None]
     if replay_modes != modes:
         violations.append(f"replay differs: {modes} vs {replay_modes}")

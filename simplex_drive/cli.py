@@ -63,7 +63,9 @@ def _reach_demo(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(9, 4))
     plot_flowpipe_xy(ax, fp, T)
-    ax.set_title(f"reach_bicycle: {args.periods} periods x {fp.substeps} sub-steps, {len(T)} sampled runs, {escapes} escapes")
+    ax.set_title(
+        f"reach_bicycle: {args.periods} periods x {fp.substeps} sub-steps, {len(T)} sampled runs, {escapes} escapes"
+    )
     fig.tight_layout()
     fig.savefig(out / "flowpipe_xy.png", dpi=130)
     summary = {
@@ -91,8 +93,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     name = args.controller
     if name == "simplex":
         if args.advanced not in ADVANCED and ":" not in args.advanced and not args.advanced.endswith(".pt"):
-            print(f"simplex-drive evaluate: expected --advanced one of {list(ADVANCED)}, an MLP policy's .pt or module:attr, "
-                  f"got {args.advanced!r}", file=sys.stderr)
+            print(
+                f"simplex-drive evaluate: expected --advanced one of {list(ADVANCED)}, an MLP policy's .pt or "
+                "module:attr, "
+                f"got {args.advanced!r}",
+                file=sys.stderr,
+            )
             return 2
         name = f"simplex/{args.advanced}"
     elif args.intervention is not None:
@@ -107,8 +113,14 @@ def _evaluate(args: argparse.Namespace) -> int:
     except SimplexDriveError as exc:
         print(f"simplex-drive evaluate: {exc}", file=sys.stderr)
         return 2
-    bad = _bad_options(args, episodes=(1, "an integer >= 1"), density=(0.0, "a number > 0"), max_steps=(1, "an integer >= 1"),
-                       workers=(1, "an integer >= 1"), horizon=(1, "an integer >= 1"))
+    bad = _bad_options(
+        args,
+        episodes=(1, "an integer >= 1"),
+        density=(0.0, "a number > 0"),
+        max_steps=(1, "an integer >= 1"),
+        workers=(1, "an integer >= 1"),
+        horizon=(1, "an integer >= 1"),
+    )
     if bad:
         print(f"simplex-drive evaluate: {bad}", file=sys.stderr)
         return 2
@@ -116,26 +128,45 @@ def _evaluate(args: argparse.Namespace) -> int:
         print("simplex-drive evaluate: expected --horizon >= 1", file=sys.stderr)
         return 2
     if args.scenario not in ("table2", "blocked-lane"):
-        print(f"simplex-drive evaluate: expected --scenario table2 or blocked-lane, got {args.scenario!r}", file=sys.stderr)
+        print(
+            f"simplex-drive evaluate: expected --scenario table2 or blocked-lane, got {args.scenario!r}",
+            file=sys.stderr,
+        )
         return 2
     if args.intervention not in (None, "switch", "filter"):
-        print(f"simplex-drive evaluate: expected --intervention switch or filter, got {args.intervention!r}", file=sys.stderr)
+        print(
+            f"simplex-drive evaluate: expected --intervention switch or filter, got {args.intervention!r}",
+            file=sys.stderr,
+        )
         return 2
     out = evaluate(name, args.density, args.episodes, args.seed, workers=args.workers, max_steps=args.max_steps,
                    horizon_periods=args.horizon, scenario=args.scenario, intervention=args.intervention)
     m = out["metrics"]
     print(json.dumps({"controller": name, "density": args.density, "metrics": m}, indent=2))
-    rows = [("target lane rate", m.get("target_lane_rate"), "{:.0%}"), ("collision rate", m.get("collision_rate"), "{:.0%}"),
-            ("  caused by the ego", m.get("ego_caused_collision_rate"), "{:.0%}"), ("avg speed (m/s)", m.get("avg_speed_mps"), "{:.2f}"),
-            ("speed, first 20 s (m/s)", m.get("speed_first20_mps"), "{:.2f}"),
-            ("min distance (m)", m.get("min_distance_m"), "{:.2f}"), ("avg min distance (m)", m.get("avg_min_distance_m"), "{:.2f}"),
-            ("BC active ratio", m.get("bc_active_ratio"), "{:.0%}"), ("switches / episode", m.get("switches_per_episode"), "{:.1f}"),
-            ("decision ms median / p99", (m.get("decision_ms_median"), m.get("decision_ms_p99")), None),
-            ("speed lost 2 s after a switch", m.get("speed_lost_after_switch_mps"), "{:.2f}"),
-            ("assumption violations", m.get("assumption_violations"), "{}"),
-            ("  episodes outside guarantee", m.get("outside_guarantee_rate"), "{:.0%}")]
-    label = name + (f"+{args.intervention}" if args.intervention else "") + ("" if args.scenario == "table2" else f" ({args.scenario})")
-    print(f"\n{label}, density {args.density}, {m.get('episodes')} episodes (seeds {args.seed}..{args.seed + args.episodes - 1})")
+    rows = [
+        ("target lane rate", m.get("target_lane_rate"), "{:.0%}"),
+        ("collision rate", m.get("collision_rate"), "{:.0%}"),
+        ("  caused by the ego", m.get("ego_caused_collision_rate"), "{:.0%}"),
+        ("avg speed (m/s)", m.get("avg_speed_mps"), "{:.2f}"),
+        ("speed, first 20 s (m/s)", m.get("speed_first20_mps"), "{:.2f}"),
+        ("min distance (m)", m.get("min_distance_m"), "{:.2f}"),
+        ("avg min distance (m)", m.get("avg_min_distance_m"), "{:.2f}"),
+        ("BC active ratio", m.get("bc_active_ratio"), "{:.0%}"),
+        ("switches / episode", m.get("switches_per_episode"), "{:.1f}"),
+        ("decision ms median / p99", (m.get("decision_ms_median"), m.get("decision_ms_p99")), None),
+        ("speed lost 2 s after a switch", m.get("speed_lost_after_switch_mps"), "{:.2f}"),
+        ("assumption violations", m.get("assumption_violations"), "{}"),
+        ("  episodes outside guarantee", m.get("outside_guarantee_rate"), "{:.0%}"),
+    ]
+    label = (
+        name
+        + (f"+{args.intervention}" if args.intervention else "")
+        + ("" if args.scenario == "table2" else f" ({args.scenario})")
+    )
+    print(
+        f"\n{label}, density {args.density}, {m.get('episodes')} episodes (seeds "
+        f"{args.seed}..{args.seed + args.episodes - 1})"
+    )
     for label, val, fmt in rows:
         if val is None:
             continue
@@ -164,16 +195,33 @@ def _train(args: argparse.Namespace) -> int:
     if args.algo == "dqn-idm":
         from rta.learning.dqn_idm import train_dqn_idm
 
-        meta = train_dqn_idm(args.timesteps, args.seed, args.out, resume=args.resume, checkpoint_every=args.checkpoint_every)
-        print(json.dumps({"timesteps": meta["timesteps"], "wall_s": meta["wall_s"], "last": (meta["curve"] or [{}])[-1]}, indent=2))
+        meta = train_dqn_idm(
+            args.timesteps, args.seed, args.out, resume=args.resume, checkpoint_every=args.checkpoint_every
+        )
+        print(
+            json.dumps(
+                {"timesteps": meta["timesteps"], "wall_s": meta["wall_s"], "last": (meta["curve"] or [{}])[-1]},
+                indent=2,
+            )
+        )
         return 0
     from rta.learning.train import train_ppo
 
-    meta = train_ppo(args.timesteps, args.seed, args.out, resume=args.resume, n_envs=args.envs,
-                     checkpoint_every=args.checkpoint_every, init_from=args.init_from,
-                     speed_scale_mps=args.speed_scale, start_speed_prob=args.start_speed_prob,
-                     alive_bonus=args.alive_bonus, shielded=args.shielded, intervention_penalty=args.intervention_penalty,
-                     lane_penalty=args.lane_penalty)
+    meta = train_ppo(
+        args.timesteps,
+        args.seed,
+        args.out,
+        resume=args.resume,
+        n_envs=args.envs,
+        checkpoint_every=args.checkpoint_every,
+        init_from=args.init_from,
+        speed_scale_mps=args.speed_scale,
+        start_speed_prob=args.start_speed_prob,
+        alive_bonus=args.alive_bonus,
+        shielded=args.shielded,
+        intervention_penalty=args.intervention_penalty,
+        lane_penalty=args.lane_penalty,
+    )
     last = meta["curve"][-1] if meta["curve"] else {}
     print(json.dumps({"timesteps": meta["timesteps"], "wall_s": meta["wall_s"], "last": last}, indent=2))
     return 0
@@ -219,7 +267,10 @@ def _table1(args: argparse.Namespace) -> int:
             return 2
         rows = [(known.get(n, n), n) for n in names]
     if args.intervention not in (None, "switch", "filter"):
-        print(f"simplex-drive table1: expected --intervention switch or filter, got {args.intervention!r}", file=sys.stderr)
+        print(
+            f"simplex-drive table1: expected --intervention switch or filter, got {args.intervention!r}",
+            file=sys.stderr,
+        )
         return 2
     if args.intervention == "filter":  # every Simplex row in filter mode
         filtered: dict[str, str] = {}
@@ -278,7 +329,9 @@ def _verify(args: argparse.Namespace) -> int:
     if errors:  # a controller that raises or answers the wrong type: exit 3, distinct from "falsified" (1)
         print(f"simplex-drive verify: ERROR in {errors[0][0]}: {errors[0][1]}", file=sys.stderr)
         return 3
-    failed = any(not r.get("holds", True) and (po in ("PO1", "PO2", "LEMMA") or r.get("falsified", 0)) for po, r in res.items())
+    failed = any(
+        not r.get("holds", True) and (po in ("PO1", "PO2", "LEMMA") or r.get("falsified", 0)) for po, r in res.items()
+    )
     return 1 if failed else 0
 
 
@@ -300,9 +353,13 @@ def _recoverable_region(args: argparse.Namespace) -> int:
             res = recoverable_region(reg, adv, gaps=args.gaps, rel_speeds=args.rel_speeds, steps=args.steps,
                                      workers=args.workers, out_dir=args.out)
             comp = res["completeness"]
-            print(f"{reg.kind}: {res['in_phi_safe']} points in phi_safe, computed phi_rec {res['computed_recoverable']}, "
-                  f"recovered in simulation {res['simulated_recoverable']}, unsound {res['unsound_points']}, completeness "
-                  f"{'n/a' if comp is None else f'{100 * comp:.0f}%'} ({res['wall_s']} s) -> {args.out}/recoverable_{reg.kind}.png")
+            print(
+                f"{reg.kind}: {res['in_phi_safe']} points in phi_safe, computed phi_rec {res['computed_recoverable']}, "
+                f"recovered in simulation {res['simulated_recoverable']}, unsound {res['unsound_points']}, "
+                "completeness "
+                f"{'n/a' if comp is None else f'{100 * comp:.0f}%'} ({res['wall_s']} s) -> "
+                f"{args.out}/recoverable_{reg.kind}.png"
+            )
             bad += res["unsound_points"]
     except SimplexDriveError as exc:
         print(f"simplex-drive recoverable-region: {exc}", file=sys.stderr)
@@ -332,7 +389,10 @@ def _replay(args: argparse.Namespace) -> int:
         if not text.lstrip().startswith("{"):
             p = Path(text)
             if not p.exists():
-                print(f"simplex-drive replay: expected a trace file or its JSON text, got {text!r} (no such file)", file=sys.stderr)
+                print(
+                    f"simplex-drive replay: expected a trace file or its JSON text, got {text!r} (no such file)",
+                    file=sys.stderr,
+                )
                 return 2
             try:
                 text = p.read_text()
@@ -348,8 +408,11 @@ def _replay(args: argparse.Namespace) -> int:
     for i, (m, c, src, why) in enumerate(zip(res.modes, res.commands, res.sources, res.reasons, strict=True)):
         print(f"  t={0.5 * i:5.1f}s  {m}  a={c[0]:+.2f} m/s2  delta={c[1]:+.3f} rad  [{src}]  {why}")
     if res.ok:
-        done = {"ac": "invariant held, no collision, replay identical", "guarded": "s in phi_safe throughout, no collision "
-                "the ego is responsible for", "alone": "s in phi_safe throughout, no collision the ego is responsible for"}
+        done = {
+            "ac": "invariant held, no collision, replay identical",
+            "guarded": "s in phi_safe throughout, no collision the ego is responsible for",
+            "alone": "s in phi_safe throughout, no collision the ego is responsible for",
+        }
         print(f"ok: {res.steps} steps, {done[trace.role]}")
         return 0
     for v in res.violations:
@@ -380,29 +443,60 @@ class _Fmt(argparse.ArgumentDefaultsHelpFormatter):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="simplex-drive", description="Runtime safety assurance toolkit for highway-env driving policies.")
+    ap = argparse.ArgumentParser(
+        prog="simplex-drive", description="Runtime safety assurance toolkit for highway-env driving policies."
+    )
     sub = ap.add_subparsers(dest="command", required=True)
-    rd = sub.add_parser("reach-demo", help="compute a flowpipe and draw sampled trajectories over it", description="compute a flowpipe and draw sampled trajectories over it", formatter_class=_Fmt)
+    rd = sub.add_parser(
+        "reach-demo",
+        help="compute a flowpipe and draw sampled trajectories over it",
+        description="compute a flowpipe and draw sampled trajectories over it",
+        formatter_class=_Fmt,
+    )
     rd.add_argument("--out", default="out/reach-demo", help="output folder (PNG + JSON)")
     rd.add_argument("--periods", type=int, default=4, help="policy periods of 0.5 s")
     rd.add_argument("--samples", type=int, default=300, help="sampled trajectories")
     rd.add_argument("--seed", type=int, default=0, help="random seed of the sampled trajectories")
     rd.set_defaults(func=_reach_demo)
-    ev = sub.add_parser("evaluate", help="seeded episodes of the Table II scenario with one controller", description="seeded episodes of the Table II scenario with one controller", formatter_class=_Fmt)
-    ev.add_argument("--controller", default="orca-drive", help="orca-drive, avo, ppo, ppo-fast, ppo-shield, dqn-idm, idm-mobil, dummy-slow, dummy-aggressive, simplex, or module:attr (your own; the current directory is on the import path)")
-    ev.add_argument("--advanced", default="dummy-slow", help="with --controller simplex: the AC (dummy-slow, dummy-aggressive, ppo, ppo-fast, ppo-shield, avo, toward-nearest, or module:attr)")
+    ev = sub.add_parser(
+        "evaluate",
+        help="seeded episodes of the Table II scenario with one controller",
+        description="seeded episodes of the Table II scenario with one controller",
+        formatter_class=_Fmt,
+    )
+    ev.add_argument(
+        "--controller",
+        default="orca-drive",
+        help="orca-drive, avo, ppo, ppo-fast, ppo-shield, dqn-idm, idm-mobil, dummy-slow, dummy-aggressive, simplex, "
+        "or module:attr (your own; the current directory is on the import path)",
+    )
+    ev.add_argument(
+        "--advanced",
+        default="dummy-slow",
+        help="with --controller simplex: the AC (dummy-slow, dummy-aggressive, ppo, ppo-fast, ppo-shield, avo, "
+        "toward-nearest, or module:attr)",
+    )
     ev.add_argument("--density", type=float, default=1.5, help="vehicles_density of the Table II scenario (> 0)")
     ev.add_argument("--episodes", type=int, default=5, help="number of seeded episodes (>= 1)")
     ev.add_argument("--seed", type=int, default=0, help="seed of the first episode (episodes use seed, seed+1, ...)")
     ev.add_argument("--workers", type=int, default=1, help="parallel worker processes")
-    ev.add_argument("--max-steps", type=int, default=200, help="policy steps per episode (one every 0.5 s: 200 = 100 s)")
-    ev.add_argument("--horizon", type=int, default=1, help="with --controller simplex: k of Eq. (1), periods (docs/evaluation.md)")
+    ev.add_argument(
+        "--max-steps", type=int, default=200, help="policy steps per episode (one every 0.5 s: 200 = 100 s)"
+    )
+    ev.add_argument(
+        "--horizon", type=int, default=1, help="with --controller simplex: k of Eq. (1), periods (docs/evaluation.md)"
+    )
     ev.add_argument("--scenario", default="table2", help="table2 or blocked-lane (crashed vehicles in the ego's lane)")
     ev.add_argument("--intervention", default=None,
                     help="with --controller simplex: switch (the paper's, default) or filter (minimal intervention)")
     ev.add_argument("--json", default=None, help="write metrics and per-episode records here")
     ev.set_defaults(func=_evaluate)
-    tr = sub.add_parser("train", help="train the attention PPO or the DQN & IDM baseline (weights-only checkpoints, resumable)", description="train the attention PPO or the DQN & IDM baseline (weights-only checkpoints, resumable)", formatter_class=_Fmt)
+    tr = sub.add_parser(
+        "train",
+        help="train the attention PPO or the DQN & IDM baseline (weights-only checkpoints, resumable)",
+        description="train the attention PPO or the DQN & IDM baseline (weights-only checkpoints, resumable)",
+        formatter_class=_Fmt,
+    )
     tr.add_argument("algo", help="ppo or dqn-idm")
     tr.add_argument("--timesteps", type=int, required=True, help="total timesteps (including those already trained)")
     tr.add_argument("--seed", type=int, default=0, help="training seed")
@@ -411,40 +505,69 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--envs", type=int, default=2, help="parallel training environments")
     tr.add_argument("--checkpoint-every", type=int, default=10_000, help="timesteps between checkpoints in --out")
     tr.add_argument("--init-from", default=None, help="ppo: start from this checkpoint's policy weights (fine-tuning)")
-    tr.add_argument("--speed-scale", type=float, default=None, help="ppo: s of the speed term -0.2|v-20|/s (default 20)")
+    tr.add_argument(
+        "--speed-scale", type=float, default=None, help="ppo: s of the speed term -0.2|v-20|/s (default 20)"
+    )
     tr.add_argument("--alive-bonus", type=float, default=None,
                     help="ppo: reward added to every step without a collision (default 0)")
     tr.add_argument("--start-speed-prob", type=float, default=None,
                     help="ppo: share of episodes whose ego starts at a random speed in [10, 20] m/s (default 0)")
-    tr.add_argument("--shielded", action="store_true",
-                    help="ppo: train through the Simplex shield (ORCA-Drive as BC, k = 1): the monitor decides what is applied")
+    tr.add_argument(
+        "--shielded",
+        action="store_true",
+        help="ppo: train through the Simplex shield (ORCA-Drive as BC, k = 1): the monitor decides what is applied",
+    )
     tr.add_argument("--intervention-penalty", type=float, default=None,
                     help="ppo --shielded: reward on every step the proposal was not applied (default -0.5)")
     tr.add_argument("--lane-penalty", type=float, default=None,
                     help="ppo: reward on every step outside the target lane (default 0)")
     tr.set_defaults(func=_train)
-    pv = sub.add_parser("prove", help="machine-check a theorem (z3)", description="machine-check a theorem (z3)", formatter_class=_Fmt)
+    pv = sub.add_parser(
+        "prove", help="machine-check a theorem (z3)", description="machine-check a theorem (z3)", formatter_class=_Fmt
+    )
     pv.add_argument("theorem", help="theorem1")
-    pv.add_argument("--timeout-ms", type=int, default=20_000,
-                    help="z3's budget per query, in ms (default 20000); a query that runs out is 'unknown', never a proof")
+    pv.add_argument(
+        "--timeout-ms",
+        type=int,
+        default=20_000,
+        help="z3's budget per query, in ms (default 20000); a query that runs out is 'unknown', never a proof",
+    )
     pv.set_defaults(func=_prove)
-    t1 = sub.add_parser("table1", help="every row of Table I on the same seeds, resumable, with a report", description="every row of Table I on the same seeds, resumable, with a report", formatter_class=_Fmt)
+    t1 = sub.add_parser(
+        "table1",
+        help="every row of Table I on the same seeds, resumable, with a report",
+        description="every row of Table I on the same seeds, resumable, with a report",
+        formatter_class=_Fmt,
+    )
     t1.add_argument("--episodes", type=int, default=50, help="episodes per (row, density), seeds 0..N-1")
     t1.add_argument("--densities", default="1,1.5,2", help="comma-separated vehicles_density values")
     t1.add_argument("--workers", type=int, default=1, help="parallel worker processes")
     t1.add_argument("--backend", default="local", help="local (process pool) or ray")
-    t1.add_argument("--ray-address", default=None, help="with --backend ray: the cluster address (default: a local Ray)")
+    t1.add_argument(
+        "--ray-address", default=None, help="with --backend ray: the cluster address (default: a local Ray)"
+    )
     t1.add_argument("--horizon", type=int, default=1, help="k of Eq. (1) for the Simplex rows")
-    t1.add_argument("--rows", default=None, help="comma-separated controller names (default: every row and the dummy-AC rows)")
+    t1.add_argument(
+        "--rows", default=None, help="comma-separated controller names (default: every row and the dummy-AC rows)"
+    )
     t1.add_argument("--no-dummy", action="store_true", help="leave out the dummy-AC experiment")
     t1.add_argument("--scenario", default="table2", help="table2 or blocked-lane (crashed vehicles in the ego's lane)")
     t1.add_argument("--intervention", default=None, help="switch (default) or filter: the Simplex rows' intervention")
     t1.add_argument("--max-steps", type=int, default=200, help="policy steps per episode")
-    t1.add_argument("--out", default="out/table1", help="output folder (records, report.md, plots; a run resumes from it)")
+    t1.add_argument(
+        "--out", default="out/table1", help="output folder (records, report.md, plots; a run resumes from it)"
+    )
     t1.set_defaults(func=_table1)
-    rn = sub.add_parser("render", help="an episode as a GIF: highway-env's frames with the mode and the reachable sets", description="an episode as a GIF: highway-env's frames with the mode and the reachable sets", formatter_class=_Fmt)
+    rn = sub.add_parser(
+        "render",
+        help="an episode as a GIF: highway-env's frames with the mode and the reachable sets",
+        description="an episode as a GIF: highway-env's frames with the mode and the reachable sets",
+        formatter_class=_Fmt,
+    )
     rn.add_argument("--controller", default="simplex", help="simplex or any evaluate controller")
-    rn.add_argument("--advanced", default="ppo", help="with --controller simplex: the AC (a built-in name or module:attr)")
+    rn.add_argument(
+        "--advanced", default="ppo", help="with --controller simplex: the AC (a built-in name or module:attr)"
+    )
     rn.add_argument("--seed", type=int, default=0, help="episode seed")
     rn.add_argument("--density", type=float, default=1.5, help="vehicles_density of the scenario")
     rn.add_argument("--horizon", type=int, default=1, help="with --controller simplex: k of Eq. (1)")
@@ -452,28 +575,64 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--scenario", default="table2", help="table2 or blocked-lane")
     rn.add_argument("--out", default="out/episode.gif", help="the GIF to write")
     rn.set_defaults(func=_render)
-    vf = sub.add_parser("verify", help="proof obligations PO1-PO4 and the stopped-invariance lemma for a controller, with a report", description="proof obligations PO1-PO4 and the stopped-invariance lemma for a controller, with a report", formatter_class=_Fmt)
-    vf.add_argument("--controller", required=True, help="orca-drive, ppo, dummy-slow, dummy-aggressive, toward-nearest, an MLP policy's .pt file (MLPPolicy.save), or module:attr (the current directory is on the import path)")
-    vf.add_argument("--obligation", default="all", help="PO1, PO2, PO3, PO4, LEMMA (comma-separated) or all (the default)")
-    vf.add_argument("--region", default=None, help="a JSON file with a region or a list of regions (default: leader and follower grids)")
+    vf = sub.add_parser(
+        "verify",
+        help="proof obligations PO1-PO4 and the stopped-invariance lemma for a controller, with a report",
+        description="proof obligations PO1-PO4 and the stopped-invariance lemma for a controller, with a report",
+        formatter_class=_Fmt,
+    )
+    vf.add_argument(
+        "--controller",
+        required=True,
+        help="orca-drive, ppo, dummy-slow, dummy-aggressive, toward-nearest, an MLP policy's .pt file "
+        "(MLPPolicy.save), or module:attr (the current directory is on the import path)",
+    )
+    vf.add_argument(
+        "--obligation", default="all", help="PO1, PO2, PO3, PO4, LEMMA (comma-separated) or all (the default)"
+    )
+    vf.add_argument(
+        "--region",
+        default=None,
+        help="a JSON file with a region or a list of regions (default: leader and follower grids)",
+    )
     vf.add_argument("--out", default="out/verify", help="output folder (report.json, report.md, maps, traces/)")
     vf.add_argument("--workers", type=int, default=1, help="parallel worker processes over cells")
     vf.add_argument("--backend", default="local", help="local or ray")
-    vf.add_argument("--guard", default="backup", help="PO3: 'backup' (the toolkit's BC) or 'none' (the controller alone)")
-    vf.add_argument("--premise", default="certified", help="PO3 falsification premise: certified (phi_inv) or phi_safe (literal)")
+    vf.add_argument(
+        "--guard", default="backup", help="PO3: 'backup' (the toolkit's BC) or 'none' (the controller alone)"
+    )
+    vf.add_argument(
+        "--premise", default="certified", help="PO3 falsification premise: certified (phi_inv) or phi_safe (literal)"
+    )
     vf.add_argument("--horizon", type=int, default=1, help="PO4: k periods")
-    vf.add_argument("--samples", type=int, default=4, help="random samples per cell for falsification (besides corners, centre)")
+    vf.add_argument(
+        "--samples", type=int, default=4, help="random samples per cell for falsification (besides corners, centre)"
+    )
     vf.set_defaults(func=_verify)
-    rr = sub.add_parser("recoverable-region", help="phi_rec over grids of relative states, beside simulated recovery", description="phi_rec over grids of relative states, beside simulated recovery", formatter_class=_Fmt)
-    rr.add_argument("--region", default=None, help="a JSON file with a region or a list (default: leader and follower grids)")
-    rr.add_argument("--advanced", default=None, help="the AC of Definition 1 (default: dummy-slow ahead, a lane change beside)")
+    rr = sub.add_parser(
+        "recoverable-region",
+        help="phi_rec over grids of relative states, beside simulated recovery",
+        description="phi_rec over grids of relative states, beside simulated recovery",
+        formatter_class=_Fmt,
+    )
+    rr.add_argument(
+        "--region", default=None, help="a JSON file with a region or a list (default: leader and follower grids)"
+    )
+    rr.add_argument(
+        "--advanced", default=None, help="the AC of Definition 1 (default: dummy-slow ahead, a lane change beside)"
+    )
     rr.add_argument("--gaps", type=int, default=13, help="grid points along the gap axis")
     rr.add_argument("--rel-speeds", type=int, default=11, help="grid points along the relative-speed axis")
     rr.add_argument("--steps", type=int, default=24, help="simulated periods of the ground truth")
     rr.add_argument("--workers", type=int, default=1, help="parallel worker processes")
     rr.add_argument("--out", default="out/recoverable-region", help="output folder (PNG and JSON per region)")
     rr.set_defaults(func=_recoverable_region)
-    sn = sub.add_parser("snapshot", help="one step drawn from above (reachable sets) and in ORCA's velocity space", description="one step drawn from above (reachable sets) and in ORCA's velocity space", formatter_class=_Fmt)
+    sn = sub.add_parser(
+        "snapshot",
+        help="one step drawn from above (reachable sets) and in ORCA's velocity space",
+        description="one step drawn from above (reachable sets) and in ORCA's velocity space",
+        formatter_class=_Fmt,
+    )
     sn.add_argument("--scenario", default="blocked-lane", help="table2 or blocked-lane")
     sn.add_argument("--seed", type=int, default=0, help="episode seed")
     sn.add_argument("--step", type=int, default=6, help="the policy step to draw")
@@ -482,7 +641,12 @@ def build_parser() -> argparse.ArgumentParser:
     sn.add_argument("--horizon", type=int, default=1, help="k of Eq. (1)")
     sn.add_argument("--out", default="out/snapshot.png", help="the PNG to write")
     sn.set_defaults(func=_snapshot)
-    rp = sub.add_parser("replay", help="replay a trace (a failing property's or a counterexample) in highway-env", description="replay a trace (a failing property's or a counterexample) in highway-env", formatter_class=_Fmt)
+    rp = sub.add_parser(
+        "replay",
+        help="replay a trace (a failing property's or a counterexample) in highway-env",
+        description="replay a trace (a failing property's or a counterexample) in highway-env",
+        formatter_class=_Fmt,
+    )
     rp.add_argument("trace", help="a trace JSON file, or the JSON text itself")
     rp.add_argument("--gif", default=None, help="also draw the replay to this GIF")
     rp.set_defaults(func=_replay)

@@ -27,8 +27,10 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "reach/sets/taylor.py",
         "_SERIES_REMAINDER_SCALE = 1.0\n",
         "_SERIES_REMAINDER_SCALE = 0.0\n",
-        ["tests/reach/test_taylor.py::test_taylor_sets_contain_highway_env_trajectories",
-         "tests/reach/test_taylor.py::test_arithmetic_encloses_the_functions"],
+        [
+            "tests/reach/test_taylor.py::test_taylor_sets_contain_highway_env_trajectories",
+            "tests/reach/test_taylor.py::test_arithmetic_encloses_the_functions",
+        ],
     ),
     (
         "Taylor-model product truncation not bounded",
@@ -117,8 +119,10 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "spec clearance ignored",
         "rta/spec/safety.py",
-        "                    if gap < self.clearance_m:\n                        first = Violation(j, float(times[j]), i, \"clearance\"",
-        "                    if gap < 0.0:\n                        first = Violation(j, float(times[j]), i, \"clearance\"",
+        '                    if gap < self.clearance_m:\n                        first = Violation(j, float(times[j]), '
+        'i, "clearance"',
+        '                    if gap < 0.0:\n                        first = Violation(j, float(times[j]), i, '
+        '"clearance"',
         ["tests/rta/test_spec.py", "tests/rta/test_simplex_properties.py"],
     ),
     (
@@ -131,14 +135,16 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "first period evaluated with a zero command",
         "rta/monitor.py",
-        "            if period == 0:\n                return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])",
+        "            if period == 0:\n                return Interval([proposal[0], proposal[1]], [proposal[0], "
+        "proposal[1]])",
         "            if period == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
         ["tests/rta/test_monitor.py"],
     ),
     (
         "k = 1: recovery's first period with a zero command",
         "rta/monitor.py",
-        "            if first is not None and period == 0:\n                return Interval([first[0], first[1]], [first[0], first[1]])",
+        "            if first is not None and period == 0:\n                return Interval([first[0], first[1]], "
+        "[first[0], first[1]])",
         "            if first is not None and period == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
         ["tests/rta/test_monitor.py", "tests/rta/test_simplex_properties.py"],
     ),
@@ -282,8 +288,9 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "premise: a change's steering offset 10 % smaller",
         "rta/spec/assumptions.py",
-        "(1.5 * lane_width_m if changing_lanes else lane_width_m + self.lane_tolerance_m)",
-        "(1.35 * lane_width_m if changing_lanes else 0.9 * (lane_width_m + self.lane_tolerance_m))",
+        "(\n            1.5 * lane_width_m if changing_lanes else lane_width_m + self.lane_tolerance_m\n        )",
+        "(\n            1.35 * lane_width_m if changing_lanes else 0.9 * (lane_width_m + self.lane_tolerance_m)"
+        "\n        )",
         ["tests/rta/test_conformance.py::test_steering_offset_premise"],
     ),
     (
@@ -312,15 +319,18 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "rta/spec/prediction.py",
         "            if alt is not None:\n                c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)\n",
         "            if False:\n                c_lo[i, :, 0] = np.minimum(c_lo[i, :, 0], alt)\n",
-        ["tests/rta/test_conformance.py::test_reversing_leader_is_avoided",
-         "tests/rta/test_conformance.py::test_reversing_queues_stay_in_the_prediction"],
+        [
+            "tests/rta/test_conformance.py::test_reversing_leader_is_avoided",
+            "tests/rta/test_conformance.py::test_reversing_queues_stay_in_the_prediction",
+        ],
     ),
     (
         "standing tail: the lateral range read at the stop only",
         "rta/spec/safety.py",
         "            lo = np.array([x_inf, min(pred.occ_lo[i, -1, 1], far[0][i, 1])])\n"
         "            hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, -1, 1], far[1][i, 1])])\n",
-        "            lo = np.array([x_inf, pred.occ_lo[i, -1, 1]])\n            hi = np.array([x_inf + 1e6, pred.occ_hi[i, -1, 1]])\n",
+        "            lo = np.array([x_inf, pred.occ_lo[i, -1, 1]])\n            hi = np.array([x_inf + 1e6, "
+        "pred.occ_hi[i, -1, 1]])\n",
         ["tests/proofs/test_stopped.py"],
     ),
     (
@@ -351,7 +361,11 @@ def run_mutant(name: str, rel: str, old: str, new: str, tests: list[str]) -> dic
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="sd-mutant-") as tmp:
         dst = Path(tmp) / "repo"
-        shutil.copytree(ROOT, dst, ignore=shutil.ignore_patterns(".git", ".venv", "checkpoints", "out", "__pycache__", ".hypothesis"))
+        shutil.copytree(
+            ROOT,
+            dst,
+            ignore=shutil.ignore_patterns(".git", ".venv", "checkpoints", "out", "__pycache__", ".hypothesis"),
+        )
         f = dst / rel
         src = f.read_text()
         if old not in src:
@@ -375,7 +389,11 @@ def main(argv: list[str] | None = None) -> int:
             continue
         res = run_mutant(*m)
         report.append(res)
-        print(f"{'KILLED  ' if res['killed'] else 'SURVIVED'} {res['mutant']:<45} by {res.get('killed_by')}  ({res['seconds']} s)", flush=True)
+        print(
+            f"{'KILLED  ' if res['killed'] else 'SURVIVED'} {res['mutant']:<45} by {res.get('killed_by')}  "
+            f"({res['seconds']} s)",
+            flush=True,
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
     return 0 if all(r["killed"] for r in report) else 1

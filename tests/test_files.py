@@ -15,20 +15,56 @@ from hypothesis import strategies as st
 from rta.schemas import SCHEMAS, validate
 from simplex_drive.cli import main
 
-TRACE = {"kind": "trace", "role": "ac", "controller": {"kind": "constant", "accel": 0.5, "steering": 0.0}, "density": 1.5,
-         "seed": 3, "disturbance": {}, "horizon_periods": 1, "steps": 4}
-OLD_TRACE = {"kind": "simplex-trace", "density": 1.5, "seed": 3, "advanced": {"kind": "constant", "accel": 0.5, "steering": 0.0},
-             "disturbance": {}, "horizon_periods": 1, "decisions": 4}
-CTRACE = {"kind": "controller-trace", "world": {"ego": {"x_m": 200.0, "y_m": 4.0, "heading_rad": 0.0, "speed_mps": 20.0},
-                                                "others": []},
-          "controller": {"kind": "orca-drive"}, "guarded": True, "disturbance": {}, "steps": 4, "obligation": "PO3"}
+TRACE = {
+    "kind": "trace",
+    "role": "ac",
+    "controller": {"kind": "constant", "accel": 0.5, "steering": 0.0},
+    "density": 1.5,
+    "seed": 3,
+    "disturbance": {},
+    "horizon_periods": 1,
+    "steps": 4,
+}
+OLD_TRACE = {
+    "kind": "simplex-trace",
+    "density": 1.5,
+    "seed": 3,
+    "advanced": {"kind": "constant", "accel": 0.5, "steering": 0.0},
+    "disturbance": {},
+    "horizon_periods": 1,
+    "decisions": 4,
+}
+CTRACE = {
+    "kind": "controller-trace",
+    "world": {"ego": {"x_m": 200.0, "y_m": 4.0, "heading_rad": 0.0, "speed_mps": 20.0}, "others": []},
+    "controller": {"kind": "orca-drive"},
+    "guarded": True,
+    "disturbance": {},
+    "steps": 4,
+    "obligation": "PO3",
+}
 REGION = {"kind": "leader", "gap_m": [0.0, 60.0, 6], "rel_speed_mps": [-5.0, 10.0, 3], "ego_speed_mps": 15.0}
 REQUIRED = {"trace": ["kind", "controller"], "simplex-trace": ["kind", "density", "seed", "advanced"],
             "controller-trace": ["kind", "world", "controller"]}
 WRONG = {  # a value of the wrong type (or range) for each key the schema constrains
-    "density": "fast", "seed": -1, "advanced": [1, 2], "role": "co-pilot", "first_command": [1.0], "disturbance": {"bogus": 1}, "horizon_periods": 0, "decisions": "many",
-    "world": {"others": []}, "controller": {"kind": "teleport"}, "guarded": "yes", "steps": 0, "kind": "something-else",
-    "gap_m": [0.0, 60.0], "rel_speed_mps": "fast", "ego_speed_mps": -3.0, "lane": 1.5, "ego_offset_m": [1.0],
+    "density": "fast",
+    "seed": -1,
+    "advanced": [1, 2],
+    "role": "co-pilot",
+    "first_command": [1.0],
+    "disturbance": {"bogus": 1},
+    "horizon_periods": 0,
+    "decisions": "many",
+    "world": {"others": []},
+    "controller": {"kind": "teleport"},
+    "guarded": "yes",
+    "steps": 0,
+    "kind": "something-else",
+    "gap_m": [0.0, 60.0],
+    "rel_speed_mps": "fast",
+    "ego_speed_mps": -3.0,
+    "lane": 1.5,
+    "ego_offset_m": [1.0],
 }
 
 
@@ -44,7 +80,13 @@ def corrupted(draw):
         key = draw(st.sampled_from(sorted(k for k in d if k in WRONG)))
         d[key] = WRONG[key]
     elif how == "unknown":
-        d[draw(st.text(string.ascii_lowercase, min_size=3, max_size=8).filter(lambda k: k not in SCHEMAS[name]["properties"]))] = 1
+        d[
+            draw(
+                st.text(string.ascii_lowercase, min_size=3, max_size=8).filter(
+                    lambda k: k not in SCHEMAS[name]["properties"]
+                )
+            )
+        ] = 1
     text = json.dumps(d)
     if how == "truncate":
         text = text[: draw(st.integers(1, len(text) - 2))]

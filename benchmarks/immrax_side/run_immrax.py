@@ -1,6 +1,7 @@
 #!/usr/bin/env python
 # ruff: noqa: E402 (jax is configured before the imports that read its config)
-"""The immrax side of benchmarks/immrax_vehicle.py (runs in a Python with immrax and JAX): closed-loop "vehicle + 4-100-100-2 ReLU NN" reachability.
+"""The immrax side of benchmarks/immrax_vehicle.py (runs in a Python with immrax and JAX): closed-loop
+"vehicle + 4-100-100-2 ReLU NN" reachability.
 
 Usage:  /work/immrax-venv/bin/python run_immrax.py NET.npz [--partitions 1,16] [--x64]
         [--settings example_euler,example_tsit5,zoh_tsit5] [--zoh-substeps 10] [--mc 2000]
@@ -36,7 +37,9 @@ ap.add_argument("--partitions", default="1,16")
 ap.add_argument("--settings", default="example_euler,example_tsit5,zoh_tsit5")
 ap.add_argument("--zoh-substeps", type=int, default=10)
 ap.add_argument("--mc", type=int, default=2000, help="Monte-Carlo ZOH samples for containment check (0=off)")
-ap.add_argument("--halfwidth", default="0.1,0.1,0.01,0.01", help="x0 half-widths (immrax example itself uses 0.05,0.05,0.01,0.01)")
+ap.add_argument(
+    "--halfwidth", default="0.1,0.1,0.01,0.01", help="x0 half-widths (immrax example itself uses 0.05,0.05,0.01,0.01)"
+)
 ap.add_argument("--x64", action="store_true", help="jax_enable_x64 (immrax default is float32)")
 args = ap.parse_args()
 
@@ -221,8 +224,14 @@ result = {
     "results": {},
 }
 INTEGRATOR = {
-    "example_euler": "immrax NNCEmbeddingSystem(crown,local,local) + diffrax Euler, dt=0.125; NN re-bounded at each Euler step start (x-box of step start)",
-    "example_tsit5": "immrax NNCEmbeddingSystem(crown,local,local) + diffrax Tsit5, fixed dt=0.125; NN re-bounded at every RK stage (continuous composition)",
+    "example_euler": (
+        "immrax NNCEmbeddingSystem(crown,local,local) + diffrax Euler, dt=0.125; "
+        "NN re-bounded at each Euler step start (x-box of step start)"
+    ),
+    "example_tsit5": (
+        "immrax NNCEmbeddingSystem(crown,local,local) + diffrax Tsit5, fixed dt=0.125; "
+        "NN re-bounded at every RK stage (continuous composition)"
+    ),
     "zoh_tsit5": f"CROWN(N)([x_k]) held + irx.mjacemb(open-loop) + diffrax Tsit5, fixed dt=0.125/{args.zoh_substeps}",
 }
 for setting in [s for s in args.settings.split(",") if s]:

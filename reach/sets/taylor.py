@@ -86,7 +86,9 @@ class PolyBasis:
         self.deriv: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         for v in range(nvars):
             src = np.nonzero(self.exps[:, v] >= 1)[0]
-            dst = np.array([index[tuple(int(x) - (k == v) for k, x in enumerate(exps[s]))] for s in src], dtype=np.int64)
+            dst = np.array(
+                [index[tuple(int(x) - (k == v) for k, x in enumerate(exps[s]))] for s in src], dtype=np.int64
+            )
             self.deriv.append((src, dst, self.exps[src, v].astype(float)))
         # each monomial as up to `degree` (factor, exponent) pairs, padded with factor -1
         fv = np.full((self.size, degree), -1, dtype=np.int64)
@@ -102,7 +104,10 @@ class PolyBasis:
         """The position of the monomial with these exponents (one per factor)."""
         e = tuple(int(x) for x in exponents)
         if e not in self._index:
-            raise InvalidInputError(f"PolyBasis.index_of: expected {self.nvars} exponents of total degree <= {self.degree}, got {exponents!r}")
+            raise InvalidInputError(
+                f"PolyBasis.index_of: expected {self.nvars} exponents of total degree <= {self.degree}, got "
+                f"{exponents!r}"
+            )
         return self._index[e]
 
     def derivative_matrix(self, coeffs: np.ndarray) -> np.ndarray:
@@ -209,7 +214,9 @@ class TaylorModel:
     def __add__(self, other: TaylorModel | float) -> TaylorModel:
         if isinstance(other, TaylorModel):
             scale = abs(self.lo) + abs(self.hi) + abs(other.lo) + abs(other.hi) + _coeff_mass(self) + _coeff_mass(other)
-            return TaylorModel(self.basis, self.coeffs + other.coeffs, *_widen(self.lo + other.lo, self.hi + other.hi, scale))
+            return TaylorModel(
+                self.basis, self.coeffs + other.coeffs, *_widen(self.lo + other.lo, self.hi + other.hi, scale)
+            )
         c = self.coeffs.copy()
         c[0] += float(other)
         return TaylorModel(self.basis, c, *_widen(self.lo, self.hi, abs(float(other)) + abs(float(self.coeffs[0]))))
@@ -240,7 +247,11 @@ class TaylorModel:
         trunc = max(0.0, total_abs - kept_abs) + _MARGIN * total_abs
         pa, pb = self.poly_bound(), other.poly_bound()
         lo, hi = -trunc, trunc
-        for (x0, x1), (y0, y1) in ((pa, (other.lo, other.hi)), (pb, (self.lo, self.hi)), ((self.lo, self.hi), (other.lo, other.hi))):
+        for (x0, x1), (y0, y1) in (
+            (pa, (other.lo, other.hi)),
+            (pb, (self.lo, self.hi)),
+            ((self.lo, self.hi), (other.lo, other.hi)),
+        ):
             prods = (x0 * y0, x0 * y1, x1 * y0, x1 * y1)
             lo += min(prods)
             hi += max(prods)
@@ -334,8 +345,10 @@ class TaylorModelSet:
         F = np.atleast_2d(np.asarray(factors, dtype=float))
         X = np.atleast_2d(np.asarray(states, dtype=float))
         if F.shape[1] != self.basis.nvars or X.shape != (F.shape[0], self.dim):
-            raise ShapeError(f"TaylorModelSet.encloses: expected factors (k, {self.basis.nvars}) and states (k, {self.dim}), "
-                             f"got {F.shape} and {X.shape}")
+            raise ShapeError(
+                f"TaylorModelSet.encloses: expected factors (k, {self.basis.nvars}) and states (k, {self.dim}), "
+                f"got {F.shape} and {X.shape}"
+            )
         err = X - self.evaluate(F)
         return np.all((err >= self._rem[:, 0] - tol) & (err <= self._rem[:, 1] + tol), axis=1)
 
@@ -365,7 +378,9 @@ class TaylorModelSet:
         if self._d2 is None:
             b = self.basis
             D1 = self._derivs()
-            self._d2 = np.stack([np.concatenate([b.derivative_matrix(D1[k, i]) for i in range(b.nvars)]) for k in range(self.dim)])
+            self._d2 = np.stack(
+                [np.concatenate([b.derivative_matrix(D1[k, i]) for i in range(b.nvars)]) for k in range(self.dim)]
+            )
         return self._d2
 
     def support_upper(self, direction: Any, *, tol: float = 1e-3, max_boxes: int = 400) -> SupportBound:
@@ -393,7 +408,10 @@ class TaylorModelSet:
         """
         d = np.asarray(direction, dtype=float).reshape(-1)
         if d.shape != (self.dim,) or not np.all(np.isfinite(d)):
-            raise ShapeError(f"TaylorModelSet.support_upper: expected a finite direction of shape ({self.dim},), got {np.shape(direction)}")
+            raise ShapeError(
+                f"TaylorModelSet.support_upper: expected a finite direction of shape ({self.dim},), got "
+                f"{np.shape(direction)}"
+            )
         b = self.basis
         m = b.nvars
         coeffs = d @ self._coeffs
@@ -411,7 +429,9 @@ class TaylorModelSet:
         def value(points: np.ndarray) -> np.ndarray:
             return b.monomials_at(points) @ coeffs
 
-        def bound_box(lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, tuple[float, np.ndarray]]:
+        def bound_box(
+            lo: np.ndarray, hi: np.ndarray
+        ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, tuple[float, np.ndarray]]:
             lo, hi = lo.copy(), hi.copy()
             mlo, mhi = b.monomial_ranges(lo, hi)
             glo = Dp @ mlo + Dn @ mhi
@@ -459,7 +479,11 @@ class TaylorModelSet:
                     if np.isfinite(concave) and concave >= 0:
                         termwise = min(termwise, concave)
                         step = np.zeros(m)
-                        step[f] = np.clip(z, -wf, wf) if lam_max < 0 else np.clip(np.linalg.lstsq(-Hf, gf, rcond=None)[0], -wf, wf)
+                        step[f] = (
+                            np.clip(z, -wf, wf)
+                            if lam_max < 0
+                            else np.clip(np.linalg.lstsq(-Hf, gf, rcond=None)[0], -wf, wf)
+                        )
                         cands.append(c + step)
                 except np.linalg.LinAlgError:
                     pass
@@ -512,7 +536,9 @@ class TaylorModelSet:
 
         i, j = dims
         if not (0 <= i < self.dim and 0 <= j < self.dim and i != j):
-            raise InvalidInputError(f"TaylorModelSet.outer_polygon: expected two distinct dims in [0, {self.dim}), got {dims!r}")
+            raise InvalidInputError(
+                f"TaylorModelSet.outer_polygon: expected two distinct dims in [0, {self.dim}), got {dims!r}"
+            )
         if directions < 3:
             raise InvalidInputError(f"TaylorModelSet.outer_polygon: expected directions >= 3, got {directions!r}")
         angles = 2 * math.pi * np.arange(directions) / directions

@@ -149,14 +149,18 @@ class Flowpipe:
         ``j + 1`` (the support of ``interval_sets[j]``; the protocol shared with
         :class:`reach.TaylorFlowpipe`)."""
         if not (isinstance(j, (int, np.integer)) and 0 <= j < len(self.step_sets) - 1):
-            raise InvalidInputError(f"Flowpipe.interval_support_upper: expected j in [0, {len(self.step_sets) - 2}], got {j!r}")
+            raise InvalidInputError(
+                f"Flowpipe.interval_support_upper: expected j in [0, {len(self.step_sets) - 2}], got {j!r}"
+            )
         return float(self.interval_sets[j].support(direction))
 
     def interval_outer_polygon(self, j: int, dims: tuple[int, int] = (0, 1)) -> Any:
         """A convex polygon (shapely) containing the motion between sub-steps ``j`` and
         ``j + 1`` on ``dims``."""
         if not (isinstance(j, (int, np.integer)) and 0 <= j < len(self.step_sets) - 1):
-            raise InvalidInputError(f"Flowpipe.interval_outer_polygon: expected j in [0, {len(self.step_sets) - 2}], got {j!r}")
+            raise InvalidInputError(
+                f"Flowpipe.interval_outer_polygon: expected j in [0, {len(self.step_sets) - 2}], got {j!r}"
+            )
         return self.interval_sets[j].to_polygon(dims)
 
 
@@ -350,5 +354,7 @@ def reach_bicycle(
         params=prm,
         _interval_builder=build,
         pieces=len(runs),
-        piece_sets=None if len(runs) == 1 else [[Zonotope._trusted(*s[j]) for s in all_steps] for j in range(len(times))],
+        piece_sets=None
+        if len(runs) == 1
+        else [[Zonotope._trusted(*s[j]) for s in all_steps] for j in range(len(times))],
     )

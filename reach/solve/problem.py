@@ -65,8 +65,10 @@ class ReachProblem:
     def __post_init__(self) -> None:
         where = "ReachProblem"
         if not isinstance(self.initial, Zonotope):
-            raise InvalidInputError(f"{where}: expected initial a reach.Zonotope or Interval over (x_m, y_m, heading_rad, "
-                                    f"speed_mps), got {type(self.initial).__name__}")
+            raise InvalidInputError(
+                f"{where}: expected initial a reach.Zonotope or Interval over (x_m, y_m, heading_rad, "
+                f"speed_mps), got {type(self.initial).__name__}"
+            )
         if self.initial.dim != 4:
             raise ShapeError(f"{where}: expected a 4-D initial set, got dimension {self.initial.dim}")
         check_positive_int(self.periods, where=where, name="periods")

@@ -420,7 +420,9 @@ def _continuous_substep(
     s_i, c_i = isin(th_i), icos(th_i)
     us_i, uc_i = imul(u_i, s_i), imul(u_i, c_i)
 
-    def hess(trig_a: tuple[float, float], uc: tuple[float, float], us: tuple[float, float], sign: float) -> list[list[tuple[float, float]]]:
+    def hess(
+        trig_a: tuple[float, float], uc: tuple[float, float], us: tuple[float, float], sign: float
+    ) -> list[list[tuple[float, float]]]:
         # x: d2 (u cos th) = -sin th (du dth^T + dth du^T) - u cos th dth dth^T - u sin th d2th
         # y: d2 (u sin th) = cos th (du dth^T + dth du^T) - u sin th dth dth^T + u cos th d2th
         Hm = [[z0] * 4 for _ in range(4)]

@@ -80,14 +80,21 @@ class TaylorFlowpipe:
         ``j + 1`` (each run's segment between its two states, as ``Flowpipe.interval_sets``):
         linear along the segment, so the larger of the two step sets' bounds."""
         if not (isinstance(j, (int, np.integer)) and 0 <= j < len(self.step_sets) - 1):
-            raise InvalidInputError(f"TaylorFlowpipe.interval_support_upper: expected j in [0, {len(self.step_sets) - 2}], got {j!r}")
-        return max(self.step_sets[j].support_upper(direction, **kw).upper, self.step_sets[j + 1].support_upper(direction, **kw).upper)
+            raise InvalidInputError(
+                f"TaylorFlowpipe.interval_support_upper: expected j in [0, {len(self.step_sets) - 2}], got {j!r}"
+            )
+        return max(
+            self.step_sets[j].support_upper(direction, **kw).upper,
+            self.step_sets[j + 1].support_upper(direction, **kw).upper,
+        )
 
     def interval_outer_polygon(self, j: int, dims: tuple[int, int] = (0, 1), **kw: Any) -> Any:
         """A convex polygon containing the motion between sub-steps ``j`` and ``j + 1`` on
         ``dims``: the convex hull of the two step sets' outer polygons."""
         if not (isinstance(j, (int, np.integer)) and 0 <= j < len(self.step_sets) - 1):
-            raise InvalidInputError(f"TaylorFlowpipe.interval_outer_polygon: expected j in [0, {len(self.step_sets) - 2}], got {j!r}")
+            raise InvalidInputError(
+                f"TaylorFlowpipe.interval_outer_polygon: expected j in [0, {len(self.step_sets) - 2}], got {j!r}"
+            )
         a = self.step_sets[j].outer_polygon(dims, **kw)
         b = self.step_sets[j + 1].outer_polygon(dims, **kw)
         return a.union(b).convex_hull
@@ -116,7 +123,9 @@ def _beta_interval(lo: float, hi: float, p: BicycleParams) -> tuple[float, float
     lo, hi = min(max(lo, -s), s), min(max(hi, -s), s)
     b0 = math.atan(0.5 * math.tan(lo))
     b1 = math.atan(0.5 * math.tan(hi))
-    return math.nextafter(math.nextafter(b0, -math.inf), -math.inf), math.nextafter(math.nextafter(b1, math.inf), math.inf)
+    return math.nextafter(math.nextafter(b0, -math.inf), -math.inf), math.nextafter(
+        math.nextafter(b1, math.inf), math.inf
+    )
 
 
 def reach_bicycle_taylor(
@@ -146,9 +155,13 @@ def reach_bicycle_taylor(
     if not isinstance(initial, Zonotope):
         raise InvalidInputError(f"{where}: expected initial a Zonotope or Interval, got {type(initial).__name__}")
     if initial.dim != 4:
-        raise ShapeError(f"{where}: expected a 4-D initial set over (x, y, heading, speed), got dimension {initial.dim}")
+        raise ShapeError(
+            f"{where}: expected a 4-D initial set over (x, y, heading, speed), got dimension {initial.dim}"
+        )
     n_periods = check_positive_int(periods, where=where, name="periods")
-    dt = check_positive_float(policy_period_s, where=where, name="policy_period_s") / check_positive_int(substeps, where=where, name="substeps")
+    dt = check_positive_float(policy_period_s, where=where, name="policy_period_s") / check_positive_int(
+        substeps, where=where, name="substeps"
+    )
     p = params if params is not None else BicycleParams.highway_env()
     if not isinstance(p, BicycleParams):
         raise InvalidInputError(f"{where}: expected params a BicycleParams, got {type(p).__name__}")
@@ -159,7 +172,9 @@ def reach_bicycle_taylor(
         if len(seq) != n_periods:
             raise ShapeError(f"{where}: expected {n_periods} input sets (one per period), got {len(seq)}")
     else:
-        raise InvalidInputError(f"{where}: expected inputs an Interval or a sequence of Intervals, got {type(inputs).__name__}")
+        raise InvalidInputError(
+            f"{where}: expected inputs an Interval or a sequence of Intervals, got {type(inputs).__name__}"
+        )
     boxes = []
     for k, u in enumerate(seq):
         if not isinstance(u, Interval):
@@ -188,9 +203,12 @@ def reach_bicycle_taylor(
             vlo, vhi = v.bound()
             if vlo < p.min_speed_mps or vhi > p.max_speed_mps:
                 raise SetTooLargeError(
-                    f"{where}: the speed set [{vlo:.3f}, {vhi:.3f}] m/s at sub-step {step} leaves the unsaturated range "
-                    f"[{p.min_speed_mps}, {p.max_speed_mps}] m/s; the Taylor-model method does not model the saturation "
-                    f"(use reach_bicycle)")
+                    f"{where}: the speed set [{vlo:.3f}, {vhi:.3f}] m/s at sub-step {step} leaves the unsaturated "
+                    "range "
+                    f"[{p.min_speed_mps}, {p.max_speed_mps}] m/s; the Taylor-model method does not model the "
+                    "saturation "
+                    f"(use reach_bicycle)"
+                )
             sin_th, cos_th = (psi + beta).sin_cos()
             x = x + (v * cos_th).scale(dt)
             y = y + (v * sin_th).scale(dt)

@@ -82,7 +82,9 @@ class Avo:
             if abs(o.x_m - ego.x_m) > c.range_m:
                 continue
             vo = np.array([o.speed_mps * math.cos(o.heading_rad), o.speed_mps * math.sin(o.heading_rad)])
-            rel = (np.array([o.x_m - ego.x_m, o.y_m - ego.y_m])[None, None, :] + vo[None, None, :] * t[None, :, None]) - disp
+            rel = (
+                np.array([o.x_m - ego.x_m, o.y_m - ego.y_m])[None, None, :] + vo[None, None, :] * t[None, :, None]
+            ) - disp
             hx = 0.5 * (ego.length_m + o.length_m) + c.margin_m
             ahead = rel[..., 0] > 0
             hit = (np.where(ahead, rel[..., 0] < hx + c.headway_s * ego.speed_mps, -rel[..., 0] < hx)) & \
@@ -100,7 +102,9 @@ class Avo:
             k = int(best[np.argmin(cost[best])])
         vn = V[k]
         lim = c.actuators
-        accel = float(np.clip((float(np.hypot(*vn)) - ego.speed_mps) / c.delta_s, lim.accel_min_mps2, lim.accel_max_mps2))
+        accel = float(
+            np.clip((float(np.hypot(*vn)) - ego.speed_mps) / c.delta_s, lim.accel_min_mps2, lim.accel_max_mps2)
+        )
         psi_goal = math.atan2(vn[1], max(vn[0], 0.5))
         omega = (psi_goal - ego.heading_rad) / c.heading_time_s
         sp = max(ego.speed_mps, 1.0)

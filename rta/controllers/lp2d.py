@@ -80,7 +80,9 @@ class LPResult:
     failed_line: int  # len(lines) when feasible
 
 
-def solve_on_line(lines: Sequence[Line], i: int, radius: float, v_opt: np.ndarray, direction_opt: bool) -> np.ndarray | None:
+def solve_on_line(
+    lines: Sequence[Line], i: int, radius: float, v_opt: np.ndarray, direction_opt: bool
+) -> np.ndarray | None:
     """Optimise on line ``i`` within the disc and the lines before ``i`` (linearProgram1).
 
     Returns the optimum, or ``None`` when that part of the line is empty.
@@ -115,7 +117,9 @@ def solve_on_line(lines: Sequence[Line], i: int, radius: float, v_opt: np.ndarra
     return p + t * d
 
 
-def solve(lines: Sequence[Line], radius: float, v_opt: Sequence[float] | np.ndarray, direction_opt: bool = False) -> LPResult:
+def solve(
+    lines: Sequence[Line], radius: float, v_opt: Sequence[float] | np.ndarray, direction_opt: bool = False
+) -> LPResult:
     """The permitted velocity nearest ``v_opt`` with ``|v| <= radius`` (linearProgram2).
 
     With ``direction_opt``, ``v_opt`` is a unit direction to maximise instead.
@@ -138,7 +142,9 @@ def solve(lines: Sequence[Line], radius: float, v_opt: Sequence[float] | np.ndar
     return LPResult(True, result, len(lines))
 
 
-def least_violation(lines: Sequence[Line], radius: float, start: Sequence[float] | None = None, begin: int = 0) -> tuple[np.ndarray, float]:
+def least_violation(
+    lines: Sequence[Line], radius: float, start: Sequence[float] | None = None, begin: int = 0
+) -> tuple[np.ndarray, float]:
     """The velocity in the disc minimising the largest violation of ``lines`` (linearProgram3).
 
     Returns ``(velocity, largest violation)``.

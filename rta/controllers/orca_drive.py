@@ -195,7 +195,9 @@ class OrcaDrive:
             known = set(OrcaDriveConfig.__dataclass_fields__)
             unknown = set(overrides) - known
             if unknown:
-                raise InvalidInputError(f"OrcaDrive: unknown config keys {sorted(unknown)}; expected some of {sorted(known)}")
+                raise InvalidInputError(
+                    f"OrcaDrive: unknown config keys {sorted(unknown)}; expected some of {sorted(known)}"
+                )
             from dataclasses import replace
 
             cfg = replace(cfg, **overrides)
@@ -296,7 +298,10 @@ class OrcaDrive:
         target = c.target_lane if c.target_lane is not None else cur
         cands = {cur, max(cur - 1, 0), min(cur + 1, c.lanes - 1)}
         penalty = c.post_target_margin_mps if self.reached_target else c.pre_target_margin_mps
-        score = {ln: self._lane_speed(world, ln) - (0.0 if ln == target else penalty) + (0.5 if ln == cur else 0.0) for ln in cands}
+        score = {
+            ln: self._lane_speed(world, ln) - (0.0 if ln == target else penalty) + (0.5 if ln == cur else 0.0)
+            for ln in cands
+        }
         best = max(sorted(cands), key=lambda ln: score[ln])
         if target in cands and score[target] >= score[best] - 1e-9:
             return target
@@ -310,10 +315,21 @@ class OrcaDrive:
         c = self.config
         ego = world.ego
         lane = self.preferred_lane(world)
-        vy = float(np.clip(c.lateral_gain_per_s * (lane * c.lane_width_m - ego.y_m), -c.lateral_speed_max_mps, c.lateral_speed_max_mps))
+        vy = float(
+            np.clip(
+                c.lateral_gain_per_s * (lane * c.lane_width_m - ego.y_m),
+                -c.lateral_speed_max_mps,
+                c.lateral_speed_max_mps,
+            )
+        )
         v_goal = c.v_target_mps
         target = c.target_lane
-        if target is not None and not self.reached_target and lane != target and abs(target - self._lane_of(ego.y_m)) == 1:
+        if (
+            target is not None
+            and not self.reached_target
+            and lane != target
+            and abs(target - self._lane_of(ego.y_m)) == 1
+        ):
             _, blocker = self._lane_outlook(world, target)
             if blocker is not None and blocker.x_m >= ego.x_m:
                 v_goal = min(v_goal, max(blocker.speed_mps - c.merge_drop_mps, 0.0))
@@ -324,7 +340,9 @@ class OrcaDrive:
         c = self.config
         A = c.assumptions
         lateral = c.lateral_band_lane_keeping_mps
-        if abs(o.heading_rad) > A.lane_change_heading_threshold_rad and math.copysign(1.0, o.heading_rad) == math.copysign(1.0, ego.y_m - o.y_m):
+        if abs(o.heading_rad) > A.lane_change_heading_threshold_rad and math.copysign(
+            1.0, o.heading_rad
+        ) == math.copysign(1.0, ego.y_m - o.y_m):
             lateral = c.lateral_band_changing_mps
         return np.array([max(A.accel_max_mps2, -A.accel_min_mps2) * c.period_s, lateral])
 
@@ -368,7 +386,11 @@ class OrcaDrive:
             if dx <= 0 or dx > c.range_m:
                 continue
             in_band = abs(o.y_m - ego.y_m) < 0.5 * (c.width_m + o.width_m) + 1.0
-            if in_band or (lanes and self._lane_of(o.y_m) in lanes and abs(o.y_m - self._lane_of(o.y_m) * c.lane_width_m) < c.lane_width_m / 2):
+            if in_band or (
+                lanes
+                and self._lane_of(o.y_m) in lanes
+                and abs(o.y_m - self._lane_of(o.y_m) * c.lane_width_m) < c.lane_width_m / 2
+            ):
                 out.append(self._stopping_line(ego, o))
         return out
 
@@ -446,7 +468,9 @@ class OrcaDrive:
             # a stopping line v_x <= v_safe, hard, on the *speed*: a sample may not satisfy it
             # by turning (lowering v_x by heading sideways), only by slowing down
             v_safe = np.array([-ln.violation(np.zeros(2)) for ln in stops])
-            road_violation = road_violation + np.maximum(np.hypot(V[:, 0], V[:, 1])[:, None] - v_safe[None, :], 0.0).sum(axis=1)
+            road_violation = road_violation + np.maximum(
+                np.hypot(V[:, 0], V[:, 1])[:, None] - v_safe[None, :], 0.0
+            ).sum(axis=1)
         vc = ego.velocity
         score = c.w_orca * np.minimum(d_orca, 1.0).sum(axis=1) - c.w_current * np.hypot(*(V - vc).T)
         score = score - 1e6 * road_violation
@@ -517,8 +541,12 @@ class OrcaDrive:
         b = world_set.ego_set
         v_lo, v_hi = max(float(b.lower[3]), 0.0), float(b.upper[3])
         psi_lo, psi_hi = float(b.lower[2]), float(b.upper[2])
-        a_lo = max(act.accel_min_mps2, (max(c.speed_min_mps, v_lo - (-act.accel_min_mps2) * c.period_s) - v_hi) / c.period_s)
-        a_hi = min(act.accel_max_mps2, (min(c.speed_max_mps, v_hi + act.accel_max_mps2 * c.period_s) - v_lo) / c.period_s)
+        a_lo = max(
+            act.accel_min_mps2, (max(c.speed_min_mps, v_lo - (-act.accel_min_mps2) * c.period_s) - v_hi) / c.period_s
+        )
+        a_hi = min(
+            act.accel_max_mps2, (min(c.speed_max_mps, v_hi + act.accel_max_mps2 * c.period_s) - v_lo) / c.period_s
+        )
         a_lo = min(a_lo, a_hi)
         # steering: monotone in the heading error; the extremes over speed are at the lowest speed
         cands = []

@@ -8,11 +8,25 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["make_env", "env_from_world", "TableIIHighwayEnv", "TABLE2_CONFIG", "world_from_env", "check_continuous_action",
-           "SimplexShield"]
+__all__ = [
+    "make_env",
+    "env_from_world",
+    "TableIIHighwayEnv",
+    "TABLE2_CONFIG",
+    "world_from_env",
+    "check_continuous_action",
+    "SimplexShield",
+]
 
-_HOME = {"make_env": "scenario", "env_from_world": "scenario", "TableIIHighwayEnv": "scenario", "TABLE2_CONFIG": "scenario",
-         "world_from_env": "adapter", "check_continuous_action": "adapter", "SimplexShield": "shield"}
+_HOME = {
+    "make_env": "scenario",
+    "env_from_world": "scenario",
+    "TableIIHighwayEnv": "scenario",
+    "TABLE2_CONFIG": "scenario",
+    "world_from_env": "adapter",
+    "check_continuous_action": "adapter",
+    "SimplexShield": "shield",
+}
 
 
 def __getattr__(name: str) -> Any:

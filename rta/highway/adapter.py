@@ -34,7 +34,8 @@ def world_from_env(env: Any) -> WorldState:
     ego = getattr(base, "vehicle", None)
     if road is None or ego is None:
         raise InvalidInputError(
-            f"world_from_env: expected a reset highway-env environment (with .road and .vehicle), got {type(env).__name__}"
+            "world_from_env: expected a reset highway-env environment (with .road and .vehicle), got "
+            f"{type(env).__name__}"
         )
     others = tuple(vehicle_state(v) for v in road.vehicles if v is not ego)
     return WorldState(ego=vehicle_state(ego), others=others, time_s=float(getattr(base, "time", 0.0)))
@@ -48,7 +49,8 @@ def check_continuous_action(env: Any) -> None:
     at = getattr(base, "action_type", None)
     if not isinstance(at, ContinuousAction) or type(at) is not ContinuousAction or not (at.longitudinal and at.lateral):
         raise InvalidInputError(
-            f"expected a highway-env environment with ContinuousAction (longitudinal and lateral), got {type(at).__name__}"
+            "expected a highway-env environment with ContinuousAction (longitudinal and lateral), got "
+            f"{type(at).__name__}"
         )
 
 

@@ -93,7 +93,10 @@ class Disturbance:
                 acc = float(v.action["acceleration"])
                 if dist.jitter_mps2 > 0:
                     acc += float(np.random.default_rng([dist.seed, 2, i, frame]).uniform(-1.0, 1.0)) * dist.jitter_mps2
-                if i == braker and dist.brake_start_step * per <= frame < (dist.brake_start_step + dist.brake_steps) * per:
+                if (
+                    i == braker
+                    and dist.brake_start_step * per <= frame < (dist.brake_start_step + dist.brake_steps) * per
+                ):
                     acc = dist.brake_accel_mps2
                 acc = min(max(acc, lo), hi)
                 v.action["acceleration"] = max(acc, -float(v.speed) * freq)  # never reversing

@@ -92,12 +92,16 @@ class TableIIHighwayEnv(HighwayEnv):
         if lane_id is None:
             lane_id = int(rng.choice([0, lanes - 1]))
         other_type = utils.class_from_path(cfg["other_vehicles_type"])
-        ego0 = Vehicle.create_random(self.road, speed=float(cfg["ego_speed"]), lane_id=lane_id, spacing=cfg["ego_spacing"])
+        ego0 = Vehicle.create_random(
+            self.road, speed=float(cfg["ego_speed"]), lane_id=lane_id, spacing=cfg["ego_spacing"]
+        )
         ego = self.action_type.vehicle_class(self.road, ego0.position, ego0.heading, ego0.speed)
         self.controlled_vehicles = [ego]
         self.road.vehicles.append(ego)
         for _ in range(int(cfg["vehicles_count"])):
-            v = other_type.create_random(self.road, speed=float(cfg["others_speed"]), spacing=1 / cfg["vehicles_density"])
+            v = other_type.create_random(
+                self.road, speed=float(cfg["others_speed"]), spacing=1 / cfg["vehicles_density"]
+            )
             v.randomize_behavior()
             self.road.vehicles.append(v)
         if cfg["blocked_lane"]:
@@ -161,7 +165,9 @@ def scenario_keys() -> set[str]:
     return set(TableIIHighwayEnv.default_config())
 
 
-def make_env(density: float = 1.5, seed: int | None = 0, render_mode: str | None = None, **overrides: Any) -> TableIIHighwayEnv:
+def make_env(
+    density: float = 1.5, seed: int | None = 0, render_mode: str | None = None, **overrides: Any
+) -> TableIIHighwayEnv:
     """The Table II scenario, reset with ``seed`` (its layout is drawn from the seed).
 
     Args:
@@ -190,14 +196,17 @@ def make_env(density: float = 1.5, seed: int | None = 0, render_mode: str | None
     act = cfg.get("action", TABLE2_CONFIG["action"])
     if not isinstance(act, dict) or act.get("type") != "ContinuousAction":
         raise InvalidInputError(
-            f"make_env: expected action type 'ContinuousAction', got {act.get('type') if isinstance(act, dict) else act!r}"
+            "make_env: expected action type 'ContinuousAction', got "
+            f"{act.get('type') if isinstance(act, dict) else act!r}"
         )
     env = TableIIHighwayEnv(config=cfg, render_mode=render_mode)
     env.reset(seed=seed)
     return env
 
 
-def env_from_world(world: Any, *, others_type: str = "highway_env.vehicle.behavior.IDMVehicle", **overrides: Any) -> TableIIHighwayEnv:
+def env_from_world(
+    world: Any, *, others_type: str = "highway_env.vehicle.behavior.IDMVehicle", **overrides: Any
+) -> TableIIHighwayEnv:
     """A Table II environment whose road holds exactly the vehicles of ``world`` (a
     :class:`rta.WorldState`): the ego with its state, every other vehicle as an IDM/MOBIL
     vehicle (desired speed its current speed; crashed ones stay crashed). Used to replay

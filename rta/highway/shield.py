@@ -73,12 +73,17 @@ class SimplexShield(gym.Wrapper):
         super().__init__(env)
         check_continuous_action(env)
         at = env.unwrapped.action_type  # type: ignore[attr-defined]
-        self.limits = ActuatorLimits(float(at.acceleration_range[0]), float(at.acceleration_range[1]), float(at.steering_range[1]))
+        self.limits = ActuatorLimits(
+            float(at.acceleration_range[0]), float(at.acceleration_range[1]), float(at.steering_range[1])
+        )
         # the ego's model as this environment configures it (speed clamp, actuator box)
         speed = at.speed_range if at.speed_range else (at.controlled_vehicle.MIN_SPEED, at.controlled_vehicle.MAX_SPEED)
-        params = BicycleParams.highway_env(speed_range=(float(speed[0]), float(speed[1])),
-                                           accel_min_mps2=self.limits.accel_min_mps2, accel_max_mps2=self.limits.accel_max_mps2,
-                                           steering_max_rad=self.limits.steering_max_rad)
+        params = BicycleParams.highway_env(
+            speed_range=(float(speed[0]), float(speed[1])),
+            accel_min_mps2=self.limits.accel_min_mps2,
+            accel_max_mps2=self.limits.accel_max_mps2,
+            steering_max_rad=self.limits.steering_max_rad,
+        )
         self.proposal = ExternalProposal(self.limits, advanced)
         if spec is None:
             spec = SafetySpec(lanes=int(env.unwrapped.config.get("lanes_count", 3)))  # type: ignore[attr-defined]
@@ -107,8 +112,10 @@ class SimplexShield(gym.Wrapper):
 
     def step(self, proposed_action: Any = None) -> tuple[Any, Any, bool, bool, dict]:
         if proposed_action is None and self.proposal.inner is None:
-            raise InvalidInputError("SimplexShield.step: expected a proposed action in [-1, 1]^2 (no advanced controller "
-                                    "was given to drive on step(None))")
+            raise InvalidInputError(
+                "SimplexShield.step: expected a proposed action in [-1, 1]^2 (no advanced controller "
+                "was given to drive on step(None))"
+            )
         proposal = None if proposed_action is None else self.proposal.proposal(proposed_action)
         initial = self._initial_report() if self._initial_pending else None
         world = world_from_env(self.env)

@@ -55,8 +55,12 @@ def observation_bounds(ws: WorldSet, target_lane: int = 1) -> tuple[np.ndarray, 
     ce, se = icos((epsi, Epsi)), isin((epsi, Epsi))
     evx = _imul((np.array(ev), np.array(Ev)), (np.array(ce[0]), np.array(ce[1])))
     evy = _imul((np.array(ev), np.array(Ev)), (np.array(se[0]), np.array(se[1])))
-    lo_rows = [[1.0, ey / 8.0, (ey - LANE_W * target_lane) / LANE_W, float(evx[0]) / 20.0, float(evy[0]) / 20.0, ce[0], se[0]]]
-    hi_rows = [[1.0, Ey / 8.0, (Ey - LANE_W * target_lane) / LANE_W, float(evx[1]) / 20.0, float(evy[1]) / 20.0, ce[1], se[1]]]
+    lo_rows = [
+        [1.0, ey / 8.0, (ey - LANE_W * target_lane) / LANE_W, float(evx[0]) / 20.0, float(evy[0]) / 20.0, ce[0], se[0]]
+    ]
+    hi_rows = [
+        [1.0, Ey / 8.0, (Ey - LANE_W * target_lane) / LANE_W, float(evx[1]) / 20.0, float(evy[1]) / 20.0, ce[1], se[1]]
+    ]
     maybe = [False]
     # distance intervals of every other vehicle
     dmin, dmax = [], []
@@ -81,8 +85,28 @@ def observation_bounds(ws: WorldSet, target_lane: int = 1) -> tuple[np.ndarray, 
         co, so = icos((float(b.lower[2]), float(b.upper[2]))), isin((float(b.lower[2]), float(b.upper[2])))
         ovx = _imul((np.array(b.lower[3]), np.array(b.upper[3])), (np.array(co[0]), np.array(co[1])))
         ovy = _imul((np.array(b.lower[3]), np.array(b.upper[3])), (np.array(so[0]), np.array(so[1])))
-        lo_rows.append([1.0, ox_lo / RANGE_M, oy_lo / 8.0, (float(ovx[0]) - float(evx[1])) / 20.0, (float(ovy[0]) - float(evy[1])) / 20.0, co[0], so[0]])
-        hi_rows.append([1.0, ox_hi / RANGE_M, oy_hi / 8.0, (float(ovx[1]) - float(evx[0])) / 20.0, (float(ovy[1]) - float(evy[0])) / 20.0, co[1], so[1]])
+        lo_rows.append(
+            [
+                1.0,
+                ox_lo / RANGE_M,
+                oy_lo / 8.0,
+                (float(ovx[0]) - float(evx[1])) / 20.0,
+                (float(ovy[0]) - float(evy[1])) / 20.0,
+                co[0],
+                so[0],
+            ]
+        )
+        hi_rows.append(
+            [
+                1.0,
+                ox_hi / RANGE_M,
+                oy_hi / 8.0,
+                (float(ovx[1]) - float(evx[0])) / 20.0,
+                (float(ovy[1]) - float(evy[0])) / 20.0,
+                co[1],
+                so[1],
+            ]
+        )
         maybe.append(not sure)
     del n
     lo = np.clip(np.array(lo_rows, dtype=np.float64), -5.0, 5.0)
@@ -182,7 +206,9 @@ def _attention_output(att: Any, scores: list[Box], v_lo: np.ndarray, v_hi: np.nd
     return _affine(Wo, bo, np.concatenate(head_lo), np.concatenate(head_hi))
 
 
-def attention_bounds(att: Any, q_lo: np.ndarray, q_hi: np.ndarray, kv_lo: np.ndarray, kv_hi: np.ndarray, maybe: np.ndarray) -> Box:
+def attention_bounds(
+    att: Any, q_lo: np.ndarray, q_hi: np.ndarray, kv_lo: np.ndarray, kv_hi: np.ndarray, maybe: np.ndarray
+) -> Box:
     """Bounds of ``MultiheadAttention(query=ego, keys=values=kv)`` (one query).
 
     Per head: score intervals ``q.k / sqrt(d)`` by interval products; softmax weight
@@ -546,7 +572,9 @@ def _observation_forms(ws: WorldSet, target_lane: int) -> tuple[np.ndarray, np.n
     eyc, eyg = coord(0, 1)
     rows_c.append([1.0, eyc / 8.0, (eyc - LANE_W * target_lane) / LANE_W, et["vcos"][0] / 20.0, et["vsin"][0] / 20.0,
                    et["cos"][0], et["sin"][0]])
-    rows_g.append([np.zeros(0), eyg / 8.0, eyg / LANE_W, et["vcos"][1] / 20.0, et["vsin"][1] / 20.0, et["cos"][1], et["sin"][1]])
+    rows_g.append(
+        [np.zeros(0), eyg / 8.0, eyg / LANE_W, et["vcos"][1] / 20.0, et["vsin"][1] / 20.0, et["cos"][1], et["sin"][1]]
+    )
     for i in order:
         k = 1 + i
         ot = trig(k)
@@ -559,8 +587,17 @@ def _observation_forms(ws: WorldSet, target_lane: int) -> tuple[np.ndarray, np.n
 
         rows_c.append([1.0, (oxc - exc) / RANGE_M, (oyc - eyc) / 8.0, (ot["vcos"][0] - et["vcos"][0]) / 20.0,
                        (ot["vsin"][0] - et["vsin"][0]) / 20.0, ot["cos"][0], ot["sin"][0]])
-        rows_g.append([np.zeros(0), sub(oxg, exg) / RANGE_M, sub(oyg, eyg) / 8.0, sub(ot["vcos"][1], et["vcos"][1]) / 20.0,
-                       sub(ot["vsin"][1], et["vsin"][1]) / 20.0, ot["cos"][1], ot["sin"][1]])
+        rows_g.append(
+            [
+                np.zeros(0),
+                sub(oxg, exg) / RANGE_M,
+                sub(oyg, eyg) / 8.0,
+                sub(ot["vcos"][1], et["vcos"][1]) / 20.0,
+                sub(ot["vsin"][1], et["vsin"][1]) / 20.0,
+                ot["cos"][1],
+                ot["sin"][1],
+            ]
+        )
     n = syms.n
     C = np.array(rows_c)
     G = np.zeros((len(rows_c), N_FEATURES, n))
@@ -575,7 +612,9 @@ def _observation_forms(ws: WorldSet, target_lane: int) -> tuple[np.ndarray, np.n
     return C, G, syms
 
 
-def _f_linear(layer_or_W: Any, c: np.ndarray, G: np.ndarray, syms: _Syms, b: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _f_linear(
+    layer_or_W: Any, c: np.ndarray, G: np.ndarray, syms: _Syms, b: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     if b is None:
         W = layer_or_W.weight.detach().double().numpy()
         b = layer_or_W.bias.detach().double().numpy()
@@ -648,7 +687,9 @@ def _softmax_hessian_abs(w_lo: np.ndarray, w_hi: np.ndarray) -> np.ndarray:
     return np.maximum(np.abs(lo), np.abs(hi))
 
 
-def _f_attention(att: Any, rows_c: list[np.ndarray], rows_G: list[np.ndarray], syms: _Syms) -> tuple[np.ndarray, np.ndarray]:
+def _f_attention(
+    att: Any, rows_c: list[np.ndarray], rows_G: list[np.ndarray], syms: _Syms
+) -> tuple[np.ndarray, np.ndarray]:
     """The attention output (ego query, keys and values the ego and the present others) as an
     affine form; see the section comment. Sound."""
     E = att.embed_dim

@@ -36,7 +36,9 @@ class AttentionPPO:
 
     name = "ppo"
 
-    def __init__(self, policy: Any, target_lane: int = 1, limits: ActuatorLimits | None = None, bound: str = "ibp") -> None:
+    def __init__(
+        self, policy: Any, target_lane: int = 1, limits: ActuatorLimits | None = None, bound: str = "ibp"
+    ) -> None:
         if bound not in ("ibp", "deepz", "both", "deept"):
             raise InvalidInputError(f"AttentionPPO: expected bound 'ibp', 'deepz', 'both' or 'deept', got {bound!r}")
         self.policy = policy

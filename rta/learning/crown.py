@@ -191,7 +191,9 @@ def _check_box(layers: list[Layer], lower: Any, upper: Any) -> tuple[np.ndarray,
     first = next(layer for layer in layers if layer.kind == "linear")
     assert first.W is not None
     if lo.shape != hi.shape or lo.shape[0] != first.W.shape[1]:
-        raise InvalidInputError(f"bound: expected input bounds of length {first.W.shape[1]}, got {lo.shape} and {hi.shape}")
+        raise InvalidInputError(
+            f"bound: expected input bounds of length {first.W.shape[1]}, got {lo.shape} and {hi.shape}"
+        )
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
         raise InvalidInputError("bound: expected finite input bounds with lower <= upper")
     return lo, hi

@@ -60,8 +60,14 @@ class IdmLane:
     time_headway_s: float = 1.5  # IDM's T
     accel_exponent: float = 4.0  # IDM's delta
 
-    def __init__(self, v_target_mps: float = 20.0, lanes: int = LANES, lane_width_m: float = LANE_WIDTH_M, lr_m: float = 2.5,
-                 limits: ActuatorLimits | None = None) -> None:
+    def __init__(
+        self,
+        v_target_mps: float = 20.0,
+        lanes: int = LANES,
+        lane_width_m: float = LANE_WIDTH_M,
+        lr_m: float = 2.5,
+        limits: ActuatorLimits | None = None,
+    ) -> None:
         self.v_target_mps = float(v_target_mps)
         self.lanes = lanes
         self.lane_width_m = lane_width_m
@@ -81,7 +87,11 @@ class IdmLane:
             return free
         d = max(leader.x_m - ego.x_m, 1e-3)  # centre to centre, as highway-env's IDM
         dv = v - leader.speed_mps
-        s_star = self.jam_distance_m + v * self.time_headway_s + v * dv / (2.0 * math.sqrt(self.accel_max_mps2 * self.comfort_decel_mps2))
+        s_star = (
+            self.jam_distance_m
+            + v * self.time_headway_s
+            + v * dv / (2.0 * math.sqrt(self.accel_max_mps2 * self.comfort_decel_mps2))
+        )
         return free - self.accel_max_mps2 * (max(s_star, 0.0) / d) ** 2
 
     def command(self, world: WorldState, target_lane: int) -> tuple[float, float]:

@@ -55,7 +55,13 @@ class Observation:
     """A declared observation: ``features`` (names from :data:`FEATURES`), each divided by its
     ``scale``; ``target_lane`` for ``lane_offset_m``; ``range_m`` for the leader features."""
 
-    features: tuple[str, ...] = ("ego_speed_mps", "lane_offset_m", "ego_heading_rad", "lead_gap_m", "lead_rel_speed_mps")
+    features: tuple[str, ...] = (
+        "ego_speed_mps",
+        "lane_offset_m",
+        "ego_heading_rad",
+        "lead_gap_m",
+        "lead_rel_speed_mps",
+    )
     scale: tuple[float, ...] = (20.0, 4.0, 0.5, 60.0, 10.0)
     target_lane: int = 1
     range_m: float = 60.0
@@ -158,7 +164,13 @@ def build_mlp(sizes: list[int], activation: str = "tanh") -> Any:
     """A ``torch.nn.Sequential``: ``Linear`` layers of ``sizes`` with ``activation`` between them."""
     import torch.nn as nn
 
-    acts = {"relu": nn.ReLU, "tanh": nn.Tanh, "sigmoid": nn.Sigmoid, "leaky": lambda: nn.LeakyReLU(0.1), "identity": nn.Identity}
+    acts = {
+        "relu": nn.ReLU,
+        "tanh": nn.Tanh,
+        "sigmoid": nn.Sigmoid,
+        "leaky": lambda: nn.LeakyReLU(0.1),
+        "identity": nn.Identity,
+    }
     if activation not in acts or len(sizes) < 2 or min(sizes) < 1:
         raise InvalidInputError(f"build_mlp: expected sizes (>= 2 of them, >= 1) and an activation among {list(acts)}, "
                                 f"got {sizes}, {activation!r}")
@@ -192,8 +204,10 @@ class MLPPolicy:
         last = [layer for layer in self._layers if layer.kind == "linear"][-1]
         assert first.W is not None and last.W is not None
         if first.W.shape[1] != self.observation.size or last.W.shape[0] != 2:
-            raise InvalidInputError(f"MLPPolicy: expected a network from {self.observation.size} observation features to 2 "
-                                    f"actions, got {first.W.shape[1]} -> {last.W.shape[0]}")
+            raise InvalidInputError(
+                f"MLPPolicy: expected a network from {self.observation.size} observation features to 2 "
+                f"actions, got {first.W.shape[1]} -> {last.W.shape[0]}"
+            )
 
     # -- the controller protocol
     def normalized_action(self, world: WorldState) -> np.ndarray:
@@ -257,14 +271,21 @@ class MLPPolicy:
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         torch.save(self.network.state_dict(), p)
-        meta = {"kind": "mlp-policy", "sizes": list(self.sizes), "activation": self.activation,
-                "observation": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self.observation).items()},
-                "method": self.method, "name": self.name}
+        meta = {
+            "kind": "mlp-policy",
+            "sizes": list(self.sizes),
+            "activation": self.activation,
+            "observation": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self.observation).items()},
+            "method": self.method,
+            "name": self.name,
+        }
         p.with_suffix(p.suffix + ".json").write_text(json.dumps(meta, indent=1) + "\n")
         return p
 
     @classmethod
-    def create(cls, sizes: list[int], activation: str = "tanh", observation: Observation | None = None, **kw: Any) -> MLPPolicy:
+    def create(
+        cls, sizes: list[int], activation: str = "tanh", observation: Observation | None = None, **kw: Any
+    ) -> MLPPolicy:
         obs = observation or Observation()
         return cls(build_mlp(sizes, activation), obs, sizes=tuple(sizes), activation=activation, **kw)
 
@@ -282,8 +303,13 @@ class MLPPolicy:
             meta = json.loads(meta_p.read_text())
             sizes, act = [int(x) for x in meta["sizes"]], str(meta["activation"])
             od = dict(meta["observation"])
-            obs = Observation(tuple(od["features"]), tuple(float(x) for x in od["scale"]), int(od.get("target_lane", 1)),
-                              float(od.get("range_m", 60.0)), float(od.get("lane_width_m", LANE_WIDTH_M)))
+            obs = Observation(
+                tuple(od["features"]),
+                tuple(float(x) for x in od["scale"]),
+                int(od.get("target_lane", 1)),
+                float(od.get("range_m", 60.0)),
+                float(od.get("lane_width_m", LANE_WIDTH_M)),
+            )
         except (KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
             raise InvalidInputError(f"MLPPolicy.load: {str(meta_p)!r} is not an MLP policy description: "
                                     f"{type(exc).__name__}: {exc}") from None

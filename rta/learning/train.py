@@ -87,7 +87,9 @@ class TableIIRewardWrapper(gym.Wrapper):
         super().__init__(env)
         self.reward = dict(REWARD if reward is None else reward)
         if not self.reward.get("speed_error_scale_mps", 0.0) > 0.0:
-            raise ValueError(f"reward: expected speed_error_scale_mps > 0, got {self.reward.get('speed_error_scale_mps')!r}")
+            raise ValueError(
+                f"reward: expected speed_error_scale_mps > 0, got {self.reward.get('speed_error_scale_mps')!r}"
+            )
         if not 0.0 <= start_speed_prob <= 1.0:
             raise ValueError(f"start_speed_prob: expected a probability in [0, 1], got {start_speed_prob!r}")
         lo, hi = start_speed_range_mps
@@ -250,8 +252,11 @@ def checkpoint_progress(remaining: int, start_steps: int, checkpoint_every: int,
         def _save(self) -> None:
             self.last_ckpt = self.num_timesteps
             if self.rewards:
-                point = {"timesteps": int(self.num_timesteps), "mean_episode_reward": float(np.mean(self.rewards[-50:])),
-                         "episodes": len(self.rewards)}
+                point = {
+                    "timesteps": int(self.num_timesteps),
+                    "mean_episode_reward": float(np.mean(self.rewards[-50:])),
+                    "episodes": len(self.rewards),
+                }
                 if self.stats:
                     last = self.stats[-50:]
                     point["mean_speed_mps"] = float(np.mean([st["mean_speed_mps"] for st in last]))
@@ -281,7 +286,8 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
     ``init_from``: a checkpoint folder whose policy weights (not its optimizer state) start a
     new run — fine-tuning under this module's reward; its timesteps are not counted in ``out``.
     ``speed_scale_mps``, ``alive_bonus`` and ``start_speed_prob`` override the reward's ``s``,
-    its per-step survival bonus and the share of episodes with a random initial speed (recorded in ``meta.json``; a resumed run keeps
+    its per-step survival bonus and the share of episodes with a random initial speed (recorded in ``meta.json``; a
+    resumed run keeps
     its recorded values). ``shielded``: the agent drives through the Simplex shield (ORCA-Drive
     as BC, k = 1) and ``intervention_penalty`` (default -0.5) is added on every step in which its
     proposal was not applied (:func:`make_training_env`).
@@ -320,8 +326,17 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
             else DummyVecEnv([_env_fn(seed, reward, training_env)]))
     fine_tune = init_from is not None or bool(prior and prior.get("init_from"))
     model = build_model(venv, seed, learning_rate=FINE_TUNE["learning_rate"] if fine_tune else None)
-    meta: dict[str, Any] = {"seed": seed, "timesteps": 0, "ppo": PPO_KWARGS, "reward": reward, "obs_shape": list(OBS_SHAPE),
-                            "curve": [], "wall_s": 0.0, "n_envs": n_envs, "training_env": training_env}
+    meta: dict[str, Any] = {
+        "seed": seed,
+        "timesteps": 0,
+        "ppo": PPO_KWARGS,
+        "reward": reward,
+        "obs_shape": list(OBS_SHAPE),
+        "curve": [],
+        "wall_s": 0.0,
+        "n_envs": n_envs,
+        "training_env": training_env,
+    }
     if prior is not None:
         meta = prior
         lr_now = FINE_TUNE["learning_rate"] if fine_tune else PPO_KWARGS["learning_rate"]
@@ -344,8 +359,15 @@ def train_ppo(timesteps: int, seed: int, out: str | Path, *, resume: bool = Fals
         start = int(model.num_timesteps)
         if until <= start:
             return
-        cb = checkpoint_progress(until - start, start, checkpoint_every, meta, lambda: save_checkpoint(model, out_dir, meta),
-                                 desc=desc, progress=progress)
+        cb = checkpoint_progress(
+            until - start,
+            start,
+            checkpoint_every,
+            meta,
+            lambda: save_checkpoint(model, out_dir, meta),
+            desc=desc,
+            progress=progress,
+        )
         model.learn(total_timesteps=until - start, callback=cb, reset_num_timesteps=False)
 
     if fine_tune and int(model.num_timesteps) < FINE_TUNE["critic_warmup_steps"]:

@@ -24,5 +24,7 @@ def load_state_dict(path: str | Path, where: str) -> tuple[dict[str, Any], Path]
     try:
         state = torch.load(p, weights_only=True, map_location="cpu")
     except Exception as exc:  # not a weights-only file (pickled code is refused), or corrupt
-        raise InvalidInputError(f"{where}: {str(p)!r} is not a weights-only state_dict: {type(exc).__name__}: {exc}") from None
+        raise InvalidInputError(
+            f"{where}: {str(p)!r} is not a weights-only state_dict: {type(exc).__name__}: {exc}"
+        ) from None
     return state, p

@@ -5,7 +5,8 @@ Defaults come from highway-env's IDM/MOBIL vehicles: ``IDMVehicle.act`` clips th
 acceleration to ``±ACC_MAX = ±6 m/s²``; speeds stay below 40 m/s (``Vehicle.MAX_SPEED``), and
 below 0 only for a vehicle backing away from one ahead (IDM reverses within its jam distance:
 the chain bound, ``chain_gap_max_m`` and ``reverse_speed_max_mps``); a crashed vehicle moves by
-``a = -v``; every vehicle moves along ``heading + beta`` (slip); lane keeping by ``steering_control`` keeps the centre near the lane centre,
+``a = -v``; every vehicle moves along ``heading + beta`` (slip); lane keeping by ``steering_control`` keeps the
+centre near the lane centre,
 and a lane change is visible in the heading. ``steering_control`` clips the heading reference
 to the lane heading ``± pi/4`` and the heading moves toward that reference without overshoot,
 so ``|heading| <= pi/4`` on a straight road: the lane-change heading bound (a slow vehicle
@@ -128,7 +129,9 @@ class Assumptions:
         # the direction of motion: a lane-keeping vehicle (within the tolerance of its lane) may
         # start a change (MOBIL) toward a lane centre one lane width away; a changing one, once
         # past the midline, may decide again: at most 1.5 lane widths
-        offset = self.position_error_m + (1.5 * lane_width_m if changing_lanes else lane_width_m + self.lane_tolerance_m)
+        offset = self.position_error_m + (
+            1.5 * lane_width_m if changing_lanes else lane_width_m + self.lane_tolerance_m
+        )
         return OtherVehicleBounds(
             slip_max_rad=self.slip_max_rad,
             heading_gain_per_s=self.heading_gain_per_s,

@@ -102,7 +102,9 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
     has_ahead = np.zeros(n, dtype=bool)
     states = np.empty((n, 4))
     for i, o in enumerate(world.others):
-        b = A.bounds_for(bands[i], changing[i], o.length_m, o.width_m, crashed=o.crashed, lane_width_m=spec.lane_width_m)
+        b = A.bounds_for(
+            bands[i], changing[i], o.length_m, o.width_m, crashed=o.crashed, lane_width_m=spec.lane_width_m
+        )
         heading = o.heading_rad if o.crashed else min(max(o.heading_rad, -b.heading_max_rad), b.heading_max_rad)
         states[i] = (o.x_m, o.y_m, heading, o.speed_mps)
         bnds.append(b)

@@ -19,7 +19,8 @@ declared lane-change freedom of a lane-keeping vehicle); at the next decision
   lane-keeping vehicle the adjacent lanes too (MOBIL may start a change at any time), except a
   lane the ego occupied, which only ``"cut-in"`` allows;
 * ``"cut-in"``: a lane-keeping vehicle entered a lane the ego occupied and was seen in (at the
-  previous decision and now), directly ahead of the ego (no vehicle between). MOBIL's criterion refuses that while the ego moves (highway-env's ego has
+  previous decision and now), directly ahead of the ego (no vehicle between). MOBIL's criterion refuses that while
+  the ego moves (highway-env's ego has
   no desired speed, so IDM's free term for it is far below -2 m/s²); at a standstill the term is
   +3 m/s² and MOBIL lets a vehicle in from 7.75 m ahead (centres) — measured in Table I traffic,
   not in the model, reported here; ``amount`` is the distance ahead (m);
@@ -126,12 +127,20 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec) -> 
         lo, hi = p.centre_lo[i, 0], p.centre_hi[i, 0]
         if o.x_m < lo[0] - _TOL or o.x_m > hi[0] + _TOL:
             by = lo[0] - o.x_m if o.x_m < lo[0] else o.x_m - hi[0]
-            out.append(PremiseViolation(i, "longitudinal", by,
-                                        f"x {o.x_m:.2f} m outside [{lo[0]:.2f}, {hi[0]:.2f}] m (speed {o.speed_mps:.2f} m/s)"))
+            out.append(
+                PremiseViolation(
+                    i,
+                    "longitudinal",
+                    by,
+                    f"x {o.x_m:.2f} m outside [{lo[0]:.2f}, {hi[0]:.2f}] m (speed {o.speed_mps:.2f} m/s)",
+                )
+            )
         vl, vh = p.speed_lo[i, 0], p.speed_hi[i, 0]
         if o.speed_mps < vl - _TOL or o.speed_mps > vh + _TOL:
             by = vl - o.speed_mps if o.speed_mps < vl else o.speed_mps - vh
-            out.append(PremiseViolation(i, "speed", by, f"speed {o.speed_mps:.2f} m/s outside [{vl:.2f}, {vh:.2f}] m/s"))
+            out.append(
+                PremiseViolation(i, "speed", by, f"speed {o.speed_mps:.2f} m/s outside [{vl:.2f}, {vh:.2f}] m/s")
+            )
         # the footprint inside the predicted occupancy. A lane-keeping vehicle that starts a
         # change turns past the heading bound: the corners on the side it turns toward (or comes
         # back from) enter the adjacent lane, which the band premise allows when that lane is not
@@ -151,11 +160,21 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec) -> 
                 sides.append(cy.max() - ohi[1])
             over = max(sides)
             if over > _TOL and not (o.x_m < lo[0] - _TOL or o.x_m > hi[0] + _TOL):
-                out.append(PremiseViolation(i, "footprint", over,
-                                            f"a corner {over:.2f} m outside the predicted occupancy (heading {o.heading_rad:.3f} rad)"))
+                out.append(
+                    PremiseViolation(
+                        i,
+                        "footprint",
+                        over,
+                        f"a corner {over:.2f} m outside the predicted occupancy (heading {o.heading_rad:.3f} rad)",
+                    )
+                )
         if not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):
             by = min(min(abs(o.y_m - a), abs(o.y_m - b)) for a, b in ivals)
-            out.append(PremiseViolation(i, "band", by, f"y {o.y_m:.2f} m outside {[(round(a, 2), round(b, 2)) for a, b in ivals]}"))
+            out.append(
+                PremiseViolation(
+                    i, "band", by, f"y {o.y_m:.2f} m outside {[(round(a, 2), round(b, 2)) for a, b in ivals]}"
+                )
+            )
             continue
         band = p.bands[i]
         if band[0] - _TOL <= o.y_m <= band[1] + _TOL:
@@ -169,9 +188,15 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec) -> 
         # it — is the blind-lane rule's, which the spec covers)
         if not was_in and lane in expected.ego_lanes and lane in _seen_lanes(world, spec, expected.seen_m):
             if _directly_ahead(world, i, spec, lane):
-                out.append(PremiseViolation(i, "cut-in", o.x_m - ego.x_m,
-                                            f"entered the ego's lane {lane} directly ahead of it ({o.x_m - ego.x_m:.1f} m, "
-                                            f"ego at {ego.speed_mps:.2f} m/s): not in the model"))
+                out.append(
+                    PremiseViolation(
+                        i,
+                        "cut-in",
+                        o.x_m - ego.x_m,
+                        f"entered the ego's lane {lane} directly ahead of it ({o.x_m - ego.x_m:.1f} m, "
+                        f"ego at {ego.speed_mps:.2f} m/s): not in the model",
+                    )
+                )
     return tuple(out)
 
 

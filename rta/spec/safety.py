@@ -119,7 +119,9 @@ class SafetySpec:
         known = {f.name for f in fields(cls)}
         unknown = set(d) - known
         if unknown:
-            raise UnknownOptionError(f"SafetySpec.from_dict: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
+            raise UnknownOptionError(
+                f"SafetySpec.from_dict: unknown keys {sorted(unknown)}; expected some of {sorted(known)}"
+            )
         return cls(**d)
 
     # ------------------------------------------------------------------ geometry
@@ -227,7 +229,10 @@ class SafetySpec:
         reach_r = 0.5 * math.hypot(ego.length_m, ego.width_m)
         n = 0
         for i, o in enumerate(world.others):
-            if math.hypot(o.x_m - ego.x_m, o.y_m - ego.y_m) > reach_r + 0.5 * math.hypot(o.length_m, o.width_m) + self.clearance_m:
+            if (
+                math.hypot(o.x_m - ego.x_m, o.y_m - ego.y_m)
+                > reach_r + 0.5 * math.hypot(o.length_m, o.width_m) + self.clearance_m
+            ):
                 continue
             n += 1
             gap = ego.gap_m(o)
@@ -331,7 +336,8 @@ class SafetySpec:
         later times: ``x`` above the lower of its lower x bounds at the stop and at
         ``STANDING_TAIL_S`` (a crashed vehicle may still roll back after the stop; the bound
         never goes below both), ``y`` in the hull of its lateral ranges at those two times (its
-        lane band, which the range at the stop may not have reached yet). A violation there is reported at the last sub-step
+        lane band, which the range at the stop may not have reached yet). A violation there is reported at the last
+        sub-step
         with the kind ``"standing"``.
         """
         if not isinstance(ego_flowpipe, Flowpipe):
@@ -339,7 +345,9 @@ class SafetySpec:
         if isinstance(world_set, WorldState):
             world_set = WorldSet.around(world_set)
         if not isinstance(world_set, WorldSet):
-            raise InvalidInputError(f"SafetySpec.check: expected a WorldSet or WorldState, got {type(world_set).__name__}")
+            raise InvalidInputError(
+                f"SafetySpec.check: expected a WorldSet or WorldState, got {type(world_set).__name__}"
+            )
         A = assumptions if assumptions is not None else Assumptions()
         world = world_set.nominal
         ego = world.ego
@@ -440,14 +448,25 @@ class SafetySpec:
         got = cache.get(key) if cache is not None else None
         if got is not None and got[0] is world_set:
             return got[1]
-        far = predict_others(world_set, self, A, np.array([0.0, self.STANDING_TAIL_S]), blind_lanes=blind, blind_mask=front)
+        far = predict_others(
+            world_set, self, A, np.array([0.0, self.STANDING_TAIL_S]), blind_lanes=blind, blind_mask=front
+        )
         out = (far.occ_lo[:, 1], far.occ_hi[:, 1])
         if cache is not None:
             cache[key] = (world_set, out)
         return out
 
-    def _standing_tail(self, final: Any, pred: Any, step: int, world_set: WorldSet, A: Assumptions,
-                       blind: frozenset[int], front: np.ndarray, cache: dict[Any, Any] | None = None) -> Violation | None:
+    def _standing_tail(
+        self,
+        final: Any,
+        pred: Any,
+        step: int,
+        world_set: WorldSet,
+        A: Assumptions,
+        blind: frozenset[int],
+        front: np.ndarray,
+        cache: dict[Any, Any] | None = None,
+    ) -> Violation | None:
         """The standing ego's last set against every front vehicle for all times after the stop
         (see :meth:`check`): ``pred`` is the check's own prediction (its last time is the
         stop), the far values those at ``STANDING_TAIL_S`` of the decision's shared prediction,

@@ -99,7 +99,10 @@ def test_off_centre_cells_cover_their_ranges() -> None:
         e, o = w.ego, w.others[0]
         assert ws.ego_set.lower[1] - 1e-9 <= e.y_m <= ws.ego_set.upper[1] + 1e-9
         assert ws.ego_set.lower[2] - 1e-9 <= e.heading_rad <= ws.ego_set.upper[2] + 1e-9
-        assert abs(o.y_m - ws.nominal.others[0].y_m) <= ws_pad + 1e-9 and abs(o.x_m - ws.nominal.others[0].x_m) <= ws_pad + 1e-9
+        assert (
+            abs(o.y_m - ws.nominal.others[0].y_m) <= ws_pad + 1e-9
+            and abs(o.x_m - ws.nominal.others[0].x_m) <= ws_pad + 1e-9
+        )
     with pytest.raises(InvalidInputError, match="ego_offset_m"):
         Region(ego_offset_m=(0.4, -0.4))
     with pytest.raises(InvalidInputError, match="other_offset_m"):
@@ -114,9 +117,13 @@ def test_verify_writes_the_report_and_replayable_traces(tmp_path) -> None:
     for name in ("report.json", "report.md", "map_PO3_leader.png"):
         assert (tmp_path / name).exists()
     md = (tmp_path / "report.md").read_text()
-    assert "collision with vehicle" in md and "Evidence: set-based proof per proven cell" in md  # the violation is named
+    assert (
+        "collision with vehicle" in md and "Evidence: set-based proof per proven cell" in md
+    )  # the violation is named
     trace = sorted((tmp_path / "traces").glob("*.json"))[0]
-    cli = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", str(trace)], capture_output=True, text=True)
+    cli = subprocess.run(
+        [sys.executable, "-m", "simplex_drive.cli", "replay", str(trace)], capture_output=True, text=True
+    )
     assert cli.returncode == 1 and "VIOLATION" in cli.stdout and "collision" in cli.stdout
     with pytest.raises(InvalidInputError, match="obligations"):
         verify("orca-drive", ("PO9",), [region], tmp_path)
@@ -157,18 +164,54 @@ def test_a_crashing_controller_is_an_error_not_open(tmp_path) -> None:
     region = Region(kind="leader", gap_m=(0.0, 20.0, 1), rel_speed_mps=(0.0, 5.0, 1))
     with pytest.raises(InvalidInputError, match="must return .accel_mps2, steering_rad."):
         verify({"kind": "import", "path": "tests.proofs.planted:Broken"}, ("PO3",), [region], tmp_path)
-    cli = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "verify", "--controller", "tests.proofs.planted:Broken",
-                          "--obligation", "PO3", "--out", str(tmp_path / "cli0")], capture_output=True, text=True, timeout=600)
-    assert cli.returncode == 2 and len(cli.stderr.strip().splitlines()) == 1 and "command(world)" in cli.stderr, cli.stderr
+    cli = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "simplex_drive.cli",
+            "verify",
+            "--controller",
+            "tests.proofs.planted:Broken",
+            "--obligation",
+            "PO3",
+            "--out",
+            str(tmp_path / "cli0"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert cli.returncode == 2 and len(cli.stderr.strip().splitlines()) == 1 and "command(world)" in cli.stderr, (
+        cli.stderr
+    )
     rep = verify({"kind": "import", "path": "tests.proofs.planted:BrokenWhenClose"}, ("PO3",), [region], tmp_path,
                  guarded=False, samples=1, progress=False)
     r = rep["results"]["PO3"]
     assert r["error"] == r["cells"] == 1 and r["open"] == 0 and not r["holds"]
     assert "TypeError" in r["first_error"] and "ERROR" in (tmp_path / "report.md").read_text()
     (tmp_path / "region.json").write_text(json.dumps([region.to_dict()]))
-    cli = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "verify", "--controller",
-                          "tests.proofs.planted:BrokenWhenClose", "--obligation", "PO3", "--guard", "none", "--samples", "1",
-                          "--region", str(tmp_path / "region.json"), "--out", str(tmp_path / "cli")],
-                         capture_output=True, text=True, timeout=600)
+    cli = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "simplex_drive.cli",
+            "verify",
+            "--controller",
+            "tests.proofs.planted:BrokenWhenClose",
+            "--obligation",
+            "PO3",
+            "--guard",
+            "none",
+            "--samples",
+            "1",
+            "--region",
+            str(tmp_path / "region.json"),
+            "--out",
+            str(tmp_path / "cli"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert cli.returncode == 3, (cli.returncode, cli.stderr[-800:])
     assert "ERROR" in cli.stderr

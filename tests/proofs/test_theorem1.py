@@ -35,7 +35,10 @@ def test_the_filter_mode_keeps_the_invariant(results) -> None:
     it is applied unchecked, and when the backup's closure is dropped."""
     main = next(r for r in results if r.name.startswith("filter mode: the applied command"))
     assert main.proved and not main.detail
-    for what in ("recoverability check is necessary", "closure (BK from a certified state stays certified) is necessary"):
+    for what in (
+        "recoverability check is necessary",
+        "closure (BK from a certified state stays certified) is necessary",
+    ):
         r = next(r for r in results if what in r.name)
         assert r.proved and r.detail  # a countermodel was found
 

@@ -13,14 +13,18 @@ from scipy.integrate import solve_ivp
 from reach import BicycleParams, Flowpipe, Interval, Zonotope
 
 
-def sample_cases(initial: Zonotope, inputs: Interval, periods: int, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def sample_cases(
+    initial: Zonotope, inputs: Interval, periods: int, n: int, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """``n`` (initial state, input sequence) pairs: every vertex of the initial factor box with
     every constant bang-bang input, then vertices / uniform factors with bang-bang or uniform
     inputs per period. Returns X0 (n, 4) and U (n, periods, 2)."""
     rng = np.random.default_rng(seed)
     c, G = initial.center, initial.generators
     p = G.shape[1]
-    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=p))) if p <= 8 else rng.choice([-1.0, 1.0], size=(256, p))
+    signs = (
+        np.array(list(itertools.product((-1.0, 1.0), repeat=p))) if p <= 8 else rng.choice([-1.0, 1.0], size=(256, p))
+    )
     verts = c + signs @ G.T
     corners = inputs.vertices()
     X0, U = [], []
@@ -54,7 +58,12 @@ def run_highway_env(X0: np.ndarray, U: np.ndarray, substeps: int, dt: float, par
         k = 1
         for a, d in U[i]:
             # what ContinuousAction.act does each policy period (steering already in range)
-            v.act({"acceleration": float(a), "steering": float(np.clip(d, -params.steering_max_rad, params.steering_max_rad))})
+            v.act(
+                {
+                    "acceleration": float(a),
+                    "steering": float(np.clip(d, -params.steering_max_rad, params.steering_max_rad)),
+                }
+            )
             for _ in range(substeps):
                 v.step(dt)
                 out[i, k] = (v.position[0], v.position[1], v.heading, v.speed)
@@ -69,7 +78,9 @@ class OdeRun:
     inner_fracs: np.ndarray
 
 
-def run_ode(X0: np.ndarray, U: np.ndarray, substeps: int, dt: float, params: BicycleParams, fracs=(0.2, 0.5, 0.8)) -> OdeRun:
+def run_ode(
+    X0: np.ndarray, U: np.ndarray, substeps: int, dt: float, params: BicycleParams, fracs=(0.2, 0.5, 0.8)
+) -> OdeRun:
     """The held-input ODE, all trajectories stacked in one system, solved per period."""
     n, periods, _ = U.shape
     lr = params.lr_m
@@ -119,10 +130,14 @@ def count_escapes(fp: Flowpipe, X0: np.ndarray, U: np.ndarray, *, tol: float | N
         return {"step": step_esc, "interval": int_esc, "points": int(traj.shape[0] * traj.shape[1])}
     run = run_ode(X0, U, fp.substeps, dt, fp.params)
     t = 1e-7 if tol is None else tol
-    step_esc = sum(int((~fp.step_sets[j].contains_points(run.states[:, j], tol=t)).sum()) for j in range(run.states.shape[1]))
+    step_esc = sum(
+        int((~fp.step_sets[j].contains_points(run.states[:, j], tol=t)).sum()) for j in range(run.states.shape[1])
+    )
     int_esc = 0
     for j in range(run.inner.shape[1]):
-        pts = np.vstack([run.states[:, j], run.states[:, j + 1]] + [run.inner[:, j, q] for q in range(run.inner.shape[2])])
+        pts = np.vstack(
+            [run.states[:, j], run.states[:, j + 1]] + [run.inner[:, j, q] for q in range(run.inner.shape[2])]
+        )
         int_esc += int((~fp.interval_sets[j].contains_points(pts, tol=t)).sum())
     return {"step": step_esc, "interval": int_esc, "points": int(run.states.shape[0] * run.states.shape[1])}
 

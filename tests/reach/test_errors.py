@@ -48,7 +48,9 @@ def test_negative_width() -> None:
 
 
 def test_unknown_integration() -> None:
-    with pytest.raises(UnknownOptionError, match=r"reach_bicycle: expected integration to be one of 'euler', 'continuous', got 'rk4'"):
+    with pytest.raises(
+        UnknownOptionError, match=r"reach_bicycle: expected integration to be one of 'euler', 'continuous', got 'rk4'"
+    ):
         reach_bicycle(INIT, U, 1, integration="rk4")
 
 

@@ -46,7 +46,9 @@ def test_solve_is_the_function_behind_it_and_one_protocol() -> None:
         assert all(poly.buffer(1e-9).contains(Point(r[4][0], r[4][1])) for r in runs)
         assert fp.dt_s == pytest.approx(0.1)
     cont = solve(prob, ZonotopeMethod(integration="continuous"))
-    assert isinstance(cont, FlowpipeLike) and cont.integration == "continuous" and cont.interval_outer_polygon(0).area > 0
+    assert (
+        isinstance(cont, FlowpipeLike) and cont.integration == "continuous" and cont.interval_outer_polygon(0).area > 0
+    )
 
 
 def test_bad_problems_and_methods_are_typed_errors() -> None:

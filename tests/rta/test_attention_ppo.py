@@ -58,9 +58,18 @@ def test_the_action_is_sb3s_deterministic_action(loader: str) -> None:
     rng = np.random.default_rng(3)
     for _ in range(25):
         n = int(rng.integers(0, 8))
-        others = tuple(VehicleState(float(rng.uniform(-60, 90)), 4.0 * int(rng.integers(0, 3)) + float(rng.normal(0, 0.5)),
-                                    float(rng.normal(0, 0.05)), float(rng.uniform(0, 25))) for _ in range(n))
-        w = WorldState(VehicleState(0.0, float(rng.uniform(0, 8)), float(rng.normal(0, 0.1)), float(rng.uniform(0, 20))), others)
+        others = tuple(
+            VehicleState(
+                float(rng.uniform(-60, 90)),
+                4.0 * int(rng.integers(0, 3)) + float(rng.normal(0, 0.5)),
+                float(rng.normal(0, 0.05)),
+                float(rng.uniform(0, 25)),
+            )
+            for _ in range(n)
+        )
+        w = WorldState(
+            VehicleState(0.0, float(rng.uniform(0, 8)), float(rng.normal(0, 0.1)), float(rng.uniform(0, 20))), others
+        )
         with torch.no_grad():
             full, _, _ = ctrl.policy(torch.as_tensor(observe(w, ctrl.target_lane)[None]), deterministic=True)
         assert np.array_equal(ctrl.normalized_action(w), np.asarray(full[0].numpy(), dtype=np.float64))
@@ -82,9 +91,13 @@ def test_weights_only_round_trip(tmp_path, ppo: AttentionPPO) -> None:
     assert "UnpicklingError" in str(info.value)  # refused by torch's weights-only unpickler
 
 
-@pytest.mark.parametrize("position_m,heading_rad,speed_mps", [(1e-6, 1e-7, 1e-6), (1e-3, 1e-4, 1e-3), (0.05, 0.005, 0.05)])
+@pytest.mark.parametrize(
+    "position_m,heading_rad,speed_mps", [(1e-6, 1e-7, 1e-6), (1e-3, 1e-4, 1e-3), (0.05, 0.005, 0.05)]
+)
 @pytest.mark.parametrize("method", ["ibp", "deepz", "deept"])
-def test_command_set_contains_sampled_commands(ppo: AttentionPPO, position_m: float, heading_rad: float, speed_mps: float, method: str) -> None:
+def test_command_set_contains_sampled_commands(
+    ppo: AttentionPPO, position_m: float, heading_rad: float, speed_mps: float, method: str
+) -> None:
     from rta.highway import make_env
     from rta.learning.bounds import command_bounds
     from rta.world import WorldSet
@@ -190,7 +203,9 @@ def test_deept_is_tight_for_small_sets() -> None:
     assert (b.upper - b.lower)[1] < 0.2 * (dz.upper - dz.lower)[1]
 
 
-@pytest.mark.parametrize("loader,name", [("load_default", "ppo"), ("load_fast", "ppo-fast"), ("load_shield", "ppo-shield")])
+@pytest.mark.parametrize(
+    "loader,name", [("load_default", "ppo"), ("load_fast", "ppo-fast"), ("load_shield", "ppo-shield")]
+)
 def test_shipped_policies_load_and_are_bounded(loader: str, name: str) -> None:
     """Every shipped policy loads weights-only, drive inside the actuator box, and their DeepZ
     command bound holds every sampled command of a small world set."""

@@ -78,7 +78,9 @@ def test_the_progress_rule_lets_orca_drive_pass_a_blockage() -> None:
     stand = ConstantController("stand", 0.0, 0.0)
     for mode in ("switch", "filter"):
         # the stall trigger alone (the blocked-lane trigger: the test below)
-        m = RuntimeMonitor(stand, OrcaDrive(), horizon_periods=1, intervention=mode, progress_periods=3, block_lookahead_m=0.0)
+        m = RuntimeMonitor(
+            stand, OrcaDrive(), horizon_periods=1, intervention=mode, progress_periods=3, block_lookahead_m=0.0
+        )
         sources = [m.decide(blocked).source for _ in range(5)]
         assert sources == ["ac"] * 3 + ["orca-drive"] * 2, sources
         d = m.history[-1]
@@ -132,7 +134,9 @@ def test_the_progress_rule_hands_over_before_a_blocked_lane() -> None:
     driving."""
     crashed = (VehicleState(40.0, 8, 0, 0.0, crashed=True), VehicleState(46.0, 8, 0, 0.0, crashed=True))
     blocked = WorldState(VehicleState(0, 8, 0, 12.0, lane=2), crashed)
-    moving = WorldState(VehicleState(0, 8, 0, 12.0, lane=2), tuple(replace(o, crashed=False, speed_mps=12.0) for o in crashed))
+    moving = WorldState(
+        VehicleState(0, 8, 0, 12.0, lane=2), tuple(replace(o, crashed=False, speed_mps=12.0) for o in crashed)
+    )
     keep = ConstantController("keep", 0.0, 0.0)
     m = RuntimeMonitor(keep, OrcaDrive(), horizon_periods=1)
     d = m.decide(blocked)

@@ -13,7 +13,9 @@ from hypothesis import strategies as st
 from rta.controllers import lp2d
 from rta.controllers.lp2d import Line
 
-CLARABEL = dict(solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12, tol_ktratio=1e-10, max_iter=500)
+CLARABEL = dict(
+    solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12, tol_ktratio=1e-10, max_iter=500
+)
 R = 10.0
 
 
@@ -38,7 +40,9 @@ def line_sets(draw: st.DrawFn) -> list[Line]:
 def cvx_nearest(lines: list[Line], v_opt: np.ndarray) -> tuple[np.ndarray | None, bool]:
     """Clarabel's optimum (None if infeasible) and whether it reports full accuracy."""
     v = cp.Variable(2)
-    cons = [cp.norm(v) <= R] + [ln.direction[0] * (v[1] - ln.point[1]) - ln.direction[1] * (v[0] - ln.point[0]) >= 0 for ln in lines]
+    cons = [cp.norm(v) <= R] + [
+        ln.direction[0] * (v[1] - ln.point[1]) - ln.direction[1] * (v[0] - ln.point[0]) >= 0 for ln in lines
+    ]
     prob = cp.Problem(cp.Minimize(cp.sum_squares(v - v_opt)), cons)
     prob.solve(**CLARABEL)
     if prob.status in ("infeasible", "infeasible_inaccurate"):
@@ -48,7 +52,9 @@ def cvx_nearest(lines: list[Line], v_opt: np.ndarray) -> tuple[np.ndarray | None
 
 def cvx_minimax(lines: list[Line]) -> float:
     v, t = cp.Variable(2), cp.Variable()
-    cons = [cp.norm(v) <= R] + [ln.direction[0] * (ln.point[1] - v[1]) - ln.direction[1] * (ln.point[0] - v[0]) <= t for ln in lines]
+    cons = [cp.norm(v) <= R] + [
+        ln.direction[0] * (ln.point[1] - v[1]) - ln.direction[1] * (ln.point[0] - v[0]) <= t for ln in lines
+    ]
     prob = cp.Problem(cp.Minimize(t), cons)
     prob.solve(**CLARABEL)
     return float(prob.value)
@@ -124,7 +130,11 @@ def test_fallback_is_the_argmax_of_the_papers_score() -> None:
             v = sp * np.array([math.cos(h), math.sin(h)])
             road_bad = sum(max(ln.violation(v), 0.0) for ln in own[-2:])
             road_bad += sum(max(float(np.hypot(*v)) + ln.violation(np.zeros(2)), 0.0) for ln in dec.stop_lines)
-            score = c.w_orca * sum(min(-ln.violation(v), 1.0) for ln in dec.orca_lines) - c.w_current * float(np.hypot(*(v - ego.velocity))) - 1e6 * road_bad
+            score = (
+                c.w_orca * sum(min(-ln.violation(v), 1.0) for ln in dec.orca_lines)
+                - c.w_current * float(np.hypot(*(v - ego.velocity)))
+                - 1e6 * road_bad
+            )
             if score > best_score + 1e-12:
                 best, best_score = v, score
     assert np.allclose(dec.velocity, best, atol=1e-9)

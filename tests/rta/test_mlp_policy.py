@@ -74,7 +74,9 @@ def test_the_correlated_input_set_contains_each_state_s_command(seed, width) -> 
         assert np.all(np.abs(resid) <= np.abs(own).sum(axis=1) + 1e-9), (resid, np.abs(own).sum(axis=1))
     box = pol.command_set(ws)  # the correlated set is no wider than the box
     hull = z.interval_hull()
-    assert np.all(np.asarray(hull.upper) - np.asarray(hull.lower) <= np.asarray(box.upper) - np.asarray(box.lower) + 1e-6)
+    assert np.all(
+        np.asarray(hull.upper) - np.asarray(hull.lower) <= np.asarray(box.upper) - np.asarray(box.lower) + 1e-6
+    )
 
 
 def test_checkpoints_are_weights_only_and_bad_files_are_typed_errors(tmp_path) -> None:

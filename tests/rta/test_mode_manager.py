@@ -18,7 +18,9 @@ def eq1(mode: Mode, reach_safe: bool, in_rec: bool, fault: bool) -> Mode:
     return Mode.AC if (in_rec and ok) else Mode.BC
 
 
-@pytest.mark.parametrize("mode,reach_safe,in_rec,fault", list(itertools.product(list(Mode), [True, False], [True, False], [True, False])))
+@pytest.mark.parametrize(
+    "mode,reach_safe,in_rec,fault", list(itertools.product(list(Mode), [True, False], [True, False], [True, False]))
+)
 def test_every_transition(mode: Mode, reach_safe: bool, in_rec: bool, fault: bool) -> None:
     assert next_mode(mode, Verdicts(reach_safe, in_rec, fault)) is eq1(mode, reach_safe, in_rec, fault)
 

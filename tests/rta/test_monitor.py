@@ -174,7 +174,9 @@ def test_backup_stops_a_set_with_measurement_error(speed_error: float) -> None:
     from rta.spec import Assumptions
 
     world = WorldState(VehicleState(0.0, 4.0, 0.0, 20.0), (VehicleState(80.0, 4.0, 0.0, 15.0),))
-    m = RuntimeMonitor(DUMMY_SLOW, OrcaDrive(), assumptions=Assumptions(position_error_m=0.1, speed_error_mps=speed_error))
+    m = RuntimeMonitor(
+        DUMMY_SLOW, OrcaDrive(), assumptions=Assumptions(position_error_m=0.1, speed_error_mps=speed_error)
+    )
     fp = m.recovery_flowpipe(m.world_set(world), None)
     h = fp.final_set.interval_hull()
     assert abs(h.upper[3]) < 1e-3 and abs(h.lower[3]) < 1e-3
@@ -189,8 +191,11 @@ def test_one_period_shortcut_agrees_with_the_general_horizon_check(ac: object) -
     m = RuntimeMonitor(ac, OrcaDrive(), horizon_periods=1)
     seen = set()
     for gap in range(10, 160, 6):
-        for others in ((VehicleState(gap, 4, 0, 5.0),), (VehicleState(gap, 4, 0, 15.0), VehicleState(gap / 4, 0, 0.05, 15.0)),
-                       (VehicleState(-gap / 2, 4, 0, 22.0),)):
+        for others in (
+            (VehicleState(gap, 4, 0, 5.0),),
+            (VehicleState(gap, 4, 0, 15.0), VehicleState(gap / 4, 0, 0.05, 15.0)),
+            (VehicleState(-gap / 2, 4, 0, 22.0),),
+        ):
             w = WorldState(VehicleState(0, 4, 0, 18.0), others)
             ws = m.world_set(w)
             prop, fault = m.propose(w)

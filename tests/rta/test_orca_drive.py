@@ -19,12 +19,26 @@ LIM = ActuatorLimits()
 
 @st.composite
 def world_sets(draw: st.DrawFn) -> WorldSet:
-    ego = VehicleState(0.0, draw(st.sampled_from([0.0, 4.0, 8.0])) + draw(st.floats(-0.5, 0.5)), draw(st.floats(-0.15, 0.15)), draw(st.floats(0.0, 20.0)))
+    ego = VehicleState(
+        0.0,
+        draw(st.sampled_from([0.0, 4.0, 8.0])) + draw(st.floats(-0.5, 0.5)),
+        draw(st.floats(-0.15, 0.15)),
+        draw(st.floats(0.0, 20.0)),
+    )
     others = []
     for _ in range(draw(st.integers(0, 5))):
-        others.append(VehicleState(draw(st.floats(-40, 60)), draw(st.sampled_from([0.0, 4.0, 8.0])), 0.0, draw(st.floats(0.0, 25.0))))
+        others.append(
+            VehicleState(
+                draw(st.floats(-40, 60)), draw(st.sampled_from([0.0, 4.0, 8.0])), 0.0, draw(st.floats(0.0, 25.0))
+            )
+        )
     w = WorldState(ego, tuple(o for o in others if abs(o.x_m) > 6 or abs(o.y_m - ego.y_m) > 3))
-    return WorldSet.around(w, position_m=draw(st.floats(0.0, 1.0)), heading_rad=draw(st.floats(0.0, 0.05)), speed_mps=draw(st.floats(0.0, 1.0)))
+    return WorldSet.around(
+        w,
+        position_m=draw(st.floats(0.0, 1.0)),
+        heading_rad=draw(st.floats(0.0, 0.05)),
+        speed_mps=draw(st.floats(0.0, 1.0)),
+    )
 
 
 @settings(max_examples=8)
@@ -47,7 +61,10 @@ def test_commands_inside_the_actuator_box(ws: WorldSet) -> None:
 
 
 def test_brakes_behind_a_stopped_car() -> None:
-    w = WorldState(VehicleState(0, 0, 0, 20), (VehicleState(45, 0, 0, 0.0), VehicleState(0, 4, 0, 20.0), VehicleState(10, 4, 0, 20.0)))
+    w = WorldState(
+        VehicleState(0, 0, 0, 20),
+        (VehicleState(45, 0, 0, 0.0), VehicleState(0, 4, 0, 20.0), VehicleState(10, 4, 0, 20.0)),
+    )
     a, _ = CTL.command(w)
     assert a <= -4.9
 

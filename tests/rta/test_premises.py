@@ -21,7 +21,9 @@ def _moved(world: WorldState, i: int, **kw: float) -> WorldState:
     return WorldState(world.ego, tuple(others), world.time_s + 0.5)
 
 
-BASE = WorldState(VehicleState(0.0, 0.0, 0.0, 15.0), (VehicleState(40.0, 0.0, 0.0, 15.0), VehicleState(30.0, 8.0, 0.0, 15.0)))
+BASE = WorldState(
+    VehicleState(0.0, 0.0, 0.0, 15.0), (VehicleState(40.0, 0.0, 0.0, 15.0), VehicleState(30.0, 8.0, 0.0, 15.0))
+)
 
 
 AFTER = _moved(_moved(BASE, 0, x_m=47.5), 1, x_m=37.5)  # both kept 15 m/s for 0.5 s

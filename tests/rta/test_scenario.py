@@ -50,7 +50,11 @@ def test_layout_is_deterministic_per_seed() -> None:
 def test_unsafe_layout_without_the_rule_exists() -> None:
     """The rule matters: highway-env's raw layout violates the check on some seeds."""
     spec = SafetySpec()
-    bad = [s for s in range(30) if not spec.initial_state_ok(world_from_env(make_env(2.0, seed=s, safe_initial_state=False))).ok]
+    bad = [
+        s
+        for s in range(30)
+        if not spec.initial_state_ok(world_from_env(make_env(2.0, seed=s, safe_initial_state=False))).ok
+    ]
     assert bad
 
 

@@ -55,13 +55,25 @@ def check(spec: Trace) -> Any:
 # or drawn traffic that does anything): the PPO at k = 1 (it drives) and k = 2 (its bound is
 # vacuous at these widths, so the BC drives: the k-period path), ORCA-Drive as the AC, a braking
 # leader with measurement error, and a drawn road with traffic around the ego.
-_BRAKING = Disturbance(position_error_m=0.1, heading_error_rad=0.005, speed_error_mps=0.1, brake_rank=0, brake_start_step=2,
-                       brake_steps=6, brake_accel_mps2=-6.0, jitter_mps2=0.5, seed=1)
+_BRAKING = Disturbance(
+    position_error_m=0.1,
+    heading_error_rad=0.005,
+    speed_error_mps=0.1,
+    brake_rank=0,
+    brake_start_step=2,
+    brake_steps=6,
+    brake_accel_mps2=-6.0,
+    jitter_mps2=0.5,
+    seed=1,
+)
 
 
 @settings(max_examples=budget(3), deadline=None)
-@given(scenario_seeds(), advanced_controller_specs(include=("constant", "random", "bang-bang", "adversarial", "orca-drive")),
-       st.sampled_from([4, 1]))
+@given(
+    scenario_seeds(),
+    advanced_controller_specs(include=("constant", "random", "bang-bang", "adversarial", "orca-drive")),
+    st.sampled_from([4, 1]),
+)
 @example((1.5, 3), {"kind": "orca-drive"}, 1)
 @example((1.0, 7), {"kind": "bang-bang", "first": [5.0, 0.1], "second": [-5.0, -0.1], "every": 2}, 4)
 def test_invariant_holds_at_every_decision(scenario, ac, k) -> None:
@@ -81,7 +93,11 @@ def test_invariant_with_the_ppo_and_the_noisy_ppo(scenario, ac, k) -> None:
 
 
 @settings(max_examples=budget(2), deadline=None)
-@given(scenario_seeds(), advanced_controller_specs(include=("constant", "bang-bang", "adversarial", "ppo-noise")), disturbances())
+@given(
+    scenario_seeds(),
+    advanced_controller_specs(include=("constant", "bang-bang", "adversarial", "ppo-noise")),
+    disturbances(),
+)
 @example((2.0, 5), {"kind": "toward-nearest"}, _BRAKING)
 def test_no_ego_caused_collision_under_disturbances(scenario, ac, dist) -> None:
     density, seed = scenario

@@ -31,7 +31,9 @@ def close_pairs(draw: st.DrawFn) -> WorldState:
 
 @given(close_pairs())
 def test_point_check_agrees_with_highway_env_collisions(w: WorldState) -> None:
-    intersecting, _, _ = hutils.are_polygons_intersecting(polygon(w.ego), polygon(w.others[0]), np.zeros(2), np.zeros(2))
+    intersecting, _, _ = hutils.are_polygons_intersecting(
+        polygon(w.ego), polygon(w.others[0]), np.zeros(2), np.zeros(2)
+    )
     verdict = SPEC0.explain(w)
     if verdict.violation is not None and verdict.violation.kind == "off-road":
         return

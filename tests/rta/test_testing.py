@@ -32,7 +32,9 @@ from rta.world import VehicleState, WorldSet, WorldState
 @settings(max_examples=20, deadline=None)
 @given(advanced_controller_specs(include=("constant", "random", "bang-bang", "adversarial", "ppo-noise")))
 def test_controller_specs_round_trip(spec) -> None:
-    assert controller_spec(controller_from_spec(spec)) == {k: (list(v) if isinstance(v, tuple) else v) for k, v in spec.items()}
+    assert controller_spec(controller_from_spec(spec)) == {
+        k: (list(v) if isinstance(v, tuple) else v) for k, v in spec.items()
+    }
 
 
 def test_bad_specs_are_typed_errors() -> None:
@@ -67,8 +69,18 @@ def test_trace_json_round_trip() -> None:
     assert Trace.from_json(spec.to_json()) == spec
     assert spec.replay_command().startswith("simplex-drive replay '{")
     w = WorldState(VehicleState(200.0, 4.0, 0.0, 15.0), ())
-    for tr in (Trace({"kind": "orca-drive"}, "guarded", world=w.to_dict(), steps=3, first_command=(1.0, 0.01), obligation="PO3",
-                     violation="t=1.0s: ..."), Trace({"kind": "ppo"}, "alone", world=w.to_dict(), lanes=2, steps=2)):
+    for tr in (
+        Trace(
+            {"kind": "orca-drive"},
+            "guarded",
+            world=w.to_dict(),
+            steps=3,
+            first_command=(1.0, 0.01),
+            obligation="PO3",
+            violation="t=1.0s: ...",
+        ),
+        Trace({"kind": "ppo"}, "alone", world=w.to_dict(), lanes=2, steps=2),
+    ):
         assert Trace.from_json(tr.to_json()) == tr
 
 
@@ -77,11 +89,21 @@ def test_the_earlier_trace_formats_still_load() -> None:
     written before the one format load as the same trace."""
     old = {"kind": "simplex-trace", "density": 2.0, "seed": 5, "advanced": {"kind": "toward-nearest"},
            "disturbance": {"brake_rank": 1}, "horizon_periods": 1, "decisions": 4, "monitored": False}
-    assert Trace.from_dict(old) == Trace({"kind": "toward-nearest"}, "alone", 2.0, 5, disturbance=Disturbance(brake_rank=1),
-                                         horizon_periods=1, steps=4)
+    assert Trace.from_dict(old) == Trace(
+        {"kind": "toward-nearest"}, "alone", 2.0, 5, disturbance=Disturbance(brake_rank=1), horizon_periods=1, steps=4
+    )
     w = WorldState(VehicleState(200.0, 4.0, 0.0, 15.0), ()).to_dict()
-    old = {"kind": "controller-trace", "world": w, "controller": {"kind": "orca-drive"}, "guarded": True, "disturbance": {},
-           "steps": 24, "obligation": "PO3", "first_command": [1.0, 0.0], "violation": "v"}
+    old = {
+        "kind": "controller-trace",
+        "world": w,
+        "controller": {"kind": "orca-drive"},
+        "guarded": True,
+        "disturbance": {},
+        "steps": 24,
+        "obligation": "PO3",
+        "first_command": [1.0, 0.0],
+        "violation": "v",
+    }
     assert Trace.from_dict(old) == Trace({"kind": "orca-drive"}, "guarded", world=w, steps=24, first_command=(1.0, 0.0),
                                          obligation="PO3", violation="v")
 
@@ -126,7 +148,9 @@ def test_replay_cli_runs_a_trace_and_rejects_garbage(tmp_path) -> None:
     r = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", str(f)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "ok: 3 steps" in r.stdout
-    bad = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", "{not json"], capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "simplex_drive.cli", "replay", "{not json"], capture_output=True, text=True
+    )
     assert bad.returncode == 2 and "expected JSON" in bad.stderr
     res = run_trace(Trace.from_json(json.dumps(json.loads(spec.to_json()))))
     assert res.ok and len(res.modes) == 3
@@ -160,7 +184,9 @@ def test_traffic_scenarios_validate() -> None:
 
 def test_a_trace_from_a_drawn_world_round_trips_and_runs() -> None:
     world = WorldState(VehicleState(200.0, 4.0, 0.0, 15.0, lane=1), (VehicleState(260.0, 4.0, 0.0, 15.0, lane=1),))
-    spec = Trace({"kind": "constant", "name": "c", "accel": 0.5, "steering": 0.0}, steps=3, world=world.to_dict(), lanes=2)
+    spec = Trace(
+        {"kind": "constant", "name": "c", "accel": 0.5, "steering": 0.0}, steps=3, world=world.to_dict(), lanes=2
+    )
     assert Trace.from_json(spec.to_json()) == spec
     res = run_trace(spec)
     assert res.ok and len(res.modes) == 3
@@ -183,8 +209,11 @@ def test_a_controller_alone_is_traced_and_replayed(tmp_path) -> None:
     assert back == spec and '"role":"alone"' in spec.to_json()
     f = tmp_path / "alone.json"
     f.write_text(spec.to_json())
-    cli = subprocess.run([sys.executable, "-m", "simplex_drive.cli", "replay", str(f), "--gif", str(tmp_path / "alone.gif")],
-                         capture_output=True, text=True)
+    cli = subprocess.run(
+        [sys.executable, "-m", "simplex_drive.cli", "replay", str(f), "--gif", str(tmp_path / "alone.gif")],
+        capture_output=True,
+        text=True,
+    )
     assert cli.returncode == 1 and "alone" in cli.stdout and "VIOLATION" in cli.stdout, cli.stdout[-600:]
     assert (tmp_path / "alone.gif").stat().st_size > 1000  # replay --gif draws it
 
@@ -194,7 +223,13 @@ def test_replay_draws_a_monitored_trace_to_a_gif(tmp_path) -> None:
 
     from rta.testing import Trace, run_trace
 
-    spec = Trace({"kind": "constant", "name": "c", "accel": 0.5, "steering": 0.0}, density=1.5, seed=2, horizon_periods=1, steps=3)
+    spec = Trace(
+        {"kind": "constant", "name": "c", "accel": 0.5, "steering": 0.0},
+        density=1.5,
+        seed=2,
+        horizon_periods=1,
+        steps=3,
+    )
     res = run_trace(spec, gif=tmp_path / "t.gif")
     im = Image.open(tmp_path / "t.gif")
     assert res.ok and im.n_frames == 3 and im.size[0] == 900
