@@ -63,7 +63,8 @@ def results_md(t1: Path, previous: Path | None = None, blocked: Path | None = No
         "Later changes measured on seeds 0-19 (the headline row after session 9's reach, standing-tail and "
         "progress-rule changes, and the blocked lane): [`table1_v5/README.md`](table1_v5/README.md); after session "
         "10's progress rule behind a block (blocked lane 100 % target lane, 12.92 m/s): "
-        "[`table1_v8/README.md`](table1_v8/README.md).",
+        "[`table1_v8/README.md`](table1_v8/README.md); the headline row on seeds 0-49 with that code: "
+        "[`table1_v9/README.md`](table1_v9/README.md).",
         "",
         body.strip(),
         "",
