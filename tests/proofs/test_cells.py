@@ -157,6 +157,11 @@ def test_cell_world_set_is_centred_where_a_speed_bound_is_clipped() -> None:
     assert ws.nominal.ego.speed_mps == pytest.approx(float(ws.ego_set.center[3]))
 
 
+def _verify_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "simplex_drive.cli", "verify", *args], capture_output=True, text=True,
+                          timeout=600)
+
+
 def test_a_crashing_controller_is_an_error_not_open(tmp_path) -> None:
     """A controller that answers the wrong type: caught on load when a plain world shows it (one
     line, exit 2); otherwise every cell where it crashes is an error (not open), the report
@@ -164,54 +169,17 @@ def test_a_crashing_controller_is_an_error_not_open(tmp_path) -> None:
     region = Region(kind="leader", gap_m=(0.0, 20.0, 1), rel_speed_mps=(0.0, 5.0, 1))
     with pytest.raises(InvalidInputError, match="must return .accel_mps2, steering_rad."):
         verify({"kind": "import", "path": "tests.proofs.planted:Broken"}, ("PO3",), [region], tmp_path)
-    cli = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "simplex_drive.cli",
-            "verify",
-            "--controller",
-            "tests.proofs.planted:Broken",
-            "--obligation",
-            "PO3",
-            "--out",
-            str(tmp_path / "cli0"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert cli.returncode == 2 and len(cli.stderr.strip().splitlines()) == 1 and "command(world)" in cli.stderr, (
-        cli.stderr
-    )
+    cli = _verify_cli("--controller", "tests.proofs.planted:Broken", "--obligation", "PO3",
+                      "--out", str(tmp_path / "cli0"))
+    err = cli.stderr
+    assert cli.returncode == 2 and len(err.strip().splitlines()) == 1 and "command(world)" in err, err
     rep = verify({"kind": "import", "path": "tests.proofs.planted:BrokenWhenClose"}, ("PO3",), [region], tmp_path,
                  guarded=False, samples=1, progress=False)
     r = rep["results"]["PO3"]
     assert r["error"] == r["cells"] == 1 and r["open"] == 0 and not r["holds"]
     assert "TypeError" in r["first_error"] and "ERROR" in (tmp_path / "report.md").read_text()
     (tmp_path / "region.json").write_text(json.dumps([region.to_dict()]))
-    cli = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "simplex_drive.cli",
-            "verify",
-            "--controller",
-            "tests.proofs.planted:BrokenWhenClose",
-            "--obligation",
-            "PO3",
-            "--guard",
-            "none",
-            "--samples",
-            "1",
-            "--region",
-            str(tmp_path / "region.json"),
-            "--out",
-            str(tmp_path / "cli"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    cli = _verify_cli("--controller", "tests.proofs.planted:BrokenWhenClose", "--obligation", "PO3", "--guard", "none",
+                      "--samples", "1", "--region", str(tmp_path / "region.json"), "--out", str(tmp_path / "cli"))
     assert cli.returncode == 3, (cli.returncode, cli.stderr[-800:])
     assert "ERROR" in cli.stderr
