@@ -78,9 +78,10 @@ class Trace:
             raise InvalidInputError(
                 "Trace: expected no first_command with role 'ac' (the monitor decides every period)"
             )
-        if int(self.steps) < 1 or int(self.horizon_periods) < 1 or int(self.lanes) < 1:
-            raise InvalidInputError(f"Trace: expected steps, horizon_periods and lanes >= 1, got {self.steps}, "
-                                    f"{self.horizon_periods}, {self.lanes}")
+        for name in ("steps", "horizon_periods", "lanes"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InvalidInputError(f"Trace: expected {name} an int >= 1, got {v!r}")
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"kind": "trace", "role": self.role, "controller": self.controller}

@@ -52,6 +52,8 @@ def test_bad_specs_are_typed_errors() -> None:
         Trace({"kind": "orca-drive"}, role="co-pilot")
     with pytest.raises(InvalidInputError, match="no first_command with role 'ac'"):
         Trace({"kind": "orca-drive"}, first_command=(0.0, 0.0))
+    with pytest.raises(InvalidInputError, match="steps an int >= 1, got 'many'"):
+        Trace({"kind": "orca-drive"}, steps="many")
 
 
 def test_noisy_controller_bound_contains_its_commands() -> None:
