@@ -125,8 +125,9 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
                     draw.rectangle([min(p0[0], p1[0]), min(p0[1], p1[1]), max(p0[0], p1[0]), max(p0[1], p1[1])],
                                    outline=colour[:3] + (160,), fill=colour)
         m = getattr(mode, "value", None)
-        img = _frame(img, surf, m, f"t={0.5 * k:5.1f} s  {m or name}  [{source}]  v={world.ego.speed_mps:4.1f} m/s  "
-                                   f"accel {cmd[0]:+.1f} m/s^2  steering {cmd[1]:+.3f} rad", bool(fps_sets))
+        label = (f"t={world.time_s:5.1f} s  {m or name}  [{source}]  v={world.ego.speed_mps:4.1f} m/s  "
+                 f"accel {cmd[0]:+.1f} m/s^2  steering {cmd[1]:+.3f} rad")
+        img = _frame(img, surf, m, label, bool(fps_sets))
         frames.append(img)
         modes.append(m or "")
 

@@ -382,6 +382,7 @@ def _snapshot(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from reach.errors import SimplexDriveError
+    from rta.constants import POLICY_PERIOD_S
     from rta.trace import Trace, run_trace
 
     text = args.trace
@@ -406,7 +407,7 @@ def _replay(args: argparse.Namespace) -> int:
         return 2
     print(f"trace: {trace.describe()}")
     for i, (m, c, src, why) in enumerate(zip(res.modes, res.commands, res.sources, res.reasons, strict=True)):
-        print(f"  t={0.5 * i:5.1f}s  {m}  a={c[0]:+.2f} m/s2  delta={c[1]:+.3f} rad  [{src}]  {why}")
+        print(f"  t={POLICY_PERIOD_S * i:5.1f}s  {m}  a={c[0]:+.2f} m/s2  delta={c[1]:+.3f} rad  [{src}]  {why}")
     if res.ok:
         done = {
             "ac": "invariant held, no collision, replay identical",
