@@ -125,3 +125,22 @@ def test_invariant_on_drawn_traffic_scenarios(scenario, ac) -> None:
     assume(SafetySpec(lanes=scenario.lanes).initial_state_ok(scenario.world).ok)  # condition (1)
     check(Trace(ac, density=scenario.density, horizon_periods=1, steps=12, world=scenario.world.to_dict(),
                 lanes=scenario.lanes))
+
+
+@settings(max_examples=budget(1), deadline=None)
+@given(st.sampled_from([2, 13, 18]))
+def test_invariant_behind_a_blocked_lane_with_the_progress_rule(seed) -> None:
+    """The blocked-lane scenario's start (crashed cars 70 m ahead in the ego's lane) with the
+    shield-trained PPO: the progress rule's creep and ORCA-Drive drive it out, in both modes;
+    Theorem 1's properties hold at every decision (the rule replaces commands only by
+    recoverable ones)."""
+    from rta.highway import make_env
+    from rta.highway.adapter import world_from_env
+    from rta.learning.controller import SHIELD_WEIGHTS
+
+    env = make_env(1.5, seed=seed, blocked_lane=True)
+    world = world_from_env(env)
+    env.close()
+    ac = {"kind": "ppo", "weights": str(SHIELD_WEIGHTS)}
+    res = check(Trace(ac, world=world.to_dict(), horizon_periods=1, steps=40))
+    assert "creep" in res.sources, res.sources
