@@ -138,6 +138,11 @@ class Cell:
     gap_m: tuple[float, float]
     rel_speed_mps: tuple[float, float]
 
+    def record(self, obligation: str, region: dict[str, Any], status: str, detail: str, **extra: Any) -> dict[str, Any]:
+        """The report's entry for this cell (``region`` as ``Region.to_dict``)."""
+        return {"obligation": obligation, "region": region, "i": self.i, "j": self.j, "gap_m": list(self.gap_m),
+                "rel_speed_mps": list(self.rel_speed_mps), "status": status, "detail": detail, **extra}
+
     def _other_x(self, region: Region, gap: float) -> float:
         L = region.length_m
         return EGO_X_M + L + gap if region.kind == "leader" else EGO_X_M - L - gap

@@ -89,16 +89,5 @@ def check_po1_cells(regions: list[Any] | None = None, *, samples: int = 2, seed:
                             + (vi.describe() if not vi.ok else vb.describe())
                         )
                         break
-            out.append(
-                {
-                    "obligation": "PO1",
-                    "region": reg.to_dict(),
-                    "i": cell.i,
-                    "j": cell.j,
-                    "gap_m": list(cell.gap_m),
-                    "rel_speed_mps": list(cell.rel_speed_mps),
-                    "status": status,
-                    "detail": detail,
-                }
-            )
+            out.append(cell.record("PO1", reg.to_dict(), status, detail))
     return out

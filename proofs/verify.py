@@ -85,19 +85,9 @@ def _cell_job(job: tuple[str, dict[str, Any], dict[str, Any], int, dict[str, Any
     rests_on = None
     if status == "proven" and po == "PO3":
         rests_on = "controller" if detail.startswith("rests on the controller") else "backup"
-    return {
-        "obligation": po,
-        "region": region_d,
-        "i": cell.i,
-        "j": cell.j,
-        "gap_m": list(cell.gap_m),
-        "rel_speed_mps": list(cell.rel_speed_mps),
-        "status": status,
-        "detail": detail,
-        "rests_on": rests_on,
-        "trace": None if trace is None else json.loads(trace.to_json()),
-        "seconds": round(time.perf_counter() - t0, 3),
-    }
+    return cell.record(po, region_d, status, detail, rests_on=rests_on,
+                       trace=None if trace is None else json.loads(trace.to_json()),
+                       seconds=round(time.perf_counter() - t0, 3))
 
 
 def _sweep(jobs: list[Any], workers: int, backend: str, progress: bool) -> list[dict[str, Any]]:
