@@ -788,6 +788,12 @@ class RuntimeMonitor:
         reason = f"BC (creep): progress rule: {why}creeping toward lane {lane} with ({a:.2f}, {d:.3f}), recoverable"
         return Mode.BC, Source.CREEP, (a, d), reason + after, True
 
+    def _standing_ahead(self, world: WorldState, lane: int) -> bool:
+        """A standing or crashed vehicle in ``lane`` within ``block_lookahead_m`` ahead of the ego."""
+        ego, w = world.ego, self.spec.lane_width_m
+        return any((o.crashed or o.speed_mps < 1.0) and abs(o.y_m - lane * w) < w / 2
+                   and 0.0 < o.x_m - ego.x_m < self.block_lookahead_m for o in world.others)
+
     def _blocked_ahead(self, world: WorldState) -> int | None:
         """The lane ORCA-Drive plans to leave a blocked lane for: a standing or crashed vehicle
         ahead in the ego's lane within ``block_lookahead_m`` while ORCA-Drive's preferred lane
@@ -797,12 +803,7 @@ class RuntimeMonitor:
         ego = world.ego
         w = self.spec.lane_width_m
         lane = int(round(ego.y_m / w))
-        if not any(
-            (o.crashed or o.speed_mps < 1.0)
-            and abs(o.y_m - lane * w) < w / 2
-            and 0.0 < o.x_m - ego.x_m < self.block_lookahead_m
-            for o in world.others
-        ):
+        if not self._standing_ahead(world, lane):
             return None
         try:
             plan = int(self.baseline.preferred_lane(world))
@@ -826,13 +827,10 @@ class RuntimeMonitor:
         target = getattr(getattr(self.baseline, "config", None), "target_lane", None)
         target = TARGET_LANE if target is None else int(target)
         standing = [o for o in p.world.others if (o.crashed or o.speed_mps < 1.0) and o.x_m > ego.x_m]
-
-        def blocked(k: int) -> bool:
-            return any(abs(o.y_m - k * w) < w / 2 and o.x_m - ego.x_m < self.block_lookahead_m for o in standing)
-
         # the current lane only while the ego is off its centre (else the creep would go straight)
         lanes = [k for k in (lane - 1, lane, lane + 1)
-                 if 0 <= k < self.spec.lanes and not blocked(k) and (k != lane or abs(ego.y_m - k * w) > 0.5)]
+                 if 0 <= k < self.spec.lanes and not self._standing_ahead(p.world, k)
+                 and (k != lane or abs(ego.y_m - k * w) > 0.5)]
         lanes.sort(key=lambda k: (abs(k - target), abs(k * w - ego.y_m), k))
         # the room before a standing vehicle the ego's footprint would run into, straight on
         room = min((o.x_m - o.length_m / 2 - (ego.x_m + ego.length_m / 2) for o in standing

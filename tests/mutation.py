@@ -105,8 +105,9 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "creep heads back into a blocked lane",
         "rta/monitor.py",
-        "if 0 <= k < self.spec.lanes and not blocked(k) and (k != lane or abs(ego.y_m - k * w) > 0.5)]\n",
-        "if 0 <= k < self.spec.lanes and k != lane]\n",
+        "                 if 0 <= k < self.spec.lanes and not self._standing_ahead(p.world, k)\n"
+        "                 and (k != lane or abs(ego.y_m - k * w) > 0.5)]\n",
+        "                 if 0 <= k < self.spec.lanes and k != lane]\n",
         ["tests/rta/test_filter_mode.py"],
     ),
     (
