@@ -1,0 +1,132 @@
+"""Greedy advanced controllers that ask for the actuator's full acceleration at every period:
+behind the monitor in filter mode (which keeps the AC's steering and lowers its acceleration
+to the largest one the sound check accepts), they drive as fast as the monitor lets a car
+drive along the lateral path they choose. They measure the ceiling that the monitor's checks
+put on any AC's speed, for that path — not a policy to ship.
+
+    simplex-drive table1 --episodes 20 --no-dummy --workers 2 --out docs/table1_ceiling --rows \\
+        simplex/benchmarks.ceiling_acs:GreedyOrcaSteering+filter,simplex/benchmarks.ceiling_acs:GreedyLaneKeeping+filter
+
+(run from the repository root, with it on ``PYTHONPATH``).
+
+* ``GreedyOrcaSteering``: ORCA-Drive's steering (its lane choice, overtaking included, and its
+  collision avoidance), full throttle;
+* ``GreedyLaneKeeping``: toward the target lane's centre (the scenario's middle lane), then in
+  it, full throttle.
+
+Both are black boxes to the monitor: ``command_set`` is the actuator box's throttle row.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from reach import Interval
+from rta.controllers import ActuatorLimits, OrcaDrive
+from rta.world import WorldSet, WorldState
+
+
+class _Greedy:
+    name = "greedy"
+    command_set_ignores_world = True
+
+    def __init__(self) -> None:
+        self.limits = ActuatorLimits()
+        self.orca = OrcaDrive()
+
+    def reset(self) -> None:
+        self.orca.reset()
+
+    def steering(self, world: WorldState) -> float:
+        raise NotImplementedError
+
+    def command(self, world: WorldState) -> tuple[float, float]:
+        return (self.limits.accel_max_mps2, self.steering(world))
+
+    def command_set(self, world_set: WorldSet) -> Interval:
+        """Full throttle, any steering (sound for both)."""
+        lim = self.limits
+        return Interval([lim.accel_max_mps2, -lim.steering_max_rad], [lim.accel_max_mps2, lim.steering_max_rad])
+
+
+class GreedyOrcaSteering(_Greedy):
+    """ORCA-Drive's steering, full throttle."""
+
+    name = "greedy-orca-steering"
+
+    def steering(self, world: WorldState) -> float:
+        return float(self.orca.decide(world).command[1])
+
+
+class GreedyLaneKeeping(_Greedy):
+    """Toward the target lane's centre at full throttle (ORCA-Drive's tracking law for the
+    heading, lateral gain 0.5 /s, at most 2 m/s sideways)."""
+
+    name = "greedy-lane-keeping"
+
+    def steering(self, world: WorldState) -> float:
+        c = self.orca.config
+        ego = world.ego
+        lane = c.target_lane if c.target_lane is not None else round(ego.y_m / c.lane_width_m)
+        vy = float(np.clip(0.5 * (lane * c.lane_width_m - ego.y_m), -2.0, 2.0))
+        vx = max(ego.speed_mps, 1.0)
+        return float(self.orca.track(world, np.array([vx, vy]))[1]) if math.hypot(vx, vy) > 0 else 0.0
+
+
+class ExactFollower(GreedyLaneKeeping):
+    """Runs *alone*, not behind the monitor: the lateral path of ``GreedyLaneKeeping`` with the
+    largest acceleration that keeps the 0.5 m clearance to every vehicle ahead that overlaps the
+    ego's lateral band or its target lane, under exactly the premise the monitor's leader check
+    rests on — that vehicle brakes at 6 m/s² to a stop (IDM's ``ACC_MAX``) while the ego holds
+    the command for one period and then brakes at 5 m/s² (the backup) — on the simulator's own
+    0.1 s Euler sub-steps, in one dimension, with no sets and no other premise. Its speed is
+    what in-lane driving can reach when only that premise binds: an upper bound on what tighter
+    sets could give the monitor on this path (it ignores cut-ins and followers, so it may
+    collide; its collisions are counted, not excused)."""
+
+    name = "exact-follower"
+    clearance_m = 0.5
+    leader_brake_mps2 = 6.0
+    backup_brake_mps2 = 5.0
+
+    def _ok(self, a: float, v0: float, gap0: float, vl: float) -> bool:
+        dt, lim = 0.1, self.limits
+        x, v, t = 0.0, v0, 0.0
+        for k in range(200):
+            acc = a if k < 5 else -self.backup_brake_mps2
+            x += v * dt
+            v = min(max(v + acc * dt, 0.0), 20.0)
+            t += dt
+            tl = min(t, vl / self.leader_brake_mps2)
+            xl = gap0 + vl * tl - 0.5 * self.leader_brake_mps2 * tl * tl
+            if xl - x < self.clearance_m:
+                return False
+            if k >= 5 and v <= 0.0:
+                return True
+        del lim
+        return True
+
+    def command(self, world: WorldState) -> tuple[float, float]:
+        ego, c = world.ego, self.orca.config
+        w = c.lane_width_m
+        ty = (c.target_lane if c.target_lane is not None else round(ego.y_m / w)) * w
+        ahead = [o for o in world.others if o.x_m > ego.x_m
+                 and (abs(o.y_m - ego.y_m) < (o.width_m + ego.width_m) / 2 + 0.5 or abs(o.y_m - ty) < w / 2)]
+        lo, hi = self.limits.accel_min_mps2, self.limits.accel_max_mps2
+
+        def ok(a: float) -> bool:
+            return all(self._ok(a, ego.speed_mps, (o.x_m - o.length_m / 2) - (ego.x_m + ego.length_m / 2),
+                                max(o.speed_mps, 0.0)) for o in ahead)
+
+        if ok(hi):
+            a = hi
+        elif not ok(lo):
+            a = lo
+        else:
+            for _ in range(30):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+            a = lo
+        return (a, self.steering(world))
