@@ -64,7 +64,9 @@ def results_md(t1: Path, previous: Path | None = None, blocked: Path | None = No
         "progress-rule changes, and the blocked lane): [`table1_v5/README.md`](table1_v5/README.md); after session "
         "10's progress rule behind a block (blocked lane 100 % target lane, 12.92 m/s): "
         "[`table1_v8/README.md`](table1_v8/README.md); the headline row on seeds 0-49 with that code: "
-        "[`table1_v9/README.md`](table1_v9/README.md).",
+        "[`table1_v9/README.md`](table1_v9/README.md). How fast any AC can drive behind the monitor (greedy ACs "
+        "in filter mode: 0.96-0.98 of ORCA-Drive alone; an exact follower under the leader premise alone, no sets: "
+        "0.97 in lane, 1.00-1.02 on ORCA-Drive's path): [`table1_ceiling/README.md`](table1_ceiling/README.md).",
         "",
         body.strip(),
         "",

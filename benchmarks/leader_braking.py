@@ -11,7 +11,8 @@ it, and whether that vehicle ahead changed within the last 2 s (a cut-in, or the
 lane change). Reported: the share of sub-steps braking harder than 3 / 4.5 / 5 / 5.9 m/s², the
 hardest braking by time-gap bin, and the causes of the hard-braking sub-steps (< -4.5 m/s²),
 for every vehicle, for every vehicle after the first 5 s (the spawn's close spacing makes the
-traffic brake at once), and for the ego's leader (the vehicle right ahead of the ego in its lane).
+traffic brake at once), and for the ego's leader (the vehicle right ahead of the ego in its lane),
+over the whole episode and after its first 5 s.
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     lim = ActuatorLimits()
-    groups = ("all", "all_after_5s", "ego_leader")
+    groups = ("all", "all_after_5s", "ego_leader", "ego_leader_after_5s")
     n = dict.fromkeys(groups, 0)
     harder = {g: Counter() for g in groups}
     hardest_by_gap: dict[str, dict[str, float]] = {g: defaultdict(float) for g in groups}
@@ -87,8 +88,8 @@ def main(argv: list[str] | None = None) -> int:
                     recent = hist[-21:]
                     changed = len(set(recent)) > 1
                     for g in groups:
-                        if (g == "ego_leader" and vehicle is not state["ego_leader"]) or (
-                                g == "all_after_5s" and state["t"] < 50):
+                        if (g.startswith("ego_leader") and vehicle is not state["ego_leader"]) or (
+                                g.endswith("after_5s") and state["t"] < 50):
                             continue
                         n[g] += 1
                         for thr in THRESHOLDS:
