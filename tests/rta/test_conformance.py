@@ -332,6 +332,79 @@ def test_a_keeper_starting_a_change_keeps_its_trailing_side(speed_mps: float, of
     env.close()
 
 
+# ---------------------------------------------------------------- not in the model: cut-in ahead of a standing ego
+_CUT_IN_MIN_M = 10.0 * math.sqrt(3.0 / 5.0)  # IDM's d* = 10 m at a standstill, MOBIL's -2 m/s² limit
+_CUT_IN_MAX_EGO_MPS = 0.01 * (5.0 / 3.0) ** (1.0 / 4.0)  # the ego's free IDM term (target 0) at delta = 4
+
+
+def _cut_in_scene(ego_speed_mps: float, ahead_m: float, speed_mps: float = 5.0):
+    """The ego in lane 1 at ``ego_speed_mps`` (no command: its speed stays), an IDM vehicle with
+    lane changes on in lane 0 ``ahead_m`` ahead of it (centres) at ``speed_mps`` (MOBIL changes
+    only a vehicle moving at 1 m/s or more), a crashed vehicle 15 m ahead of that one (IDM brakes
+    it, lane 1 would let it accelerate: MOBIL's incentive), so MOBIL's safety criterion for the
+    ego decides."""
+    env, road = _road()
+    base = env.unwrapped
+    base.vehicle.position = np.array([100.0, 4.0])
+    base.vehicle.speed = ego_speed_mps
+    base.vehicle.on_state_update()
+    iv = _idm(road, 100.0 + ahead_m, 0.0, speed_mps, lane_change=True)
+    _standing(road, 100.0 + ahead_m + 15.0, 0.0)
+    return env, road, base.vehicle, iv
+
+
+@pytest.mark.parametrize("ego_speed_mps", [0.0, 0.005, _CUT_IN_MAX_EGO_MPS * 0.999, _CUT_IN_MAX_EGO_MPS * 1.001, 0.5,
+                                           3.0])
+@pytest.mark.parametrize("ahead_m", [_CUT_IN_MIN_M - 0.05, _CUT_IN_MIN_M + 0.05, 12.0, 30.0, 100.0])
+def test_mobil_lets_a_vehicle_in_ahead_of_the_ego_only_at_a_standstill_and_from_7_75_m(ego_speed_mps: float,
+                                                                                         ahead_m: float) -> None:
+    """highway-env's MOBIL (``IDMVehicle.mobil``) with the ego as the new follower: the ego has no
+    target speed, so IDM's free term for it is ``3 (1 - (v / 0.01)^4)``, and the change is safe
+    for it iff that minus ``3 (d* / d)²`` is at least -2 m/s² (``d*``: IDM's desired gap, 10 m at
+    a standstill; ``d``: the centre distance). So no vehicle changes in directly ahead of an ego
+    moving at 0.0114 m/s or more, at any distance, and ahead of a standing one only from
+    ``10 sqrt(3/5) = 7.75 m``. The declared model lets none in directly ahead of the ego
+    (``docs/assumptions.md``: the standing case is a known gap, reported at run time)."""
+    env, road, ego, iv = _cut_in_scene(ego_speed_mps, ahead_m)
+    v, dv = ego_speed_mps, ego_speed_mps - 5.0
+    d_star = IDMVehicle.DISTANCE_WANTED + v * IDMVehicle.TIME_WANTED + v * dv / (2 * math.sqrt(15.0))
+    predicted = 3.0 * (1 - (v / 0.01) ** 4) - 3.0 * (d_star / ahead_m) ** 2 >= -2.0
+    assert iv.mobil(("0", "1", 1)) == predicted, (ego_speed_mps, ahead_m)
+    if ego_speed_mps >= _CUT_IN_MAX_EGO_MPS or ahead_m < _CUT_IN_MIN_M:
+        assert not predicted
+    if ego_speed_mps == 0.0 and ahead_m >= _CUT_IN_MIN_M:
+        assert predicted
+    env.close()
+
+
+def test_a_cut_in_ahead_of_a_standing_ego_is_reported() -> None:
+    """The scene run by highway-env's road, the vehicle at 12 m/s from 3 m ahead of the standing
+    ego: it decides to change in front of it at its first MOBIL decision, 8.4 m ahead (at least
+    7.75 m), and the runtime premise check reports it entering the ego's lane at the next
+    decision (``"cut-in"``): outside the model, never silent. (A slower vehicle, at 5 m/s, turns
+    visibly within the period and stays inside the lane-keeping prediction until the next
+    decision takes it as changing — then the model covers it and nothing is reported.)"""
+    from rta.spec import premises
+
+    env, road, ego, iv = _cut_in_scene(0.0, 3.0, speed_mps=12.0)
+    decided_at = None
+    expected = None
+    reports: set[str] = set()
+    for k in range(40):
+        if k % 5 == 0:
+            w = world_from_env(env)
+            reports |= {v.premise for v in premises.check(expected, w, SPEC) if v.vehicle == 0}
+            expected = premises.expect(WorldSet.around(w), SPEC, A, 0.5)
+        road.act()
+        if decided_at is None and iv.target_lane_index[2] == 1:
+            decided_at = float(iv.position[0] - ego.position[0])
+        road.step(DT)
+    assert ego.speed == 0.0
+    assert decided_at is not None and decided_at >= _CUT_IN_MIN_M, decided_at
+    assert "cut-in" in reports, reports
+    env.close()
+
+
 # ---------------------------------------------------------------- premise: the ego
 def test_the_ego_never_reverses_under_the_shield() -> None:
     """An AC that brakes at -5 m/s² forever: highway-env's speed clip would move the ego backwards
