@@ -405,6 +405,44 @@ def test_a_cut_in_ahead_of_a_standing_ego_is_reported() -> None:
     env.close()
 
 
+def test_a_cut_in_behind_a_vehicle_leaving_the_egos_lane_lands_directly_ahead_of_the_moving_ego() -> None:
+    """The second way a vehicle ends up directly ahead of the ego, the ego moving (5 m/s): MOBIL's
+    new follower is the nearest vehicle behind in the target lane by ``on_lane(margin=1)`` at the
+    deciding instant — here a vehicle W changing out of the ego's lane, still within 3 m of its
+    centre — so the change is judged against W's braking, not the ego's; once W has gone, the
+    cutter C is directly ahead of the ego. Not in the declared model (``docs/assumptions.md``); the
+    runtime check reports it (``"cut-in"``)."""
+    from rta.spec import premises
+
+    env, road = _road()
+    ego = env.unwrapped.vehicle
+    ego.position = np.array([100.0, 4.0])
+    ego.speed = 5.0
+    ego.on_state_update()
+    w_ = _idm(road, 115.0, 4.0, 5.0, target_speed=5.0)
+    w_.target_lane_index = ("0", "1", 2)  # W leaves the ego's lane for lane 2
+    c_ = _idm(road, 131.0, 0.0, 12.0, lane_change=True)
+    c_.timer = 0.95  # its first MOBIL decision within the first sub-steps
+    _standing(road, 146.0, 0.0)  # the incentive to leave lane 0
+    follower = None
+    expected = None
+    reports: set[str] = set()
+    for k in range(50):
+        if k % 5 == 0:
+            w = world_from_env(env)
+            reports |= {v.premise for v in premises.check(expected, w, SPEC) if v.vehicle == 1}
+            expected = premises.expect(WorldSet.around(w), SPEC, A, 0.5)
+        road.act()
+        if follower is None and c_.target_lane_index[2] == 1:
+            follower = road.neighbour_vehicles(c_, ("0", "1", 1))[1]
+        road.step(DT)
+    assert follower is w_, "MOBIL should have judged the change against W, the vehicle leaving"
+    assert abs(c_.position[1] - 4.0) < A.lane_tolerance_m and abs(w_.position[1] - 8.0) < A.lane_tolerance_m
+    assert c_.position[0] > ego.position[0] and not ego.crashed and ego.speed == 5.0
+    assert "cut-in" in reports, reports
+    env.close()
+
+
 # ---------------------------------------------------------------- premise: the ego
 def test_the_ego_never_reverses_under_the_shield() -> None:
     """An AC that brakes at -5 m/s² forever: highway-env's speed clip would move the ego backwards
