@@ -377,6 +377,26 @@ def test_mobil_lets_a_vehicle_in_ahead_of_the_ego_only_at_a_standstill_and_from_
     env.close()
 
 
+def _reported_while_running(env, road, sub_steps: int, vehicle: int, after_act) -> set[str]:
+    """Run highway-env's road for ``sub_steps`` with the runtime premise check at every decision
+    (every 5 sub-steps: ``premises.expect`` then ``premises.check``, as the monitor does);
+    ``after_act(k)`` runs between ``road.act()`` and ``road.step``. The premises reported for
+    ``vehicle``."""
+    from rta.spec import premises
+
+    expected = None
+    reports: set[str] = set()
+    for k in range(sub_steps):
+        if k % 5 == 0:
+            w = world_from_env(env)
+            reports |= {v.premise for v in premises.check(expected, w, SPEC) if v.vehicle == vehicle}
+            expected = premises.expect(WorldSet.around(w), SPEC, A, 0.5)
+        road.act()
+        after_act(k)
+        road.step(DT)
+    return reports
+
+
 def test_a_cut_in_ahead_of_a_standing_ego_is_reported() -> None:
     """The scene run by highway-env's road, the vehicle at 12 m/s from 3 m ahead of the standing
     ego: it decides to change in front of it at its first MOBIL decision, 8.4 m ahead (at least
@@ -384,21 +404,15 @@ def test_a_cut_in_ahead_of_a_standing_ego_is_reported() -> None:
     decision (``"cut-in"``): outside the model, never silent. (A slower vehicle, at 5 m/s, turns
     visibly within the period and stays inside the lane-keeping prediction until the next
     decision takes it as changing — then the model covers it and nothing is reported.)"""
-    from rta.spec import premises
-
     env, road, ego, iv = _cut_in_scene(0.0, 3.0, speed_mps=12.0)
-    decided_at = None
-    expected = None
-    reports: set[str] = set()
-    for k in range(40):
-        if k % 5 == 0:
-            w = world_from_env(env)
-            reports |= {v.premise for v in premises.check(expected, w, SPEC) if v.vehicle == 0}
-            expected = premises.expect(WorldSet.around(w), SPEC, A, 0.5)
-        road.act()
-        if decided_at is None and iv.target_lane_index[2] == 1:
-            decided_at = float(iv.position[0] - ego.position[0])
-        road.step(DT)
+    decided: list[float] = []
+
+    def note(k: int) -> None:
+        if not decided and iv.target_lane_index[2] == 1:
+            decided.append(float(iv.position[0] - ego.position[0]))
+
+    reports = _reported_while_running(env, road, 40, 0, note)
+    decided_at = decided[0] if decided else None
     assert ego.speed == 0.0
     assert decided_at is not None and decided_at >= _CUT_IN_MIN_M, decided_at
     assert "cut-in" in reports, reports
@@ -412,8 +426,6 @@ def test_a_cut_in_behind_a_vehicle_leaving_the_egos_lane_lands_directly_ahead_of
     centre — so the change is judged against W's braking, not the ego's; once W has gone, the
     cutter C is directly ahead of the ego. Not in the declared model (``docs/assumptions.md``); the
     runtime check reports it (``"cut-in"``)."""
-    from rta.spec import premises
-
     env, road = _road()
     ego = env.unwrapped.vehicle
     ego.position = np.array([100.0, 4.0])
@@ -424,18 +436,14 @@ def test_a_cut_in_behind_a_vehicle_leaving_the_egos_lane_lands_directly_ahead_of
     c_ = _idm(road, 131.0, 0.0, 12.0, lane_change=True)
     c_.timer = 0.95  # its first MOBIL decision within the first sub-steps
     _standing(road, 146.0, 0.0)  # the incentive to leave lane 0
-    follower = None
-    expected = None
-    reports: set[str] = set()
-    for k in range(50):
-        if k % 5 == 0:
-            w = world_from_env(env)
-            reports |= {v.premise for v in premises.check(expected, w, SPEC) if v.vehicle == 1}
-            expected = premises.expect(WorldSet.around(w), SPEC, A, 0.5)
-        road.act()
-        if follower is None and c_.target_lane_index[2] == 1:
-            follower = road.neighbour_vehicles(c_, ("0", "1", 1))[1]
-        road.step(DT)
+    followers: list[object] = []
+
+    def note(k: int) -> None:
+        if not followers and c_.target_lane_index[2] == 1:
+            followers.append(road.neighbour_vehicles(c_, ("0", "1", 1))[1])
+
+    reports = _reported_while_running(env, road, 50, 1, note)
+    follower = followers[0] if followers else None
     assert follower is w_, "MOBIL should have judged the change against W, the vehicle leaving"
     assert abs(c_.position[1] - 4.0) < A.lane_tolerance_m and abs(w_.position[1] - 8.0) < A.lane_tolerance_m
     assert c_.position[0] > ego.position[0] and not ego.crashed and ego.speed == 5.0
