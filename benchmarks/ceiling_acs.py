@@ -78,7 +78,7 @@ class GreedyLaneKeeping(_Greedy):
         lane = c.target_lane if c.target_lane is not None else round(ego.y_m / c.lane_width_m)
         vy = float(np.clip(0.5 * (lane * c.lane_width_m - ego.y_m), -2.0, 2.0))
         vx = max(ego.speed_mps, 1.0)
-        return float(self.orca.track(world, np.array([vx, vy]))[1]) if math.hypot(vx, vy) > 0 else 0.0
+        return float(self.orca.track(world, np.array([vx, vy]))[1])
 
 
 class ExactFollower(GreedyLaneKeeping):
