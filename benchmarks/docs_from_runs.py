@@ -66,7 +66,7 @@ def results_md(t1: Path, previous: Path | None = None, blocked: Path | None = No
         "[`table1_v8/README.md`](table1_v8/README.md); the headline row on seeds 0-49 with that code: "
         "[`table1_v9/README.md`](table1_v9/README.md). How fast any AC can drive behind the monitor (greedy ACs "
         "in filter mode: 0.96-0.98 of ORCA-Drive alone; an exact follower under the leader premise alone, no sets: "
-        "0.97 in lane, 1.00-1.02 on ORCA-Drive's path): [`table1_ceiling/README.md`](table1_ceiling/README.md).",
+        "0.97 in lane, 1.00-1.01 on ORCA-Drive's path): [`table1_ceiling/README.md`](table1_ceiling/README.md).",
         "",
         body.strip(),
         "",
