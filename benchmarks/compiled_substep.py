@@ -42,48 +42,30 @@ except ImportError:  # pragma: no cover - the benchmark's own question
 
 
 def _kernel():
-    """The numba version of the sub-step's non-saturating path (same operations, same order)."""
+    """The numba version of the sub-step's non-saturating path (same operations, same order):
+    the project's own interval functions compiled as they are, the sub-step's array work written
+    as loops."""
     njit = numba.njit(cache=False, fastmath=False)
-    two_pi = 2.0 * math.pi
+    from reach import interval_arith as ia
+
+    icos_t, isin_t, imul_t, iabs_max = njit(ia.icos), njit(ia.isin), njit(ia.imul), njit(ia.iabs_max)
+    nhq_t = njit(substep._neg_half_q)
 
     @njit
     def icos(lo, hi):
-        if hi - lo >= two_pi:
-            return -1.0, 1.0
-        c1, c2 = math.cos(lo), math.cos(hi)
-        out_lo, out_hi = min(c1, c2), max(c1, c2)
-        k = math.ceil(lo / math.pi)
-        while k * math.pi <= hi:
-            if k % 2 == 0:
-                out_hi = 1.0
-            else:
-                out_lo = -1.0
-            k += 1
-        return out_lo, out_hi
+        return icos_t((lo, hi))
 
     @njit
     def isin(lo, hi):
-        if hi - lo >= two_pi:
-            return -1.0, 1.0
-        s1, s2 = math.sin(lo), math.sin(hi)
-        out_lo, out_hi = min(s1, s2), max(s1, s2)
-        k = math.ceil((lo - math.pi / 2) / math.pi)
-        while math.pi / 2 + k * math.pi <= hi:
-            if k % 2 == 0:
-                out_hi = 1.0
-            else:
-                out_lo = -1.0
-            k += 1
-        return out_lo, out_hi
+        return isin_t((lo, hi))
 
     @njit
     def imul(a0, a1, b0, b1):
-        p0, p1, p2, p3 = a0 * b0, a0 * b1, a1 * b0, a1 * b1
-        return min(min(p0, p1), min(p2, p3)), max(max(p0, p1), max(p2, p3))
+        return imul_t((a0, a1), (b0, b1))
 
     @njit
     def nhq(lo, hi, q):
-        return -0.5 * q * max(hi, 0.0), -0.5 * q * min(lo, 0.0)
+        return nhq_t((lo, hi), q)
 
     @njit
     def step(c, G, dt, lr, rel, absm):
@@ -118,28 +100,28 @@ def _kernel():
         c_lo, c_hi = icos(th - rth, th + rth)
         v_lo, v_hi = v - rv, v + rv
         P, Q = rv * rth, rth * rth
-        t1 = max(abs(s_lo), abs(s_hi)) * P
+        t1 = iabs_max((s_lo, s_hi)) * P
         m_lo, m_hi = imul(v_lo, v_hi, c_lo, c_hi)
         t2 = nhq(m_lo, m_hi, Q)
         rx = (dt * (t2[0] - t1), dt * (t2[1] + t1))
-        t1 = max(abs(c_lo), abs(c_hi)) * P
+        t1 = iabs_max((c_lo, c_hi)) * P
         m_lo, m_hi = imul(v_lo, v_hi, s_lo, s_hi)
         t2 = nhq(m_lo, m_hi, Q)
         ry = (dt * (t2[0] - t1), dt * (t2[1] + t1))
         R3 = rth * Q
         mvs = imul(v_lo, v_hi, s_lo, s_hi)
-        cub_x = 0.5 * max(abs(c_lo), abs(c_hi)) * rv * Q + max(abs(mvs[0]), abs(mvs[1])) * R3 / 6.0
+        cub_x = 0.5 * iabs_max((c_lo, c_hi)) * rv * Q + iabs_max(mvs) * R3 / 6.0
         qx = nhq(v * cth, v * cth, Q)
         rx2 = (dt * (qx[0] - abs(sth) * P - cub_x), dt * (qx[1] + abs(sth) * P + cub_x))
         mvc = imul(v_lo, v_hi, c_lo, c_hi)
-        cub_y = 0.5 * max(abs(s_lo), abs(s_hi)) * rv * Q + max(abs(mvc[0]), abs(mvc[1])) * R3 / 6.0
+        cub_y = 0.5 * iabs_max((s_lo, s_hi)) * rv * Q + iabs_max(mvc) * R3 / 6.0
         qy = nhq(v * sth, v * sth, Q)
         ry2 = (dt * (qy[0] - abs(cth) * P - cub_y), dt * (qy[1] + abs(cth) * P + cub_y))
         rx = (max(rx[0], rx2[0]), min(rx[1], rx2[1]))
         ry = (max(ry[0], ry2[0]), min(ry[1], ry2[1]))
         cb_lo, cb_hi = icos(b - rb, b + rb)
         sb_lo, sb_hi = isin(b - rb, b + rb)
-        t1 = max(abs(cb_lo), abs(cb_hi)) * rv * rb
+        t1 = iabs_max((cb_lo, cb_hi)) * rv * rb
         m_lo, m_hi = imul(v_lo, v_hi, sb_lo, sb_hi)
         t2 = nhq(m_lo, m_hi, rb * rb)
         k = dt / lr
