@@ -17,6 +17,7 @@ __all__ = [
     "UnknownOptionError",
     "SolverError",
     "SetTooLargeError",
+    "GuaranteeVoidError",
 ]
 
 
@@ -47,3 +48,10 @@ class SolverError(SimplexDriveError, RuntimeError):
 class SetTooLargeError(InvalidInputError):
     """A set leaves the domain a method covers (e.g. a speed set that reaches a saturation
     limit, which the Taylor-model reachability does not model)."""
+
+
+class GuaranteeVoidError(SimplexDriveError, RuntimeError):
+    """The runtime premise check reports so much that the declared model of the other vehicles
+    is plainly wrong for this environment: the monitor's guarantee is void (raised only where
+    the caller asked for it, ``RuntimeMonitor(on_flood="raise")``)."""
+

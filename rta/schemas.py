@@ -40,6 +40,7 @@ _VEHICLE = {
         "width_m": {"type": "number", "exclusiveMinimum": 0},
         "lane": _INT,
         "crashed": {"type": "boolean"},
+        "vehicle_id": _INT,
     },
 }
 _WORLD = {

@@ -47,6 +47,9 @@ class VehicleState:
         length_m, width_m: the footprint rectangle.
         lane: lane index on the straight road (0 = y 0 m; lanes are 4 m apart), or -1 if unknown.
         crashed: highway-env's ``crashed`` flag.
+        vehicle_id: the vehicle's identity on its road (the same vehicle keeps it from one
+            world to the next; ``rta.highway.world_from_env`` numbers vehicles in the order it
+            first sees them), or -1 if unknown. The runtime premise check matches vehicles by it.
     """
 
     x_m: float
@@ -57,6 +60,7 @@ class VehicleState:
     width_m: float = 2.0
     lane: int = -1
     crashed: bool = False
+    vehicle_id: int = -1
 
     def __post_init__(self) -> None:
         _finite(
@@ -140,10 +144,13 @@ class WorldState:
 
     def to_dict(self) -> dict[str, Any]:
         def v(s: VehicleState) -> dict[str, Any]:
-            return {
+            d = {
                 "x_m": s.x_m, "y_m": s.y_m, "heading_rad": s.heading_rad, "speed_mps": s.speed_mps,
                 "length_m": s.length_m, "width_m": s.width_m, "lane": s.lane, "crashed": s.crashed,
             }
+            if s.vehicle_id >= 0:
+                d["vehicle_id"] = s.vehicle_id
+            return d
 
         return {"time_s": self.time_s, "ego": v(self.ego), "others": [v(o) for o in self.others]}
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from typing import Any
 
 from reach.errors import InvalidInputError
@@ -10,7 +11,25 @@ from rta.world import VehicleState, WorldState
 __all__ = ["world_from_env", "vehicle_state", "check_continuous_action"]
 
 
-def vehicle_state(v: Any) -> VehicleState:
+#: per road, the identity given to each of its vehicles (in the order first seen; kept while
+#: the road lives): the premise check matches the same vehicle from one world to the next
+_IDS: weakref.WeakKeyDictionary[Any, tuple[weakref.WeakKeyDictionary[Any, int], list[int]]] = \
+    weakref.WeakKeyDictionary()
+
+
+def _vehicle_id(road: Any, v: Any) -> int:
+    try:
+        table, counter = _IDS.setdefault(road, (weakref.WeakKeyDictionary(), [0]))
+        got = table.get(v)
+        if got is None:
+            got = table[v] = counter[0]
+            counter[0] += 1
+        return got
+    except TypeError:  # a road or vehicle that cannot be weakly referenced: no identity
+        return -1
+
+
+def vehicle_state(v: Any, vehicle_id: int = -1) -> VehicleState:
     lane = -1
     li = getattr(v, "lane_index", None)
     if isinstance(li, tuple) and len(li) == 3:
@@ -24,6 +43,7 @@ def vehicle_state(v: Any) -> VehicleState:
         width_m=float(v.WIDTH),
         lane=lane,
         crashed=bool(getattr(v, "crashed", False)),
+        vehicle_id=vehicle_id,
     )
 
 
@@ -37,8 +57,8 @@ def world_from_env(env: Any) -> WorldState:
             "world_from_env: expected a reset highway-env environment (with .road and .vehicle), got "
             f"{type(env).__name__}"
         )
-    others = tuple(vehicle_state(v) for v in road.vehicles if v is not ego)
-    return WorldState(ego=vehicle_state(ego), others=others, time_s=float(getattr(base, "time", 0.0)))
+    others = tuple(vehicle_state(v, _vehicle_id(road, v)) for v in road.vehicles if v is not ego)
+    return WorldState(ego=vehicle_state(ego, _vehicle_id(road, ego)), others=others, time_s=float(getattr(base, "time", 0.0)))
 
 
 def check_continuous_action(env: Any) -> None:

@@ -18,7 +18,7 @@ def _expect(world: WorldState) -> premises.Expectation:
 def _moved(world: WorldState, i: int, **kw: float) -> WorldState:
     others = list(world.others)
     others[i] = dataclasses.replace(others[i], **kw)
-    return WorldState(world.ego, tuple(others), world.time_s + 0.5)
+    return WorldState(world.ego, tuple(others), 0.5)  # one period after BASE
 
 
 BASE = WorldState(
@@ -43,7 +43,8 @@ def test_each_premise_is_reported() -> None:
     assert [v.premise for v in jump] == ["band"]
     w = WorldState(BASE.ego, (VehicleState(30.0, 4.0, 0.0, 15.0),))
     cut = premises.check(_expect(w), WorldState(w.ego, (VehicleState(37.5, 1.0, -0.3, 15.0),), 0.5), SPEC)
-    assert [v.premise for v in cut] == ["cut-in"]  # into the ego's lane, directly ahead of it
+    # into the ego's lane, directly ahead of it: the corners that entered it and the entry itself
+    assert [v.premise for v in cut] == ["footprint", "cut-in"]
 
 
 def test_a_change_away_from_the_ego_is_declared() -> None:
@@ -79,11 +80,35 @@ def test_start_premises() -> None:
     assert premises.check_start(BASE) == ()
 
 
-def test_a_mismatched_world_is_not_compared() -> None:
-    """Vehicles are matched by index: a world with another vehicle count is not compared."""
+def test_a_changed_vehicle_count_is_reported_and_identities_match_vehicles() -> None:
+    """Without identities a changed vehicle count is a reported event (nothing can be matched);
+    with them, the same vehicles are compared whatever their order, and a vehicle that appears
+    or vanishes is reported."""
     fewer = WorldState(BASE.ego, BASE.others[:1], 0.5)
-    assert premises.check(_expect(BASE), fewer, SPEC) == ()
+    assert [v.premise for v in premises.check(_expect(BASE), fewer, SPEC)] == ["count"]
     assert premises.check(None, BASE, SPEC) == ()
+    ided = WorldState(BASE.ego, tuple(dataclasses.replace(o, vehicle_id=10 + i) for i, o in enumerate(BASE.others)))
+    e = _expect(ided)
+    after = tuple(dataclasses.replace(o, vehicle_id=10 + i) for i, o in enumerate(AFTER.others))
+    # the road's order changed (highway-env sorts nothing, a spawning scenario may): by identity, consistent
+    assert premises.check(e, WorldState(AFTER.ego, after[::-1], 0.5), SPEC) == ()
+    # by index the same world would be a jump of 10 m and a lane
+    unided = WorldState(AFTER.ego, AFTER.others[::-1], 0.5)
+    assert {v.premise for v in premises.check(_expect(BASE), unided, SPEC)} >= {"longitudinal", "band"}
+    new = VehicleState(60.0, 4.0, 0.0, 15.0, vehicle_id=99)
+    got = premises.check(e, WorldState(AFTER.ego, (after[0], new), 0.5), SPEC)
+    assert sorted(v.premise for v in got) == ["appeared", "vanished"]
+    assert [v.vehicle for v in got if v.premise == "appeared"] == [1]
+
+
+def test_an_observation_past_the_prediction_is_reported() -> None:
+    """A world observed at a time the prediction does not cover is a reported event."""
+    late = WorldState(AFTER.ego, AFTER.others, 3.0)
+    assert [v.premise for v in premises.check(_expect(BASE), late, SPEC)] == ["untracked"]
+    long = premises.expect(WorldSet.around(BASE), SPEC, A, 0.5, horizon_s=4.0)
+    later = WorldState(AFTER.ego, (dataclasses.replace(BASE.others[0], x_m=40.0 + 45.0),
+                                   dataclasses.replace(BASE.others[1], x_m=30.0 + 45.0)), 3.0)
+    assert premises.check(long, later, SPEC) == ()  # 15 m/s for 3 s
 
 
 def test_a_cut_in_needs_the_ego_seen_in_that_lane_before_and_after() -> None:
