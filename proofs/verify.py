@@ -7,11 +7,24 @@ falsified / open cells, and every counterexample as a trace file under ``traces/
 (guarded by the certified backup unless ``guarded=False``), PO4 as the AC (horizon ``k``).
 Cells are independent: ``workers > 1`` sweeps them on a process pool, ``backend="ray"`` as
 Ray tasks.
+
+Every cell PO3 or PO4 *proves* is also sampled in highway-env (:mod:`proofs.cell_samples`):
+its corners, centre and ``proven_samples`` random points, each under the other vehicle's
+behaviours of the declared model (hard braking from t = 0 and delayed, a stop in a queue, a
+lane change, acceleration to the speed cap), the ego driven as the obligation's proof closes
+the loop. The report gives, per proven cell, how many samples it ran and passed. A failed
+sample turns the cell into an ``error`` whose trace is written under ``traces/``
+(``<PO>_<region>_<i>_<j>_sample.json``), and ``verify`` raises
+:class:`proofs.cell_samples.ProvenCellFalsifiedError` naming the cells, after writing the report
+(``simplex-drive verify`` then exits non-zero). ``proven_samples=None`` reads
+``SIMPLEX_DRIVE_PROVEN_SAMPLES`` (a number, or ``off``), else
+:data:`proofs.cell_samples.DEFAULT_PROVEN_SAMPLES`; a negative number switches the sampling off.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections import Counter
 from pathlib import Path
@@ -80,14 +93,45 @@ def _cell_job(job: tuple[str, dict[str, Any], dict[str, Any], int, dict[str, Any
                 else po4.falsify_cell(cell, region, spec, opts["horizon"], samples=opts["samples"], seed=seed)
             )
         status = "proven" if ok else ("falsified" if trace is not None else "open")
+        sampled = None
+        if ok and opts.get("proven_samples") is not None:
+            from proofs.cell_samples import sample_cell
+
+            sampled = sample_cell(po, cell, region, spec, guarded=opts["guarded"], horizon=opts["horizon"],
+                                  n_random=opts["proven_samples"], seed=seed, po3_steps=opts["po3_sample_steps"])
     except Exception as exc:  # a cell whose check raised (the controller crashed): an error, with the message
-        status, detail, trace = "error", f"check raised {type(exc).__name__}: {exc}", None
+        status, detail, trace, sampled = "error", f"check raised {type(exc).__name__}: {exc}", None, None
     rests_on = None
     if status == "proven" and po == "PO3":
         rests_on = "controller" if detail.startswith("rests on the controller") else "backup"
+    extra: dict[str, Any] = {}
+    if sampled is not None:
+        extra["samples"] = {k: v for k, v in sampled.items() if k != "failure"}
+        extra["sample_failure"] = sampled["failure"]
     return cell.record(po, region_d, status, detail, rests_on=rests_on,
                        trace=None if trace is None else json.loads(trace.to_json()),
-                       seconds=round(time.perf_counter() - t0, 3))
+                       seconds=round(time.perf_counter() - t0, 3), **extra)
+
+
+def _proven_samples(n: int | None) -> int | None:
+    """The random points per proven cell (``None``: no sampling)."""
+    from proofs.cell_samples import DEFAULT_PROVEN_SAMPLES
+
+    if n is None:
+        env = os.environ.get("SIMPLEX_DRIVE_PROVEN_SAMPLES", "").strip()
+        if not env:
+            return DEFAULT_PROVEN_SAMPLES
+        if env.lower() in ("off", "none", "no"):
+            return None
+        try:
+            n = int(env)
+        except ValueError:
+            raise InvalidInputError(
+                f"verify: expected SIMPLEX_DRIVE_PROVEN_SAMPLES a number of random points or 'off', got {env!r}"
+            ) from None
+    if isinstance(n, bool) or not isinstance(n, int):
+        raise InvalidInputError(f"verify: expected proven_samples an int or None, got {n!r}")
+    return None if n < 0 else n
 
 
 def _sweep(jobs: list[Any], workers: int, backend: str, progress: bool) -> list[dict[str, Any]]:
@@ -118,8 +162,23 @@ def verify(
     po1_seeds: int = 10,
     premise: str = "certified",
     progress: bool = True,
+    proven_samples: int | None = None,
+    po3_sample_steps: int | None = None,
 ) -> dict[str, Any]:
-    """Check the obligations and write the report (see the module docstring)."""
+    """Check the obligations and write the report (see the module docstring).
+
+    ``proven_samples``: random points per proven cell besides its corners and centre, each
+    run under every behaviour of :func:`proofs.cell_samples.behaviours` (``None``: the
+    environment's ``SIMPLEX_DRIVE_PROVEN_SAMPLES`` or the small default; negative: no
+    sampling); ``po3_sample_steps``: the policy steps of a PO3 sample. Raises
+    :class:`proofs.cell_samples.ProvenCellFalsifiedError` (after writing the report) when a
+    proven cell fails a sample."""
+    from proofs.cell_samples import PO3_STEPS, ProvenCellFalsifiedError, failed_record
+
+    n_proven = _proven_samples(proven_samples)
+    po3_steps = PO3_STEPS if po3_sample_steps is None else int(po3_sample_steps)
+    if po3_steps < 1:
+        raise InvalidInputError(f"verify: expected po3_sample_steps >= 1, got {po3_sample_steps!r}")
     spec = controller_spec_from_name(controller) if isinstance(controller, str) else dict(controller)
     obs = OBLIGATIONS if obligations == "all" else tuple(obligations)
     bad = [o for o in obs if o not in OBLIGATIONS]
@@ -140,7 +199,8 @@ def verify(
     t0 = time.perf_counter()
     report: dict[str, Any] = {"controller": spec, "obligations": list(obs), "guarded": guarded, "premise": premise,
                               "horizon_periods": horizon_periods,
-                              "samples_per_cell": samples, "workers": workers, "backend": backend,
+                              "samples_per_cell": samples, "proven_samples_per_cell": n_proven,
+                              "po3_sample_steps": po3_steps, "workers": workers, "backend": backend,
                               "regions": [r.to_dict() for r in regs], "results": {}}
     if "PO1" in obs:
         from proofs.po1_initial_state import check_po1, check_po1_cells
@@ -179,7 +239,8 @@ def verify(
         report["results"]["LEMMA"] = {**rl.to_dict(), "z3": z3_status, "holds": rl.holds and z3_status == "unsat",
                                       "evidence": EVIDENCE["LEMMA"]}
     jobs: list[Any] = []
-    opts = {"controller": spec, "guarded": guarded, "horizon": horizon_periods, "samples": samples, "premise": premise}
+    opts = {"controller": spec, "guarded": guarded, "horizon": horizon_periods, "samples": samples, "premise": premise,
+            "proven_samples": n_proven, "po3_sample_steps": po3_steps}
     for po in ("PO3", "PO4"):
         if po not in obs:
             continue
@@ -202,6 +263,21 @@ def verify(
             (out / "traces" / name).write_text(json.dumps(c["trace"]) + "\n")
             c["trace_file"] = f"traces/{name}"
             n_tr += 1
+    failures: list[dict[str, Any]] = []
+    for k, c in enumerate(cells):
+        f = c.pop("sample_failure", None)
+        if f is None:
+            continue
+        slug = _slug(Region.from_dict(c["region"]))
+        name = f"{c['obligation']}_{slug}_{c['i']}_{c['j']}_sample.json"
+        (out / "traces" / name).write_text(json.dumps(f["trace"]) + "\n")
+        cells[k] = failed_record(c, f, f"traces/{name}")
+        cells[k]["sample_failure"] = {x: f[x] for x in ("behaviour", "point", "violation")}
+        cells[k]["sample_trace_file"] = f"traces/{name}"
+        failures.append({"obligation": c["obligation"], "region": _region_name(Region.from_dict(c["region"])),
+                         "i": c["i"], "j": c["j"], "gap_m": c["gap_m"], "rel_speed_mps": c["rel_speed_mps"],
+                         "behaviour": f["behaviour"], "violation": f["violation"],
+                         "trace_file": str(out / "traces" / name)})
     for po in ("PO3", "PO4"):
         if po in obs:
             mine = [c for c in cells if c["obligation"] == po]
@@ -221,13 +297,56 @@ def verify(
             report["results"][po]["evidence"] = EVIDENCE[po]
             if po == "PO3":
                 report["results"][po]["rests_on"] = dict(Counter(c["rests_on"] for c in mine if c["rests_on"]))
+            report["results"][po]["proven_samples"] = _sample_summary(mine, regs, n_proven)
     report["cells"] = cells
+    report["proven_cell_failures"] = failures
     report["counterexample_traces"] = n_tr
     report["wall_s"] = round(time.perf_counter() - t0, 1)
     (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
     _maps(out, report, regs)
     _write_md(out, report)
+    if failures:
+        raise ProvenCellFalsifiedError(
+            f"verify: {len(failures)} PROVEN cell(s) failed a highway-env sample — the proof, the model or the "
+            "simulation is wrong: "
+            + "; ".join(f"{f['obligation']} {f['region']} cell ({f['i']}, {f['j']}) gap {f['gap_m']} m, rel. speed "
+                        f"{f['rel_speed_mps']} m/s, {f['behaviour']}: {f['violation']} — replay: simplex-drive replay "
+                        f"{f['trace_file']}" for f in failures[:5])
+            + (f"; ... {len(failures) - 5} more in {out / 'report.json'}" if len(failures) > 5 else ""),
+            failures,
+        )
     return report
+
+
+def _sample_summary(mine: list[dict[str, Any]], regs: list[Region], n_random: int | None) -> dict[str, Any]:
+    """How the proven cells of one obligation fared in highway-env (``None`` when not sampled)."""
+    if n_random is None:
+        return {"enabled": False}
+    sampled = [c for c in mine if "samples" in c]
+    runs = [c["samples"]["samples"] for c in sampled]
+    passed = [c["samples"]["passed"] for c in sampled]
+    beh: dict[str, dict[str, int]] = {}
+    for c in sampled:
+        for name, b in c["samples"]["by_behaviour"].items():
+            t = beh.setdefault(name, {"run": 0, "passed": 0, "realised": 0, "skipped": 0})
+            for k in t:
+                t[k] += int(b.get(k, 0))
+    per_region = {}
+    for reg in regs:
+        rc = Counter(f"{c['samples']['passed']}/{c['samples']['samples']}" for c in sampled if _same(c["region"], reg))
+        name = _region_name(reg)
+        while name in per_region:
+            name += "'"
+        per_region[name] = dict(rc)
+    return {"enabled": True, "random_points_per_cell": n_random, "cells_sampled": len(sampled),
+            "samples": sum(runs), "passed": sum(passed), "failed_cells": sum(1 for c in mine if c.get("sample_failure")),
+            "skipped": sum(c["samples"]["skipped"] for c in sampled),
+            "per_cell_min": min(runs) if runs else 0, "per_cell_max": max(runs) if runs else 0,
+            "passed_per_cell_by_region": per_region, "by_behaviour": beh}
+
+
+def _slug(reg: Region) -> str:
+    return _region_name(reg).replace(" (off-centre)", "-off-centre")
 
 
 def _region_name(reg: Region) -> str:
@@ -264,7 +383,10 @@ def _write_md(out: Path, rep: dict[str, Any]) -> None:
         f"premise {rep['premise']}; "
         f"PO4 horizon k = {rep['horizon_periods']}; {rep['samples_per_cell']} random samples per cell besides corners "
         "and centre; "
-        f"{rep['workers']} worker(s), backend {rep['backend']}; {rep['wall_s']} s.",
+        + ("proven cells not sampled; " if rep.get("proven_samples_per_cell") is None else
+           f"proven cells sampled in highway-env at corners, centre and {rep['proven_samples_per_cell']} random "
+           f"point(s) (PO3 samples {rep.get('po3_sample_steps')} steps); ")
+        + f"{rep['workers']} worker(s), backend {rep['backend']}; {rep['wall_s']} s.",
         "",
     ]
     res = rep["results"]
@@ -309,12 +431,38 @@ def _write_md(out: Path, rep: dict[str, Any]) -> None:
                     f"  * proven cells' certificates rest on: {r['rests_on']} (controller: its own command set is "
                     "recoverable over the cell; backup: the guard's fallback)"
                 )
+            ps = r.get("proven_samples") or {}
+            if ps.get("enabled"):
+                lines.append(
+                    f"  * proven cells sampled in highway-env (corners, centre, {ps['random_points_per_cell']} random "
+                    f"point(s), each under every behaviour): {ps['cells_sampled']} cells, {ps['samples']} samples, "
+                    f"{ps['passed']} passed, {ps['failed_cells']} cells FAILED, {ps['skipped']} skipped (a queue or "
+                    f"lane-change world not covered); per cell {ps['per_cell_min']}-{ps['per_cell_max']} samples; "
+                    "passed/run per cell, by region: "
+                    + "; ".join(f"{k}: " + ", ".join(f"{n} cells {pr}" for pr, n in v.items())
+                                for k, v in ps["passed_per_cell_by_region"].items() if v)
+                    + "; by behaviour (run / passed / realised / skipped): "
+                    + ", ".join(f"{k} {b['run']}/{b['passed']}/{b['realised']}/{b['skipped']}"
+                                for k, b in ps["by_behaviour"].items())
+                )
+            elif "proven_samples" in r:
+                lines.append("  * proven cells not sampled in highway-env (sampling off)")
             if r.get("error"):
                 lines.append(
                     f"  * **ERROR**: the check raised in {r['error']} cells (the controller, not the obligation); "
                     f"the first: {r['first_error']}"
                 )
     lines += ["", "Maps: " + ", ".join(f"`{p.name}`" for p in sorted(out.glob("map_*.png"))), ""]
+    bad = rep.get("proven_cell_failures") or []
+    if bad:
+        lines += ["## PROVEN cells that FAILED a highway-env sample (replay with `simplex-drive replay FILE`)", ""]
+        for f in bad:
+            lines.append(
+                f"* **{f['obligation']} {f['region']} cell ({f['i']}, {f['j']})** gap {f['gap_m']} m, rel. speed "
+                f"{f['rel_speed_mps']} m/s, {f['behaviour']}: {f['violation']} — replay: "
+                f"`simplex-drive replay {f['trace_file']}`"
+            )
+        lines.append("")
     fals = [c for c in rep["cells"] if c["status"] == "falsified"]
     if fals:
         lines += ["## Counterexamples (replay with `simplex-drive replay FILE`)", ""]
