@@ -355,6 +355,13 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "    base_premise = Safe(s0)\n",
         ["tests/proofs/test_theorem1.py"],
     ),
+    (
+        "responsibility: a cut-in judged without the follower's RSS gap (R3)",
+        "rta/evaluation.py",
+        "        if gap < spec.follower_gap_required_m(f.speed_mps, w.ego.speed_mps):\n",
+        "        if gap < 0.0:\n",
+        ["tests/rta/test_responsibility.py"],
+    ),
 ]
 
 
