@@ -252,7 +252,8 @@ def sample_cell(po: str, cell: Cell, region: Region, spec: dict[str, Any], *, gu
     "samples", "passed", "skipped", "by_behaviour": {name: {"run", "passed", "realised",
     "skipped"}}, "failure"}``; ``failure`` (``None`` when every sample passed) holds the
     behaviour, the point, the violation and the trace (``Trace.to_dict``). Stops at the
-    first failure."""
+    first failure. ``other_caused_collisions`` counts the passed runs that ended in a collision
+    the other vehicle was responsible for (docs/assumptions.md's rules: not the ego's failure)."""
     from rta.highway.cell_sim import run_observed
     from rta.trace import Trace, with_violation
 
@@ -270,7 +271,7 @@ def sample_cell(po: str, cell: Cell, region: Region, spec: dict[str, Any], *, gu
     for p_i, w in enumerate(points):
         for beh in behaviours(region, rng):
             slot = out["by_behaviour"].setdefault(_kind(beh.name), {"run": 0, "passed": 0, "realised": 0,
-                                                                    "skipped": 0})
+                                                                    "skipped": 0, "other_caused_collisions": 0})
             world = w
             if beh.standing is not None:
                 we = _extended(po, w, beh.standing, spec, horizon, lanes)
@@ -288,6 +289,9 @@ def sample_cell(po: str, cell: Cell, region: Region, spec: dict[str, Any], *, gu
             slot["run"] += 1
             out["samples"] += 1
             slot["realised"] += int(_realised(beh, obs, w.others[0].speed_mps))
+            # a collision the other vehicle caused is outside what the obligations promise (the
+            # responsibility rules), not a failure: counted so that it is seen
+            slot["other_caused_collisions"] += int(res.collided and not res.ego_caused)
             if not res.ok:
                 out["failure"] = {"behaviour": beh.name, "point": p_i, "violation": res.why,
                                   "trace": with_violation(tr, res).to_dict()}

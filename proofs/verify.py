@@ -328,7 +328,7 @@ def _sample_summary(mine: list[dict[str, Any]], regs: list[Region], n_random: in
     beh: dict[str, dict[str, int]] = {}
     for c in sampled:
         for name, b in c["samples"]["by_behaviour"].items():
-            t = beh.setdefault(name, {"run": 0, "passed": 0, "realised": 0, "skipped": 0})
+            t = beh.setdefault(name, {"run": 0, "passed": 0, "realised": 0, "skipped": 0, "other_caused_collisions": 0})
             for k in t:
                 t[k] += int(b.get(k, 0))
     per_region = {}
@@ -339,7 +339,8 @@ def _sample_summary(mine: list[dict[str, Any]], regs: list[Region], n_random: in
             name += "'"
         per_region[name] = dict(rc)
     return {"enabled": True, "random_points_per_cell": n_random, "cells_sampled": len(sampled),
-            "samples": sum(runs), "passed": sum(passed), "failed_cells": sum(1 for c in mine if c.get("sample_failure")),
+            "samples": sum(runs), "passed": sum(passed),
+            "failed_cells": sum(1 for c in mine if c.get("sample_failure")),
             "skipped": sum(c["samples"]["skipped"] for c in sampled),
             "per_cell_min": min(runs) if runs else 0, "per_cell_max": max(runs) if runs else 0,
             "passed_per_cell_by_region": per_region, "by_behaviour": beh}
@@ -441,9 +442,9 @@ def _write_md(out: Path, rep: dict[str, Any]) -> None:
                     "passed/run per cell, by region: "
                     + "; ".join(f"{k}: " + ", ".join(f"{n} cells {pr}" for pr, n in v.items())
                                 for k, v in ps["passed_per_cell_by_region"].items() if v)
-                    + "; by behaviour (run / passed / realised / skipped): "
-                    + ", ".join(f"{k} {b['run']}/{b['passed']}/{b['realised']}/{b['skipped']}"
-                                for k, b in ps["by_behaviour"].items())
+                    + "; by behaviour (run / passed / realised / skipped / collisions the other caused): "
+                    + ", ".join(f"{k} {b['run']}/{b['passed']}/{b['realised']}/{b['skipped']}/"
+                                f"{b.get('other_caused_collisions', 0)}" for k, b in ps["by_behaviour"].items())
                 )
             elif "proven_samples" in r:
                 lines.append("  * proven cells not sampled in highway-env (sampling off)")
