@@ -27,6 +27,8 @@ condition (3) for the composite BC (ORCA-Drive guarded by BK).
 
 from __future__ import annotations
 
+import collections
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -35,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from reach import BicycleParams, CorrelatedInputSet, Flowpipe, Interval, Zonotope, reach_bicycle
-from reach.errors import InvalidInputError
+from reach.errors import GuaranteeVoidError, InvalidInputError
 from rta.constants import ACCEL_MAX_MPS2, POLICY_PERIOD_S, TARGET_LANE
 from rta.controllers.base import ActuatorLimits
 from rta.mode_manager import Mode, Source, Verdicts, next_mode, next_source
@@ -207,6 +209,9 @@ class Decision:
             predict at the previous decision (:mod:`rta.spec.premises`): while any is
             reported, the run is outside the guarantee.
         progress_rule: the progress rule made the BC drive (liveness, not safety).
+        guarantee: ``"holds"``; ``"outside"`` while a premise is reported (the run is outside
+            the guarantee); ``"void"`` while the reports flood (the model is plainly wrong for
+            this environment: :meth:`RuntimeMonitor._guarantee`).
     """
 
     mode: Mode
@@ -221,6 +226,7 @@ class Decision:
     world: WorldState | None = field(default=None, repr=False)
     assumption_violations: tuple[premises.PremiseViolation, ...] = ()
     progress_rule: bool = False
+    guarantee: str = "holds"
 
     @property
     def flowpipes(self) -> dict[str, Flowpipe]:
@@ -260,6 +266,12 @@ class RuntimeMonitor:
             ``orca-filtered``) before the backup's full braking. Off by default (the guard is
             the backup alone): measured on density 1.5, seed 0, 120 decisions, it cut the
             backup's decisions from 34 to 5 but not the speed (12.12 -> 11.79 m/s).
+        substeps: the plant's simulation sub-steps per policy period (highway-env's
+            ``simulation_frequency // policy_frequency``; Table II: 10 Hz / 2 Hz = 5): every reach
+            call, the other vehicles' prediction grid and the premise expectation use them.
+        period_s: the policy period Δt (default: ``backup.period_s``, Table II's 0.5 s; given
+            without ``backup``, the default backup with this period; given with one, it must
+            equal the backup's).
     """
 
     def __init__(
@@ -281,7 +293,35 @@ class RuntimeMonitor:
         bc_filter: bool = False,
         creep_accel_mps2: float = 1.0,
         block_lookahead_m: float = 60.0,
+        substeps: int = 5,
+        period_s: float | None = None,
+        flood_reports: int = 20,
+        flood_window: int = 10,
+        on_flood: str = "report",
+        nest_predictions: bool = True,
     ) -> None:
+        for name, val in (("flood_reports", flood_reports), ("flood_window", flood_window)):
+            if isinstance(val, bool) or not isinstance(val, int) or val < 1:
+                raise InvalidInputError(f"RuntimeMonitor: expected {name} an int >= 1, got {val!r}")
+        if on_flood not in ("report", "raise"):
+            raise InvalidInputError(f"RuntimeMonitor: expected on_flood 'report' or 'raise', got {on_flood!r}")
+        #: the guarantee is void (``Decision.guarantee``; with ``on_flood="raise"`` a
+        #: GuaranteeVoidError) while the premise check reported more than ``flood_reports``
+        #: violations over the last ``flood_window`` decisions: the model is plainly wrong here
+        self.flood_reports, self.flood_window, self.on_flood = flood_reports, flood_window, on_flood
+        #: each decision's prediction of the others is intersected with the certificate in force
+        #: where its premises held (premises.Prior): the induction step's nesting
+        self.nest_predictions = bool(nest_predictions)
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise InvalidInputError(f"RuntimeMonitor: expected substeps an int >= 1, got {substeps!r}")
+        if period_s is not None and (isinstance(period_s, bool) or not isinstance(period_s, (int, float))
+                                     or not 0.0 < period_s < math.inf):
+            raise InvalidInputError(f"RuntimeMonitor: expected period_s a finite number > 0, got {period_s!r}")
+        if backup is not None and period_s is not None and abs(float(backup.period_s) - float(period_s)) > 1e-12:
+            raise InvalidInputError(
+                f"RuntimeMonitor: expected the backup's period_s to be period_s = {float(period_s)!r} s, got "
+                f"{backup.period_s!r} s"
+            )
         if isinstance(horizon_periods, bool) or not isinstance(horizon_periods, int) or horizon_periods < 1:
             raise InvalidInputError(f"RuntimeMonitor: expected horizon_periods an int >= 1, got {horizon_periods!r}")
         if intervention not in INTERVENTIONS:
@@ -317,8 +357,17 @@ class RuntimeMonitor:
         self.k = horizon_periods
         self.ac_time_budget_s = ac_time_budget_s
         self.params = params or BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
-        self.backup = backup or BrakeInLane()
-        self.limits = ActuatorLimits(steering_max_rad=self.params.steering_max_rad)
+        self.backup = backup if backup is not None else (
+            BrakeInLane() if period_s is None else BrakeInLane(period_s=float(period_s)))
+        bp = self.backup.period_s
+        if isinstance(bp, bool) or not isinstance(bp, (int, float)) or not 0.0 < bp < math.inf:
+            raise InvalidInputError(f"RuntimeMonitor: expected the backup's period_s a finite number > 0, got {bp!r}")
+        #: the policy period Δt (the backup's) and the simulation sub-steps per period: every
+        #: reach call, the prediction grid and the premise expectation use them
+        self.period_s = float(bp)
+        self.substeps = substeps
+        self.limits = ActuatorLimits(self.params.accel_min_mps2, self.params.accel_max_mps2,
+                                     self.params.steering_max_rad)
         self.intervention = intervention
         self.progress_periods = progress_periods
         self.stall_speed_mps = float(stall_speed_mps)
@@ -332,7 +381,12 @@ class RuntimeMonitor:
         self.mode = Mode.BC
         self.history: list[Decision] = []
         self._certified = False  # R(s_t, BK, ∞) ⊆ phi_safe established by the last decision
-        self._expected: premises.Expectation | None = None
+        self._expected: premises.Expectation | None = None  # the last decision's prediction
+        self._cert_expected: premises.Expectation | None = None  # the prediction of the certificate in force
+        self._observed: tuple[float, WorldState, tuple[premises.PremiseViolation, ...]] | None = None
+        self._flood: collections.deque[int] = collections.deque(maxlen=self.flood_window)
+        self._reported_ids: set[int] = set()
+        self._since_cert: set[int] = set()  # identities reported since the certificate in force
         self._stalled = 0  # consecutive slow periods without a speed gain (the progress rule)
         self._v_prev: float | None = None
         self._progress_hold = False
@@ -350,6 +404,11 @@ class RuntimeMonitor:
         self.history = []
         self._certified = False
         self._expected = None
+        self._cert_expected = None
+        self._observed = None
+        self._flood.clear()
+        self._reported_ids = set()
+        self._since_cert = set()
         self._stalled = 0
         self._v_prev = None
         self._progress_hold = False
@@ -357,6 +416,58 @@ class RuntimeMonitor:
             self.baseline.reset()
         if hasattr(self.advanced, "reset"):
             self.advanced.reset()
+
+    # ------------------------------------------------------------------ premises
+    @property
+    def certificate_horizon_s(self) -> float:
+        """How long after a decision its prediction of the others is kept for the premise check
+        (the prediction cache's grid: longer than any recovery flowpipe of Table II's speeds;
+        an older certificate still in force reads as ``"untracked"``)."""
+        return SafetySpec._CACHE_SUBSTEPS * self.period_s / self.substeps
+
+    def observe(self, world: WorldState) -> tuple[premises.PremiseViolation, ...]:
+        """The runtime premise check of ``world`` (:func:`rta.spec.premises.check`) against the
+        prediction of the certificate in force — made when the applied command (or the backup
+        from the state) was last certified, at the time elapsed since — or, before any
+        certificate, the last decision's. The same world checked twice gives the same answer
+        (the shield checks the world after each step, the next decision reads it again).
+        Never raises on a valid world state."""
+        if not isinstance(world, WorldState):
+            raise InvalidInputError(f"RuntimeMonitor.observe: expected a WorldState, got {type(world).__name__}")
+        if self._observed is not None and self._observed[1] is world:
+            return self._observed[2]
+        ref = self._cert_expected if self._cert_expected is not None else self._expected
+        found = premises.check(ref, world, self.spec)
+        if ref is not None and ref is not self._expected and self._expected is not None:
+            # the last decision's own one-period prediction too (its lane-change freedom is
+            # the freshest); each premise and vehicle reported once
+            seen = {(v.vehicle, v.premise) for v in found}
+            found = found + tuple(v for v in premises.check(self._expected, world, self.spec)
+                                  if (v.vehicle, v.premise) not in seen)
+        ids = {world.others[v.vehicle].vehicle_id for v in found if v.vehicle >= 0}
+        self._reported_ids.update(ids)
+        self._since_cert.update(ids)
+        self._observed = (world.time_s, world, found)
+        return found
+
+    def reported(self, vehicle_id: int) -> bool:
+        """Whether the premise check named the vehicle of this identity since the last reset."""
+        return vehicle_id in self._reported_ids
+
+    def _guarantee(self, violations: tuple[premises.PremiseViolation, ...]) -> str:
+        """``"holds"``, ``"outside"`` (a premise reported at this decision: the run is outside
+        the guarantee) or ``"void"`` (the flood: more than ``flood_reports`` reports over the
+        last ``flood_window`` decisions; raises :class:`GuaranteeVoidError` with
+        ``on_flood="raise"``)."""
+        if sum(self._flood) > self.flood_reports:
+            if self.on_flood == "raise":
+                raise GuaranteeVoidError(
+                    f"RuntimeMonitor: {sum(self._flood)} premise reports over the last {len(self._flood)} decisions "
+                    f"(more than {self.flood_reports}): the model of the other vehicles is wrong for this "
+                    f"environment, the guarantee is void; e.g. {violations[0].to_dict() if violations else None}"
+                )
+            return "void"
+        return "outside" if violations else "holds"
 
     # ------------------------------------------------------------------ sets
     def world_set(self, world: WorldState) -> WorldSet:
@@ -366,13 +477,13 @@ class RuntimeMonitor:
         )
 
     def _stop_periods(self, v_max: float) -> int:
-        return int(math.ceil(max(v_max, 0.0) / (self.backup.brake_mps2 * self.backup.period_s) + 1e-9)) + 1
+        return int(math.ceil(max(v_max, 0.0) / (self.backup.brake_mps2 * self.period_s) + 1e-9)) + 1
 
     def recovery_flowpipe(self, ws: WorldSet, first: tuple[float, float] | None) -> Flowpipe:
         """``R(R(s, first, Δt), BK, ∞)`` as a finite flowpipe (``first=None``: BK from s),
         ending when the backup has stopped the ego."""
         S0 = ws.ego_set
-        v_max = float(S0.upper[3]) + (max(first[0], 0.0) * self.backup.period_s if first else 0.0)
+        v_max = float(S0.upper[3]) + (max(first[0], 0.0) * self.period_s if first else 0.0)
         n = self._stop_periods(v_max) + (1 if first else 0)
 
         def inputs(period: int, S: Zonotope) -> Any:
@@ -380,7 +491,8 @@ class RuntimeMonitor:
                 return Interval([first[0], first[1]], [first[0], first[1]])
             return self.backup.input_set(S)
 
-        return reach_bicycle(S0, inputs, n, params=self.params, order=6.0)
+        return reach_bicycle(S0, inputs, n, policy_period_s=self.period_s, substeps=self.substeps, params=self.params,
+                             order=6.0)
 
     def _stopped(self, fp: Flowpipe) -> bool:
         h = fp.final_set.interval_hull()
@@ -410,12 +522,13 @@ class RuntimeMonitor:
             if getattr(self.advanced, "command_set_ignores_world", False):
                 others = ws.other_sets  # its bound does not read the world (declared)
             else:
-                others = self.predicted_other_sets(ws, period * self.backup.period_s, cache=cache)
+                others = self.predicted_other_sets(ws, period * self.period_s, cache=cache)
             if hasattr(self.advanced, "input_set"):  # a bound that shares the state set's generators
                 return self.advanced.input_set(S, WorldSet(ws.nominal, ego_box, others))
             return self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))
 
-        return reach_bicycle(S0, inputs, self.k, params=self.params)
+        return reach_bicycle(S0, inputs, self.k, policy_period_s=self.period_s, substeps=self.substeps,
+                             params=self.params)
 
     def predicted_other_sets(
         self, ws: WorldSet, t_s: float, *, cache: dict[Any, Any] | None = None
@@ -423,8 +536,9 @@ class RuntimeMonitor:
         """Boxes over (x, y, heading, speed) containing every other vehicle's state at time
         ``t_s`` under the assumptions (centre from ``reach.other_vehicle_reach_bounds``, heading
         within the assumption's bound, speed within the acceleration and speed bounds), from
-        the prediction on a 0.1 s grid over ``[0, t_s]`` (the chain bound's "lowest so far"
-        needs the times before ``t_s``), shared through ``cache`` by every period of a decision.
+        the prediction on the sub-step grid (``period_s / substeps``, 0.1 s in Table II) over
+        ``[0, t_s]`` (the chain bound's "lowest so far" needs the times before ``t_s``), shared
+        through ``cache`` by every period of a decision.
         An AC whose ``command_set`` does not read the world declares
         ``command_set_ignores_world = True`` and is spared this computation."""
         A = self.assumptions
@@ -433,7 +547,7 @@ class RuntimeMonitor:
         e = ws.ego_set.interval_hull()
         half = 0.5 * math.hypot(ws.nominal.ego.length_m, ws.nominal.ego.width_m) + self.spec.lane_width_m
         blind = frozenset(self.spec.lanes_covered(float(e.lower[1]) - half, float(e.upper[1]) + half))
-        dt = self.backup.period_s / 5
+        dt = self.period_s / self.substeps
         n = max(int(math.ceil(t_s / dt - 1e-9)), 1)
         times = np.linspace(0.0, n * dt, n + 1)
         times[-1] = t_s
@@ -602,8 +716,15 @@ class RuntimeMonitor:
         t0 = time.perf_counter()
         if not isinstance(world, WorldState):
             raise InvalidInputError(f"RuntimeMonitor.decide: expected a WorldState, got {type(world).__name__}")
-        p = _Pass(world, self.world_set(world))
-        violations = premises.check(self._expected, world, self.spec)
+        violations = self.observe(world)
+        ws = self.world_set(world)
+        if self.nest_predictions:
+            # the prediction nests in the certificate in force: what it bounds of each vehicle
+            # whose premises held since (premises.Prior) bounds it in every check of this decision
+            pr = premises.prior(self._cert_expected, world, self.spec, self._since_cert, violations)
+            if pr is not None:
+                ws = dataclasses.replace(ws, prior=pr)
+        p = _Pass(world, ws)
         cmd_ac, fault = self.propose(world, proposal)
         raw_proposal = cmd_ac
         ac_ok = False
@@ -623,17 +744,27 @@ class RuntimeMonitor:
             mode, source, cmd, reason, progress = self._progress_rule(p, mode, source, cmd, reason)
         # the invariant for the next decision: the applied command is certified recoverable,
         # or it is BK's own command from a state that was certified
-        if source in (Source.AC, Source.FILTERED, Source.ORCA, Source.ORCA_FILTERED, Source.CREEP):
-            self._certified = True
-        else:
-            self._certified = self._certified or self._backup_certified_now(p)
+        # (whose certificate is then this decision's; else the previous one stays in force)
+        certified_now = source in (Source.AC, Source.FILTERED, Source.ORCA, Source.ORCA_FILTERED, Source.CREEP)
+        if not certified_now:
+            certified_now = self._backup_certified_now(p)
+        self._certified = self._certified or certified_now
         self.mode = mode
-        self._expected = premises.expect(p.ws, self.spec, self.assumptions, self.backup.period_s,
-                                         substeps=5, cache=p.cache)  # reach_bicycle's sub-steps
+        # what the model predicts of the others over the certificate's horizon (reach_bicycle's
+        # sub-steps): every later observation is compared with the prediction of the certificate
+        # in force (:meth:`observe`), so a prediction made later that does not nest in it cannot
+        # hide a premise the certificate rests on
+        self._expected = premises.expect(p.ws, self.spec, self.assumptions, self.period_s, substeps=self.substeps,
+                                         cache=p.cache, horizon_s=self.certificate_horizon_s)
+        if certified_now or self._cert_expected is None:
+            self._cert_expected = self._expected
+            self._since_cert = set()
+        self._flood.append(len(violations))
+        guarantee = self._guarantee(violations)
         dec = Decision(mode=mode, command=(float(cmd[0]), float(cmd[1])), source=source.value, reason=reason,
                        verdicts=verdicts, ac_proposal=raw_proposal, ac_fault=fault, evidence=p.evidence(),
                        decision_ms=1e3 * (time.perf_counter() - t0), world=world, assumption_violations=violations,
-                       progress_rule=progress)
+                       progress_rule=progress, guarantee=guarantee)
         self.history.append(dec)
         return dec
 

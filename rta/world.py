@@ -171,11 +171,14 @@ class WorldSet:
         nominal: the measured world state.
         ego_set: box over the ego's 4-D state.
         other_sets: one box per other vehicle.
+        prior: what an earlier certificate's prediction still bounds of the others
+            (:class:`rta.spec.premises.Prior`, set by the runtime monitor), or ``None``.
     """
 
     nominal: WorldState
     ego_set: Interval
     other_sets: tuple[Interval, ...]
+    prior: Any = field(default=None, compare=False, repr=False)
 
     @classmethod
     def around(

@@ -9,13 +9,173 @@ import gymnasium as gym
 import numpy as np
 
 from reach import BicycleParams
-from reach.errors import InvalidInputError
+from reach.errors import InvalidInputError, UnknownOptionError
 from rta.controllers.base import ActuatorLimits
 from rta.highway.adapter import check_continuous_action, world_from_env
-from rta.monitor import Decision, Proposal, RuntimeMonitor
+from rta.monitor import BrakeInLane, Decision, Proposal, RuntimeMonitor
 from rta.spec import Assumptions, SafetySpec
 
 __all__ = ["SimplexShield", "ExternalProposal"]
+
+#: the other vehicles' class that the declared model (docs/assumptions.md) is of
+_IDM_PATH = "highway_env.vehicle.behavior.IDMVehicle"
+#: IDMVehicle's class parameters (with those it inherits) as docs/assumptions.md measured them:
+#: highway-env's defaults. ``DELTA`` is drawn per vehicle in ``DELTA_RANGE`` by
+#: ``randomize_behavior`` (highway-v0 and the Table II scenario call it)
+_IDM_DEFAULTS: dict[str, Any] = {
+    "ACC_MAX": 6.0, "COMFORT_ACC_MAX": 3.0, "COMFORT_ACC_MIN": -5.0, "DISTANCE_WANTED": 10.0, "TIME_WANTED": 1.5,
+    "DELTA": 4.0, "DELTA_RANGE": (3.5, 4.5), "POLITENESS": 0.0, "LANE_CHANGE_MIN_ACC_GAIN": 0.2,
+    "LANE_CHANGE_MAX_BRAKING_IMPOSED": 2.0, "LANE_CHANGE_DELAY": 1.0, "TAU_ACC": 0.6, "TAU_HEADING": 0.2,
+    "TAU_LATERAL": 0.6, "TAU_PURSUIT": 0.1, "KP_A": 1 / 0.6, "KP_HEADING": 1 / 0.2, "KP_LATERAL": 1 / 0.6,
+    "MAX_STEERING_ANGLE": np.pi / 3, "DELTA_SPEED": 5.0, "LENGTH": 5.0, "WIDTH": 2.0, "MAX_SPEED": 40.0,
+    "MIN_SPEED": -40.0,
+}
+
+
+def _same(a: Any, b: Any) -> bool:
+    try:
+        x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        return x.shape == y.shape and bool(np.allclose(x, y, rtol=0.0, atol=1e-12))
+    except (TypeError, ValueError):
+        return False
+
+
+def _plant_frequencies(cfg: dict[str, Any]) -> tuple[float, int]:
+    """The policy period and the simulation sub-steps per action, as highway-env's
+    ``AbstractEnv._simulate`` runs them (``int(simulation_frequency // policy_frequency)`` steps
+    of ``1 / simulation_frequency``, while ``env.time`` advances ``1 / policy_frequency``); a
+    ratio that is not an integer is refused (the action would be held for less than the period)."""
+    where = "SimplexShield"
+    got = {}
+    for key in ("policy_frequency", "simulation_frequency"):
+        v = cfg.get(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not 0 < v < np.inf:
+            raise InvalidInputError(f"{where}: expected the environment's {key} a finite number > 0 (Hz), got {v!r}")
+        got[key] = float(v)
+    pol, sim = got["policy_frequency"], got["simulation_frequency"]
+    ratio = sim / pol
+    n = int(sim // pol)
+    if n < 1 or abs(ratio - round(ratio)) > 1e-9 or n != round(ratio):
+        raise InvalidInputError(
+            f"{where}: expected simulation_frequency / policy_frequency an integer >= 1 (highway-env holds each "
+            f"action for int(simulation_frequency // policy_frequency) sub-steps of 1 / simulation_frequency while "
+            f"the policy period is 1 / policy_frequency), got {sim:g} Hz / {pol:g} Hz = {ratio:g}"
+        )
+    return 1.0 / pol, n
+
+
+def _road_lanes(base: Any) -> tuple[int, float]:
+    """The road as phi_safe models it: straight lanes along +x of one width, lane ``i``'s centre
+    at ``y = i * width`` (highway-v0's ``straight_road_network``); anything else is refused."""
+    from highway_env.road.lane import StraightLane
+
+    where = "SimplexShield"
+    graph = base.road.network.graph
+    counts, widths = set(), set()
+    for _from, tos in graph.items():
+        for _to, lanes in tos.items():
+            counts.add(len(lanes))
+            for i, lane in enumerate(lanes):
+                ok = type(lane) is StraightLane
+                if ok:
+                    w = float(lane.width)
+                    widths.add(w)
+                    ok = (float(lane.end[0]) > float(lane.start[0]) and abs(float(lane.start[1]) - i * w) < 1e-9
+                          and abs(float(lane.end[1]) - i * w) < 1e-9)
+                if not ok:
+                    raise InvalidInputError(
+                        f"{where}: expected a straight road (StraightLane along +x, lane i's centre at y = i * width), "
+                        f"got lane {(_from, _to, i)!r}: {type(lane).__name__} from {np.asarray(lane.start).tolist()} "
+                        f"to {np.asarray(lane.end).tolist()}"
+                    )
+    if len(counts) != 1 or len(widths) != 1:
+        raise InvalidInputError(
+            f"{where}: expected every road segment with the same lanes of one width, got lane counts "
+            f"{sorted(counts)} and widths {sorted(widths)}"
+        )
+    n, w = counts.pop(), widths.pop()
+    lanes_count = base.config.get("lanes_count", n)
+    if lanes_count != n:
+        raise InvalidInputError(f"SimplexShield: expected lanes_count {lanes_count!r} lanes on the road, got {n}")
+    return n, w
+
+
+def _check_other_vehicles(base: Any) -> None:
+    """The other vehicles are the declared model's: the configured ``other_vehicles_type`` is
+    highway-env's IDMVehicle with its default class parameters, and every other vehicle on the
+    road is one (its ``DELTA`` in ``DELTA_RANGE``, its size the class's) or a crashed ``Vehicle``
+    (the blocked-lane scenario's). Anything else is refused with what was expected and what came."""
+    from highway_env import utils
+    from highway_env.vehicle.behavior import IDMVehicle
+    from highway_env.vehicle.kinematics import Vehicle
+
+    where = "SimplexShield"
+    path = base.config.get("other_vehicles_type")
+    cls: Any = path
+    if isinstance(path, str):
+        try:
+            cls = utils.class_from_path(path)
+        except (ImportError, AttributeError, ValueError):
+            cls = None
+    if cls is not IDMVehicle:
+        raise UnknownOptionError(
+            f"{where}: expected other_vehicles_type {_IDM_PATH!r} (the model of docs/assumptions.md), got {path!r}"
+        )
+    for name, want in _IDM_DEFAULTS.items():
+        have = getattr(IDMVehicle, name, None)
+        if not _same(have, want):
+            raise InvalidInputError(
+                f"{where}: expected IDMVehicle.{name} = {want!r} (highway-env's default, the model of "
+                f"docs/assumptions.md), got {have!r}"
+            )
+    lo, hi = _IDM_DEFAULTS["DELTA_RANGE"]
+    for k, v in enumerate(u for u in base.road.vehicles if u is not base.vehicle):
+        if type(v) is Vehicle and bool(getattr(v, "crashed", False)):
+            continue
+        if type(v) is not IDMVehicle:
+            raise UnknownOptionError(
+                f"{where}: expected every other vehicle an IDMVehicle (or a crashed Vehicle), got other vehicle {k}: "
+                f"{type(v).__module__}.{type(v).__name__}"
+            )
+        for name, want in _IDM_DEFAULTS.items():
+            have = getattr(v, name, None)
+            ok = (lo - 1e-12 <= float(have) <= hi + 1e-12) if name == "DELTA" else _same(have, want)
+            if not ok:
+                raise InvalidInputError(
+                    f"{where}: expected other vehicle {k}'s {name} "
+                    + (f"in DELTA_RANGE [{lo}, {hi}]" if name == "DELTA" else f"= {want!r} (IDMVehicle's default)")
+                    + f", got {have!r}"
+                )
+
+
+def _check_orca_drive(baseline: Any, period_s: float, substeps: int, lanes: int, lane_width_m: float,
+                      length_m: float, width_m: float, limits: ActuatorLimits) -> None:
+    """An ORCA-Drive baseline plans with the plant it is given: its period, sub-steps, road, the
+    ego's size and an actuator box inside the environment's; a mismatch is refused, naming the
+    overrides to build it with (its config is the user's, not rewritten)."""
+    from rta.controllers.orca_drive import OrcaDriveConfig
+
+    c = getattr(baseline, "config", None)
+    if not isinstance(c, OrcaDriveConfig):
+        return
+    want = {"period_s": period_s, "substeps": substeps, "lanes": lanes, "lane_width_m": lane_width_m,
+            "length_m": length_m, "width_m": width_m}
+    bad = {k: v for k, v in want.items() if not _same(getattr(c, k), v)}
+    if bad:
+        got = ", ".join(f"{k}={getattr(c, k)!r}" for k in bad)
+        fix = ", ".join(f"{k}={v!r}" for k, v in bad.items())
+        raise InvalidInputError(
+            f"SimplexShield: expected ORCA-Drive configured for the environment's plant ({fix}), got {got}: build it "
+            f"with OrcaDrive({fix})"
+        )
+    a = c.actuators
+    if (a.accel_min_mps2 < limits.accel_min_mps2 - 1e-12 or a.accel_max_mps2 > limits.accel_max_mps2 + 1e-12
+            or a.steering_max_rad > limits.steering_max_rad + 1e-12):
+        raise InvalidInputError(
+            f"SimplexShield: expected ORCA-Drive's actuator box inside the environment's (accel "
+            f"[{limits.accel_min_mps2}, {limits.accel_max_mps2}] m/s², steering ±{limits.steering_max_rad:.4f} rad), "
+            f"got accel [{a.accel_min_mps2}, {a.accel_max_mps2}] m/s², steering ±{a.steering_max_rad:.4f} rad"
+        )
 
 
 class ExternalProposal:
@@ -71,24 +231,62 @@ class SimplexShield(gym.Wrapper):
                  assumptions: Assumptions | None = None, horizon_periods: int = 1, *, intervention: str = "switch",
                  progress_periods: int | None = 4) -> None:
         super().__init__(env)
+        # the plant read from the environment: what is modelled is passed on, the rest refused
+        # (docs/monitor.md, "The shield")
         check_continuous_action(env)
-        at = env.unwrapped.action_type  # type: ignore[attr-defined]
+        from highway_env.vehicle.kinematics import Vehicle
+
+        base = env.unwrapped
+        cfg = base.config  # type: ignore[attr-defined]
+        if cfg.get("manual_control", False):
+            raise InvalidInputError("SimplexShield: expected manual_control False (the shield's action is applied), "
+                                    "got True")
+        #: Δt and highway-env's sub-steps per action (``_simulate``)
+        self.period_s, self.substeps = _plant_frequencies(cfg)
+        at = base.action_type  # type: ignore[attr-defined]
+        ego = base.vehicle  # type: ignore[attr-defined]
+        if type(ego) is not Vehicle:
+            raise UnknownOptionError(
+                "SimplexShield: expected the ego a highway_env.vehicle.kinematics.Vehicle (the kinematic bicycle; "
+                f"ContinuousAction with dynamical False), got {type(ego).__module__}.{type(ego).__name__}"
+            )
         self.limits = ActuatorLimits(
             float(at.acceleration_range[0]), float(at.acceleration_range[1]), float(at.steering_range[1])
         )
-        # the ego's model as this environment configures it (speed clamp, actuator box)
+        if not (self.limits.accel_min_mps2 < 0.0 < self.limits.accel_max_mps2 and _same(-at.steering_range[0],
+                                                                                        at.steering_range[1])):
+            raise InvalidInputError(
+                "SimplexShield: expected acceleration_range (a_min < 0 < a_max) and a symmetric steering_range, got "
+                f"{list(at.acceleration_range)!r} and {list(at.steering_range)!r}"
+            )
+        lanes, lane_width = _road_lanes(base)
+        _check_other_vehicles(base)
+        # the ego's model as this environment configures it (speed clamp, actuator box, size)
         speed = at.speed_range if at.speed_range else (at.controlled_vehicle.MIN_SPEED, at.controlled_vehicle.MAX_SPEED)
         params = BicycleParams.highway_env(
             speed_range=(float(speed[0]), float(speed[1])),
             accel_min_mps2=self.limits.accel_min_mps2,
             accel_max_mps2=self.limits.accel_max_mps2,
             steering_max_rad=self.limits.steering_max_rad,
+            length_m=float(ego.LENGTH),
+            width_m=float(ego.WIDTH),
         )
+        _check_orca_drive(baseline, self.period_s, self.substeps, lanes, lane_width, float(ego.LENGTH),
+                          float(ego.WIDTH), self.limits)
         self.proposal = ExternalProposal(self.limits, advanced)
+        brake = min(5.0, -self.limits.accel_min_mps2)
         if spec is None:
-            spec = SafetySpec(lanes=int(env.unwrapped.config.get("lanes_count", 3)))  # type: ignore[attr-defined]
+            # one policy period of reaction; the ego's guaranteed braking within the actuator box
+            spec = SafetySpec(lanes=lanes, lane_width_m=lane_width, reaction_s=self.period_s, ego_brake_mps2=brake)
+        elif spec.lanes != lanes or not _same(spec.lane_width_m, lane_width):
+            raise InvalidInputError(
+                f"SimplexShield: expected a spec of the environment's road ({lanes} lanes of {lane_width} m), got "
+                f"{spec.lanes} lanes of {spec.lane_width_m} m"
+            )
+        backup = BrakeInLane(brake_mps2=brake, period_s=self.period_s, limits=self.limits)
         self.monitor = RuntimeMonitor(self.proposal, baseline, spec, assumptions, horizon_periods, params=params,
-                                      intervention=intervention, progress_periods=progress_periods)
+                                      intervention=intervention, progress_periods=progress_periods, backup=backup,
+                                      substeps=self.substeps, period_s=self.period_s)
         self.last_decision: Decision | None = None
         self.initial_report: dict[str, Any] | None = None
         self._initial_pending = True
@@ -124,9 +322,33 @@ class SimplexShield(gym.Wrapper):
         action = self.limits.to_action(*dec.command)
         obs, reward, terminated, truncated, info = self.env.step(action)
         info = dict(info)
+        # the premises checked on the world this step ended in (the next decision reads the same
+        # check): a step that ends the episode in a collision still reports what led to it
+        after = world_from_env(self.env)
+        seen = self.monitor.observe(after)
+        guarantee = "void" if dec.guarantee == "void" else ("outside" if seen else "holds")
         info["rta"] = {"mode": dec.mode.value, "applied_action": action.tolist(), "command": list(dec.command),
                        "source": dec.source, "reason": dec.reason, "decision_ms": dec.decision_ms,
-                       "assumption_violations": [v.to_dict() for v in dec.assumption_violations]}
+                       "assumption_violations": [v.to_dict() for v in seen], "guarantee": guarantee}
+        hit = _collision(world, after)
+        if hit is not None:
+            # a collision of the ego: by the premise check's own record, whether a premise report
+            # named the vehicle hit at or before this step (else the guarantee failed silently)
+            rep = self.monitor.reported(after.others[hit].vehicle_id)
+            info["rta"]["collision"] = {"vehicle": hit, "vehicle_id": after.others[hit].vehicle_id,
+                                        "premise_reported": rep}
+            if not rep:
+                info["rta"]["guarantee"] = "failed"
         if initial is not None:
             info["rta_initial"] = initial
         return obs, reward, terminated, truncated, info
+
+
+def _collision(before: Any, after: Any) -> int | None:
+    """The index of the other vehicle the ego collided with during the step (the smallest
+    footprint gap at its end), or ``None`` when the ego was not newly crashed."""
+    if not after.ego.crashed or before.ego.crashed or not after.others:
+        return None
+    gaps = [after.ego.gap_m(o) for o in after.others]
+    return int(min(range(len(gaps)), key=gaps.__getitem__))
+

@@ -44,7 +44,7 @@ from rta.world import WorldSet, WorldState
 if TYPE_CHECKING:
     from rta.spec.safety import SafetySpec
 
-__all__ = ["PremiseViolation", "Expectation", "expect", "check", "check_start"]
+__all__ = ["PremiseViolation", "Expectation", "Prior", "expect", "check", "check_start", "prior"]
 
 _TOL = 1e-6
 
@@ -88,6 +88,102 @@ class Expectation:
     ids: tuple[int, ...] = ()
     time_s: float = 0.0
     period_s: float = 0.5
+    tail_lo: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+    tail_hi: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Prior:
+    """What the prediction of the certificate in force still bounds of each vehicle at a later
+    decision, made ``offset_s`` after it, given that the premise check held for the vehicle at
+    every observation since (:func:`prior`). A sound bound under the assumptions: the earlier
+    prediction contains every run the model allows from then, and the later one every run from
+    now, so a vehicle's occupancy lies in both (:meth:`clip`), and in the earlier standing-tail
+    region too (:meth:`tail`). Only the sides the model bounds are kept: ``x`` on both, ``y``
+    except toward a lane the vehicle may enter (:func:`_may_enter`), where ``lo``/``hi`` are
+    ``-inf``/``+inf``. This makes the prediction made at a later decision nest in the one the
+    certificate rests on.
+
+    Attributes:
+        offset_s, dt_s: this decision's time after the prior's, and the sub-step.
+        lo, hi: shape (n, T, 2): occupancy bounds at ``k dt_s`` after this decision (the earlier
+            prediction, itself clipped by its own prior).
+        tail_lo, tail_hi: shape (n, T, 2): the earlier standing-tail regions: the vehicle's
+            occupancy at every time after ``k dt_s`` (:attr:`Expectation.tail_lo`).
+    """
+
+    offset_s: float
+    dt_s: float
+    lo: np.ndarray = dataclasses.field(repr=False)
+    hi: np.ndarray = dataclasses.field(repr=False)
+    tail_lo: np.ndarray = dataclasses.field(repr=False)
+    tail_hi: np.ndarray = dataclasses.field(repr=False)
+
+    def _index(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = np.rint(np.asarray(times_s, dtype=float) / self.dt_s).astype(int)
+        ok = (np.abs(k * self.dt_s - times_s) <= 1e-6) & (k >= 0) & (k < self.lo.shape[1])
+        return np.where(ok, k, 0), ok
+
+    def clip(self, i: int, times_s: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Vehicle ``i``'s occupancy boxes ``lo``/``hi`` (shape (T, 2) at ``times_s`` after this
+        decision) intersected with the earlier prediction where it covers those times (new
+        arrays; an empty intersection is kept as it comes: the model then excludes the vehicle
+        there)."""
+        if i >= self.lo.shape[0]:
+            return lo, hi
+        k, ok = self._index(times_s)
+        lo = lo.copy()
+        hi = hi.copy()
+        lo[ok] = np.maximum(lo[ok], self.lo[i, k[ok]])
+        hi[ok] = np.minimum(hi[ok], self.hi[i, k[ok]])
+        return lo, hi
+
+    def tail(self, i: int, t_stop_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The earlier certificate's standing-tail region of vehicle ``i`` for every time after
+        ``t_stop_s`` (after this decision), as ``(lo, hi)`` over (x, y); ``None`` where it does
+        not cover the time."""
+        if i >= self.lo.shape[0]:
+            return None
+        k, ok = self._index(np.array([t_stop_s]))
+        if not ok[0]:
+            return None
+        return self.tail_lo[i, int(k[0])], self.tail_hi[i, int(k[0])]
+
+
+def prior(expected: Expectation | None, world: WorldState, spec: SafetySpec,
+          excluded: frozenset[int] | set[int] = frozenset(),
+          violations: tuple[PremiseViolation, ...] | None = None) -> Prior | None:
+    """The :class:`Prior` of ``expected`` (the prediction of the certificate in force) for the
+    observed ``world``, or ``None`` when it cannot serve (no expectation, no free prediction, an
+    observation at a time it does not cover). A vehicle the check reports now, or one whose
+    identity is in ``excluded`` (reported at an earlier observation since the expectation), or
+    one not matched, gets no bound (``violations``: the check's result for ``world``, if at hand)."""
+    if expected is None or expected.tail_lo is None or expected.tail_hi is None:
+        return None
+    j = _column(expected, world, None)
+    if j is None:
+        return None
+    pairs, _ = _match(expected, world)
+    reported = {v.vehicle for v in (check(expected, world, spec) if violations is None else violations)}
+    p = expected.prediction
+    n, T = len(world.others), p.times_s.shape[0] - j
+    lo = np.full((n, T, 2), -np.inf)
+    hi = np.full((n, T, 2), np.inf)
+    tail_lo = np.full((n, T, 2), -np.inf)
+    tail_hi = np.full((n, T, 2), np.inf)
+    for i, k in pairs:
+        o = world.others[i]
+        if i in reported or (o.vehicle_id >= 0 and o.vehicle_id in excluded):
+            continue
+        lo[i], hi[i] = p.occ_lo[k, j:], p.occ_hi[k, j:]
+        tail_lo[i], tail_hi[i] = expected.tail_lo[k, j:], expected.tail_hi[k, j:]
+        # x is bounded on both sides; y except toward a lane the vehicle may enter
+        if _may_enter(world, i, k, spec, expected, -1, j):
+            lo[i, :, 1] = tail_lo[i, :, 1] = -np.inf
+        if _may_enter(world, i, k, spec, expected, +1, j):
+            hi[i, :, 1] = tail_hi[i, :, 1] = np.inf
+    dt = float(p.times_s[1] - p.times_s[0]) if p.times_s.shape[0] > 1 else expected.period_s
+    return Prior(float(p.times_s[j]), dt, lo, hi, tail_lo, tail_hi)
 
 
 def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, period_s: float, *, substeps: int = 5,
@@ -101,8 +197,30 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
     world = world_set.nominal
     dt = period_s / substeps
     n = max(int(round((period_s if horizon_s is None else max(horizon_s, period_s)) / dt)), substeps)
-    times = dt * np.arange(n + 1)
-    pred = spec.predict(world_set, A, times, frozenset(), np.ones(len(world.others), dtype=bool), cache)
+    # the grid and the standing tail's far time (one prediction: a prefix of the decision's cache)
+    grid = spec.prediction_grid(dt, n)
+    full = spec.predict(world_set, A, grid, frozenset(), np.ones(len(world.others), dtype=bool), cache)
+    T = n + 1
+    pred = dataclasses.replace(full, times_s=full.times_s[:T], centre_lo=full.centre_lo[:, :T],
+                               centre_hi=full.centre_hi[:, :T], occ_lo=full.occ_lo[:, :T], occ_hi=full.occ_hi[:, :T],
+                               speed_lo=full.speed_lo[:, :T], speed_hi=full.speed_hi[:, :T])
+    # the standing-tail region for a stop at each time (SafetySpec.check's claim: x above the
+    # lower of its lower bounds then and at the far time, y in the hull of the ranges then)
+    far_lo, far_hi = full.occ_lo[:, -1:], full.occ_hi[:, -1:]
+    tail_lo = np.minimum(pred.occ_lo, far_lo)
+    tail_hi = np.maximum(pred.occ_hi, far_hi)
+    tail_hi[:, :, 0] = np.inf
+    ws_prior = getattr(world_set, "prior", None)
+    if ws_prior is not None and len(world.others):
+        # nested in the certificate the decision rests on (Prior.clip), each claim in the
+        # earlier one where it covers the time: an intersection of valid bounds
+        clipped = [ws_prior.clip(i, pred.times_s, pred.occ_lo[i], pred.occ_hi[i]) for i in range(len(world.others))]
+        pred = dataclasses.replace(pred, occ_lo=np.stack([c[0] for c in clipped]),
+                                   occ_hi=np.stack([c[1] for c in clipped]))
+        k, ok = ws_prior._index(pred.times_s)
+        m = min(len(world.others), ws_prior.tail_lo.shape[0])
+        tail_lo[:m, ok] = np.maximum(tail_lo[:m, ok], ws_prior.tail_lo[:m, k[ok]])
+        tail_hi[:m, ok] = np.minimum(tail_hi[:m, ok], ws_prior.tail_hi[:m, k[ok]])
     # the lanes the ego occupies and is seen in by a deciding vehicle (its centre within half a
     # lane width plus the visibility margin: highway-env's neighbour_vehicles); into the others
     # (blind lanes) a lane-keeping vehicle may change (SafetySpec.blind_lanes)
@@ -123,7 +241,8 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
                                   max(pred.bands[i][1], spec.lane_center(ln) + tol)))
         allowed.append(tuple(ivals))
     return Expectation(pred, tuple(allowed), ego_lanes, len(world.others), seen,
-                       tuple(o.vehicle_id for o in world.others), float(world.time_s), float(period_s))
+                       tuple(o.vehicle_id for o in world.others), float(world.time_s), float(period_s),
+                       tail_lo, tail_hi)
 
 
 def _match(expected: Expectation, world: WorldState) -> tuple[list[tuple[int, int]], list[PremiseViolation]]:
@@ -212,9 +331,9 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec, *,
         cx, cy = o.corners()[:, 0], o.corners()[:, 1]
         olo, ohi = p.occ_lo[k, j], p.occ_hi[k, j]
         sides = [olo[0] - cx.min(), cx.max() - ohi[0]]
-        if not _may_enter(world, i, k, spec, expected, -1):
+        if not _may_enter(world, i, k, spec, expected, -1, j):
             sides.append(olo[1] - cy.min())
-        if not _may_enter(world, i, k, spec, expected, +1):
+        if not _may_enter(world, i, k, spec, expected, +1, j):
             sides.append(cy.max() - ohi[1])
         over = max(sides)
         if over > _TOL and not x_out:
@@ -242,8 +361,8 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec, *,
         # crosses into that lane (its centre may still be in its own lane)
         for lane in sorted(expected.ego_lanes & _seen_lanes(world, spec, expected.seen_m)):
             lc = spec.lane_center(lane)
-            if band[0] - _TOL <= lc <= band[1] + _TOL:
-                continue  # a lane of its band: no entry
+            if band[0] - _TOL <= lc <= band[1] + _TOL and olo[1] - _TOL <= lc <= ohi[1] + _TOL:
+                continue  # a lane of its band (and of its occupancy, nested or not): no entry
             w2 = spec.lane_width_m / 2
             enters = cy.max() > lc - w2 + _TOL if lc > band[1] else cy.min() < lc + w2 - _TOL
             if enters and _directly_ahead(world, i, spec, lane):
@@ -280,20 +399,26 @@ def _directly_ahead(world: WorldState, i: int, spec: SafetySpec, lane: int) -> b
                    for j, q in enumerate(world.others))
 
 
-def _may_enter(world: WorldState, i: int, k: int, spec: SafetySpec, expected: Expectation, side: int) -> bool:
+def _may_enter(world: WorldState, i: int, k: int, spec: SafetySpec, expected: Expectation, side: int,
+               j: int | None = None) -> bool:
     """Whether the declared model lets vehicle ``i`` (``k`` in the expectation) start a change
     toward ``side`` (-1: lower y, +1: higher y) beyond its band: an allowed interval reaches past
     the band there, and the lane there is not one the ego occupies with ``i`` directly ahead of
     it (``"cut-in"``). So the side toward the ego's lane is always checked for a vehicle ahead
     of the ego: a vehicle that reverses in the middle of a change swings its front to the side
     away from the lane it steers to (``steering_control``'s heading command changes sign with
-    the speed), outside the model, and is reported."""
-    band = expected.prediction.bands[k]
+    the speed), outside the model, and is reported. ``j``: the prediction's column; the lane
+    that its occupancy's edge lies in counts too (an occupancy nested in an earlier
+    certificate's, :class:`Prior`, may stop short of a lane its band covers)."""
+    p = expected.prediction
+    band = p.bands[k]
     edge = band[0] if side < 0 else band[1]
     if not any((a < edge - _TOL) if side < 0 else (b > edge + _TOL) for a, b in expected.y_allowed[k][1:]):
         return False
-    lane = spec.lane_of(edge + side * spec.lane_width_m / 2)
-    return not (lane in expected.ego_lanes and _directly_ahead(world, i, spec, lane))
+    lanes = {spec.lane_of(edge + side * spec.lane_width_m / 2)}
+    if j is not None:
+        lanes.add(spec.lane_of(float(p.occ_lo[k, j, 1] if side < 0 else p.occ_hi[k, j, 1])))
+    return not any(lane in expected.ego_lanes and _directly_ahead(world, i, spec, lane) for lane in lanes)
 
 
 def check_start(world: WorldState) -> tuple[PremiseViolation, ...]:

@@ -378,12 +378,15 @@ class SafetySpec:
         front = np.array([float(box.upper[0]) + o.length_m / 2 > ego_rear0
                           for o, box in zip(world.others, world_set.other_sets, strict=True)], dtype=bool)
         pred = self.predict(world_set, A, np.asarray(times, dtype=float), blind, front, cache)
+        prior = world_set.prior  # the certificate in force still bounds the others (premises.Prior)
         for i, o in enumerate(world.others):
             band = pred.bands[i]
             if front[i]:
                 # R2: ahead or beside. Skipped when its occupancy never comes within the
                 # clearance of the ego's occupancy in x over the horizon
                 o_lo, o_hi = pred.occ_lo[i], pred.occ_hi[i]
+                if prior is not None:
+                    o_lo, o_hi = prior.clip(i, pred.times_s, o_lo, o_hi)
                 if o_lo[:, 0].min() - all_hi[0] > self.clearance_m or all_lo[0] - o_hi[:, 0].max() > self.clearance_m:
                     continue
                 n += 1
@@ -391,6 +394,7 @@ class SafetySpec:
                 near = np.nonzero(
                     (o_lo[:horizon, 0] - H_hi[:horizon, 0] <= c) & (H_lo[:horizon, 0] - o_hi[:horizon, 0] <= c)
                     & (o_lo[:horizon, 1] - H_hi[:horizon, 1] <= c) & (H_lo[:horizon, 1] - o_hi[:horizon, 1] <= c)
+                    & np.all(o_lo[:horizon] <= o_hi[:horizon], axis=1)  # an empty box (Prior.clip): nowhere
                 )[0]
                 for j in near.tolist():
                     occ = ego_occupancy(step_sets[j], ego.length_m, ego.width_m)
@@ -483,6 +487,12 @@ class SafetySpec:
             x_inf = min(pred.occ_lo[i, -1, 0], far[0][i, 0])  # a crashed vehicle may still roll back
             lo = np.array([x_inf, min(pred.occ_lo[i, -1, 1], far[0][i, 1])])
             hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, -1, 1], far[1][i, 1])])
+            earlier = world_set.prior.tail(i, t_stop) if world_set.prior is not None else None
+            if earlier is not None:
+                # and in the standing-tail region of the certificate in force (premises.Prior)
+                lo, hi = np.maximum(lo, earlier[0]), np.minimum(hi, earlier[1])
+                if np.any(lo > hi):
+                    continue  # the model leaves the vehicle nowhere near: no run reaches the ego
             if lo[0] - o_hi[0] > c or lo[1] - o_hi[1] > c or o_lo[1] - hi[1] > c:
                 continue  # separated along an axis by more than the clearance: the gap is at least that
             gap = clearance(occ, Interval._trusted_bounds(lo, hi)).gap_lower_bound_m
