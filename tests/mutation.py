@@ -20,8 +20,45 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
+_NEVER_SILENT = "tests/rta/test_never_silent.py"
+
 # (name, file, original text, mutated text, the tests to run)
 MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
+    (
+        "never silent: the prediction does not nest in the certificate in force",
+        "rta/monitor.py",
+        "        nest_predictions: bool = True,\n",
+        "        nest_predictions: bool = False,\n",
+        [_NEVER_SILENT + "::test_a_change_away_from_the_standing_ego_does_not_drop_the_ac"],
+    ),
+    (
+        "never silent: the shield reports the decision's premises, not those of the world the step ends in",
+        "rta/highway/shield.py",
+        "        seen = self.monitor.observe(after)\n",
+        "        seen = dec.assumption_violations\n",
+        [_NEVER_SILENT + "::test_the_step_that_leaves_the_model_reports_it"],
+    ),
+    (
+        "never silent: the prior keeps bounding a vehicle the check reports",
+        "rta/spec/premises.py",
+        "        if i in reported or (o.vehicle_id >= 0 and o.vehicle_id in excluded):\n",
+        "        if False:\n",
+        ["tests/rta/test_premises.py::test_the_prior_bounds_only_vehicles_whose_premises_held"],
+    ),
+    (
+        "never silent: the speed cap without the clip's overshoot",
+        "rta/spec/assumptions.py",
+        "    speed_max_mps: float = 40.0 + 6.0 * 0.1\n",
+        "    speed_max_mps: float = 40.0\n",
+        [_NEVER_SILENT + "::test_the_speed_premise_holds_at_highway_envs_speed_clip"],
+    ),
+    (
+        "never silent: no flood detection",
+        "rta/monitor.py",
+        "        if sum(self._flood) > self.flood_reports:\n",
+        "        if False:\n",
+        [_NEVER_SILENT + "::test_a_flood_of_premise_reports_voids_the_guarantee_loudly"],
+    ),
     (
         "Taylor-model sin/cos remainder dropped",
         "reach/sets/taylor.py",
@@ -166,8 +203,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "footprint premise: a change toward the ego's lane excused",
         "rta/spec/premises.py",
-        "            may_leave_lo = _may_enter(world, i, spec, expected, -1)\n",
-        "            may_leave_lo = True\n",
+        "        if not _may_enter(world, i, k, spec, expected, -1, j):\n            sides.append(olo[1] - cy.min())\n",
+        "        if False:\n            sides.append(olo[1] - cy.min())\n",
         ["tests/rta/test_premises.py"],
     ),
     (

@@ -2,7 +2,8 @@
 conditional on it (see docs/assumptions.md).
 
 Defaults come from highway-env's IDM/MOBIL vehicles: ``IDMVehicle.act`` clips the
-acceleration to ``±ACC_MAX = ±6 m/s²``; speeds stay below 40 m/s (``Vehicle.MAX_SPEED``), and
+acceleration to ``±ACC_MAX = ±6 m/s²``; speeds stay below 40.6 m/s (``Vehicle.MAX_SPEED`` plus
+the overshoot of its speed clip over one 0.1 s sub-step), and
 below 0 only for a vehicle backing away from one ahead (IDM reverses within its jam distance:
 the chain bound, ``chain_gap_max_m`` and ``reverse_speed_max_mps``); a crashed vehicle moves by
 ``a = -v``; every vehicle moves along ``heading + beta`` (slip); lane keeping by ``steering_control`` keeps the
@@ -33,7 +34,10 @@ class Assumptions:
     Attributes:
         accel_min_mps2, accel_max_mps2: longitudinal acceleration (IDM: ±6).
         speed_min_mps, speed_max_mps: the kinematic speed range (min 0; moving backwards is
-            the chain bound's).
+            the chain bound's). highway-env's ``clip_actions`` limits the acceleration only once a
+            vehicle is above ``MAX_SPEED`` (40 m/s), so a vehicle accelerating at ``ACC_MAX``
+            overshoots it by one simulation sub-step of it: 40 + 6 x 0.1 m/s at 10 Hz or more
+            (``tests/rta/test_never_silent.py``; a cap of 40 was reported as a violation).
         heading_max_rad: |heading| of a lane-keeping vehicle over the horizon.
         lane_change_heading_max_rad: |heading| of a vehicle that is changing lanes.
         lane_tolerance_m: a lane-keeping vehicle's centre stays within this of its lane centre.
@@ -67,7 +71,7 @@ class Assumptions:
     accel_min_mps2: float = -6.0
     accel_max_mps2: float = 6.0
     speed_min_mps: float = 0.0
-    speed_max_mps: float = 40.0
+    speed_max_mps: float = 40.0 + 6.0 * 0.1
     heading_max_rad: float = 0.2
     lane_change_heading_max_rad: float = math.pi / 4
     lane_tolerance_m: float = 0.6

@@ -364,7 +364,7 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec, *,
             if band[0] - _TOL <= lc <= band[1] + _TOL and olo[1] - _TOL <= lc <= ohi[1] + _TOL:
                 continue  # a lane of its band (and of its occupancy, nested or not): no entry
             w2 = spec.lane_width_m / 2
-            enters = cy.max() > lc - w2 + _TOL if lc > band[1] else cy.min() < lc + w2 - _TOL
+            enters = cy.max() > lc - w2 + _TOL and cy.min() < lc + w2 - _TOL  # its footprint is in the lane
             if enters and _directly_ahead(world, i, spec, lane):
                 out.append(
                     PremiseViolation(

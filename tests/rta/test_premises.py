@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+
 from rta import Assumptions, SafetySpec, VehicleState, WorldSet, WorldState
 from rta.spec import premises
 
@@ -124,3 +126,27 @@ def test_a_cut_in_needs_the_ego_seen_in_that_lane_before_and_after() -> None:
     stayed = premises.check(e, WorldState(VehicleState(7.5, 5.1, 0.0, 15.0), (changer,), 0.5), SPEC)
     assert "cut-in" not in {v.premise for v in left}
     assert [v.premise for v in stayed if v.premise == "cut-in"] == ["cut-in"]
+
+
+def test_the_prior_bounds_only_vehicles_whose_premises_held() -> None:
+    """``premises.prior``: a vehicle consistent with the expectation keeps its predicted
+    occupancy as a bound for the next decision (x both sides; y on the sides it may not leave);
+    a vehicle the check reports, or one reported since the certificate (``excluded``), gets none."""
+    ided = WorldState(BASE.ego, tuple(dataclasses.replace(o, vehicle_id=10 + i) for i, o in enumerate(BASE.others)))
+    e = premises.expect(WorldSet.around(ided), SPEC, A, 0.5, horizon_s=4.0)
+    after = WorldState(AFTER.ego, tuple(dataclasses.replace(o, vehicle_id=10 + i) for i, o in enumerate(AFTER.others)),
+                       0.5)
+    pr = premises.prior(e, after, SPEC)
+    assert pr is not None and pr.offset_s == 0.5
+    # vehicle 0 (lane 0, ahead of the ego in its lane) is bounded: x both sides, y both (lane 1
+    # above it is free of the ego, but the band check of a keeper ahead of the ego keeps both)
+    assert np.all(np.isfinite(pr.lo[0, :, 0])) and np.all(np.isfinite(pr.hi[0, :, 0]))
+    np.testing.assert_array_equal(pr.lo[0, 0], e.prediction.occ_lo[0, 5])
+    jumped = WorldState(after.ego, (dataclasses.replace(after.others[0], x_m=60.0), after.others[1]), 0.5)
+    pj = premises.prior(e, jumped, SPEC)
+    assert pj is not None and np.all(np.isneginf(pj.lo[0])) and np.all(np.isfinite(pj.lo[1, :, 0]))
+    px = premises.prior(e, after, SPEC, excluded={11})
+    assert px is not None and np.all(np.isneginf(px.lo[1])) and np.all(np.isfinite(px.lo[0, :, 0]))
+    lo, hi = pr.clip(0, np.array([0.0, 0.1]), np.full((2, 2), -1e9), np.full((2, 2), 1e9))
+    np.testing.assert_array_equal(lo[:, 0], pr.lo[0, :2, 0])
+
