@@ -5,9 +5,10 @@ Per episode (:class:`EpisodeRecord`), on the Table II scenario (``rta.make_env``
 * ``reached_target_lane``: at some step the ego's centre is inside the target lane
   (``|y - y_target| < lane_width / 2``) with its heading aligned (``|heading| < 0.1 rad``);
 * ``collided``: the ego crashed (highway-env's ``crashed``), whoever caused it;
-  ``ego_caused``: the vehicle it hit was not behind it (its front ahead of the ego's rear)
-  at the step before, and was not changing lanes toward the ego — the spec's
-  responsibility rules R2/R3 applied to the collision;
+  ``ego_caused``: the spec's responsibility rules applied to the vehicle actually hit
+  (footprint contact, :func:`_ego_caused`): R2 for a vehicle ahead or beside (off-centre and
+  reversing ones included) unless the ego stood or kept its lane band while the other moved
+  into it, R3 at the ego's entry into the follower's lane;
 * ``avg_speed_mps``: the ego's mean speed over the steps;
 * ``min_distance_m`` / ``avg_min_distance_m``: the centre-to-centre distance to the nearest
   other vehicle (as the paper), its minimum over the episode and its mean over the steps;
@@ -17,8 +18,8 @@ Per episode (:class:`EpisodeRecord`), on the Table II scenario (``rta.make_env``
   declared model predicted for it one period before (``rta.spec.premises``, run for every
   controller), plus the premises the start violates; ``outside_guarantee``: the episode had one,
   or started outside ``SafetySpec.initial_state_ok`` — the guarantees do not cover it;
-* ``ego_caused`` also counts the ego moving backwards into anything, and not a vehicle that
-  moved backwards into the ego;
+* ``ego_caused`` also counts the ego moving backwards into anything (slower than
+  ``-REVERSING_MPS``: a float residue of a stop is standing);
 * ``traffic_speed_mps``: the mean speed of the other vehicles on the road, averaged over the
   steps — the pace of the traffic the ego drives in (IDM vehicles with a desired speed of
   15 m/s, slowed by each other), context for ``avg_speed_mps``;
@@ -295,6 +296,7 @@ def run_episode(
         expected = premises.expect(WorldSet.around(world), spec, assumptions, period_s)
         from rta import closed_loop
 
+        seen: list[WorldState] = []  # the decisions so far (R3 reads where the ego entered a lane)
         for st in closed_loop.run(env, closed_loop.policy(controller), max_steps, limits=limits):
             k, world, new_world, cmd, dec = st.index, st.world, st.after, st.command, st.decision
             speed_at_decision.append(world.ego.speed_mps)
@@ -330,8 +332,9 @@ def run_episode(
             if st.collided:
                 rec.collided = True
                 rec.collision_step = k + 1
-                rec.ego_caused, other = _ego_caused(world, new_world)
+                rec.ego_caused, other = _ego_caused(world, new_world, spec=spec, history=seen)
                 rec.extra["collided_with"] = other
+            seen.append(world)
             rec.steps = k + 1
         rec.avg_speed_mps = float(np.mean(speeds)) if speeds else float("nan")
         rec.speed_first20_mps = float(np.mean(speeds[:40])) if speeds else float("nan")

@@ -212,6 +212,8 @@ class Decision:
         guarantee: ``"holds"``; ``"outside"`` while a premise is reported (the run is outside
             the guarantee); ``"void"`` while the reports flood (the model is plainly wrong for
             this environment: :meth:`RuntimeMonitor._guarantee`).
+        prior: what the certificate in force bounded of the others in this decision's checks
+            (:class:`rta.spec.premises.Prior`; ``None``: nothing nested).
     """
 
     mode: Mode
@@ -227,6 +229,7 @@ class Decision:
     assumption_violations: tuple[premises.PremiseViolation, ...] = ()
     progress_rule: bool = False
     guarantee: str = "holds"
+    prior: premises.Prior | None = field(default=None, repr=False)
 
     @property
     def flowpipes(self) -> dict[str, Flowpipe]:
@@ -764,7 +767,7 @@ class RuntimeMonitor:
         dec = Decision(mode=mode, command=(float(cmd[0]), float(cmd[1])), source=source.value, reason=reason,
                        verdicts=verdicts, ac_proposal=raw_proposal, ac_fault=fault, evidence=p.evidence(),
                        decision_ms=1e3 * (time.perf_counter() - t0), world=world, assumption_violations=violations,
-                       progress_rule=progress, guarantee=guarantee)
+                       progress_rule=progress, guarantee=guarantee, prior=p.ws.prior)
         self.history.append(dec)
         return dec
 

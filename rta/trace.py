@@ -237,14 +237,14 @@ def _ac_reach(checker: Any, ac: Any, ws: WorldSet, command: tuple[float, float],
     return reach_bicycle(ws.ego_set, inputs, k, params=params)
 
 
-def _collision(step: Any) -> tuple[bool, bool, str]:
+def _collision(step: Any, history: Any = ()) -> tuple[bool, bool, str]:
     """Whether the ego collided in the closed-loop ``step``, whether it was responsible, and
-    the description."""
+    the description (``history``: the earlier decisions' worlds, oldest first)."""
     from rta.evaluation import _ego_caused
 
     if not step.collided:
         return False, False, ""
-    caused, other = _ego_caused(step.world, step.after)
+    caused, other = _ego_caused(step.world, step.after, history=history)
     return (
         True,
         caused,
@@ -373,12 +373,14 @@ def _run_controller(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any) -> 
 
     collided = caused = False
     n = 0
+    seen: list[WorldState] = []
     if not unsafe(world_from_env(env)):
         for step in closed_loop.run(
             env, decide, trace.steps, measure=trace.disturbance.measure, before_step=before_step
         ):
             n = step.index + 1
-            collided, caused, what = _collision(step)
+            collided, caused, what = _collision(step, seen)
+            seen.append(step.world)
             if collided:
                 if caused:
                     violations.append(what)
@@ -428,6 +430,7 @@ def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, chec
             )
 
     n = 0
+    seen: list[WorldState] = []
     for step in closed_loop.run(env, closed_loop.policy(monitor), trace.steps, measure=trace.disturbance.measure,
                                 before_step=before_step, limits=lim):
         n = step.index + 1
@@ -442,14 +445,18 @@ def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, chec
             if d.mode is Mode.AC:
                 ws = WorldSet.around(measured, position_m=A.position_error_m, heading_rad=A.heading_error_rad,
                                      speed_mps=A.speed_error_mps)
+                # the others bounded as the decision had them: its prediction nested in the
+                # certificate in force (premises.Prior, whose soundness the premise check carries)
+                ws = replace(ws, prior=d.prior)
                 fp = _ac_reach(checker, ac_check, ws, d.command, k, params)
                 if not spec_.check(fp, ws, A).ok:
                     violations.append(f"t={world.time_s:.1f}: mode AC but R(s, AC, {k}dt) not in phi_safe")
                 if not d.verdicts.ac_reach_safe or d.verdicts.ac_fault:
                     violations.append(f"t={world.time_s:.1f}: mode AC although the AC check failed ({d.reason})")
-        collided, caused, what = _collision(step)
+        collided, caused, what = _collision(step, seen)
         if collided:
             violations.append(what)
+        seen.append(world)
         world = step.after
     if check_invariant and not collided and not spec_.is_safe(world):  # the state after the last step
         violations.append(
