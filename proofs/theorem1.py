@@ -327,6 +327,14 @@ PREMISES: tuple[tuple[str, str, str], ...] = (
         "measurement (conformance), monitored at run time",
     ),
     (
+        "the prediction nests: what a certificate made at t rests on still bounds the others at t + Δt, so Cert "
+        "at t is Cert at t + Δt under the later prediction (the induction step's Safe ∧ Cert)",
+        "rta.spec.premises.Prior: each decision's occupancies and standing-tail regions intersected with the "
+        "certificate in force's, on the sides the model bounds, for the vehicles the premise check (against that "
+        "certificate, at the time elapsed) has not reported since; tests/rta/test_never_silent.py",
+        "by construction (intersection of two sound predictions), monitored at run time",
+    ),
+    (
         "Cert(s) ⇒ s ∈ phi_safe",
         "rta.SafetySpec.check checks sub-step 0 (the state set itself)",
         "by construction (unit test)",
