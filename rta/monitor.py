@@ -22,7 +22,12 @@ against phi_safe: call this *u is recoverable at s*.
 
 Every applied command is recoverable or is the backup's (which was certified by the previous
 decision), so ``R(s_t, BK, ∞) ⊆ phi_safe`` is an invariant of the closed loop: Theorem 1's
-condition (3) for the composite BC (ORCA-Drive guarded by BK).
+condition (3) for the composite BC (ORCA-Drive guarded by BK). A certificate rests on the
+prediction of the others made when it was made: every later observation is checked against
+that prediction at the time elapsed (:meth:`RuntimeMonitor.observe`), and every later
+decision's prediction is nested in it (:class:`rta.spec.premises.Prior`), so that what is
+certified at one decision stays certified at the next whenever the premises held — and is
+reported whenever they did not.
 """
 
 from __future__ import annotations
