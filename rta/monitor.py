@@ -428,10 +428,14 @@ class RuntimeMonitor:
     # ------------------------------------------------------------------ premises
     @property
     def certificate_horizon_s(self) -> float:
-        """How long after a decision its prediction of the others is kept for the premise check
-        (the prediction cache's grid: longer than any recovery flowpipe of Table II's speeds;
-        an older certificate still in force reads as ``"untracked"``)."""
-        return SafetySpec._CACHE_SUBSTEPS * self.period_s / self.substeps
+        """How long after a decision its prediction of the others is kept for the premise check:
+        the prediction cache's grid, or the longest recovery flowpipe (one period of the first
+        command at full throttle, then the backup from the ego's top speed, plus one period)
+        when that is longer; an older certificate still in force reads as ``"untracked"``."""
+        dt = self.period_s / self.substeps
+        v_top = float(self.params.max_speed_mps) + max(float(self.params.accel_max_mps2), 0.0) * self.period_s
+        longest = (self._stop_periods(v_top) + 2) * self.period_s
+        return max(SafetySpec._CACHE_SUBSTEPS * dt, math.ceil(longest / dt - 1e-9) * dt)
 
     def observe(self, world: WorldState) -> tuple[premises.PremiseViolation, ...]:
         """The runtime premise check of ``world`` (:func:`rta.spec.premises.check`) against the
