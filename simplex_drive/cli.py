@@ -308,6 +308,7 @@ def _render(args: argparse.Namespace) -> int:
 
 def _verify(args: argparse.Namespace) -> int:
     from proofs.cells import Region
+    from proofs.cell_samples import ProvenCellFalsifiedError
     from proofs.verify import verify
     from reach.errors import SimplexDriveError
 
@@ -319,7 +320,10 @@ def _verify(args: argparse.Namespace) -> int:
         regions = Region.load(args.region) if args.region else None
         rep = verify(args.controller, obs, regions, args.out, workers=args.workers, backend=args.backend,
                      guarded=args.guard == "backup", horizon_periods=args.horizon, samples=args.samples,
-                     premise=args.premise)
+                     premise=args.premise, proven_samples=args.proven_samples)
+    except ProvenCellFalsifiedError as exc:  # a proof contradicted by the simulator: its own exit code
+        print(f"simplex-drive verify: {exc}", file=sys.stderr)
+        return 4
     except SimplexDriveError as exc:
         print(f"simplex-drive verify: {exc}", file=sys.stderr)
         return 2
@@ -382,7 +386,6 @@ def _snapshot(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from reach.errors import SimplexDriveError
-    from rta.constants import POLICY_PERIOD_S
     from rta.trace import Trace, run_trace
 
     text = args.trace
@@ -407,7 +410,7 @@ def _replay(args: argparse.Namespace) -> int:
         return 2
     print(f"trace: {trace.describe()}")
     for i, (m, c, src, why) in enumerate(zip(res.modes, res.commands, res.sources, res.reasons, strict=True)):
-        print(f"  t={POLICY_PERIOD_S * i:5.1f}s  {m}  a={c[0]:+.2f} m/s2  delta={c[1]:+.3f} rad  [{src}]  {why}")
+        print(f"  t={trace.period_s * i:5.1f}s  {m}  a={c[0]:+.2f} m/s2  delta={c[1]:+.3f} rad  [{src}]  {why}")
     if res.ok:
         done = {
             "ac": "invariant held, no collision, replay identical",
@@ -597,6 +600,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="a JSON file with a region or a list of regions (default: leader and follower grids)",
     )
     vf.add_argument("--out", default="out/verify", help="output folder (report.json, report.md, maps, traces/)")
+    vf.add_argument("--proven-samples", type=int, default=None,
+                    help="random points per proven PO3/PO4 cell simulated in highway-env besides its corners and "
+                         "centre (negative: none; default: SIMPLEX_DRIVE_PROVEN_SAMPLES or 1); a failure exits 4")
     vf.add_argument("--workers", type=int, default=1, help="parallel worker processes over cells")
     vf.add_argument("--backend", default="local", help="local or ray")
     vf.add_argument(

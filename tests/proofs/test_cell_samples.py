@@ -121,8 +121,8 @@ def test_the_cli_exits_non_zero_on_a_failed_proven_cell(tmp_path, capsys):
     reg = tmp_path / "region.json"
     reg.write_text(json.dumps(STANDING_LEADER.to_dict()))
     rc = main(["verify", "--controller", LYING["path"], "--obligation", "PO4", "--region", str(reg),
-               "--samples", "0", "--out", str(tmp_path / "out")])
-    assert rc != 0
+               "--samples", "0", "--proven-samples", "0", "--out", str(tmp_path / "out")])
+    assert rc == 4  # a proof the simulator contradicts: its own exit code
     assert "PO4 leader cell (0, 0)" in capsys.readouterr().err
 
 
