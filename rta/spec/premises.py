@@ -197,16 +197,14 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
     world = world_set.nominal
     dt = period_s / substeps
     n = max(int(round((period_s if horizon_s is None else max(horizon_s, period_s)) / dt)), substeps)
-    # the grid and the standing tail's far time (one prediction: a prefix of the decision's cache)
-    grid = spec.prediction_grid(dt, n)
-    full = spec.predict(world_set, A, grid, frozenset(), np.ones(len(world.others), dtype=bool), cache)
-    T = n + 1
-    pred = dataclasses.replace(full, times_s=full.times_s[:T], centre_lo=full.centre_lo[:, :T],
-                               centre_hi=full.centre_hi[:, :T], occ_lo=full.occ_lo[:, :T], occ_hi=full.occ_hi[:, :T],
-                               speed_lo=full.speed_lo[:, :T], speed_hi=full.speed_hi[:, :T])
+    # the grid (a prefix of the decision's shared prediction) and the standing tail's far time
+    # (read from the same prediction where the decision has one)
+    front = np.ones(len(world.others), dtype=bool)
+    pred = spec.predict(world_set, A, dt * np.arange(n + 1), frozenset(), front, cache)
+    far_lo, far_hi = spec._far_prediction(pred, world_set, A, frozenset(), front, cache)
+    far_lo, far_hi = far_lo[:, None, :], far_hi[:, None, :]
     # the standing-tail region for a stop at each time (SafetySpec.check's claim: x above the
     # lower of its lower bounds then and at the far time, y in the hull of the ranges then)
-    far_lo, far_hi = full.occ_lo[:, -1:], full.occ_hi[:, -1:]
     tail_lo = np.minimum(pred.occ_lo, far_lo)
     tail_hi = np.maximum(pred.occ_hi, far_hi)
     tail_hi[:, :, 0] = np.inf
