@@ -385,10 +385,10 @@ class SafetySpec:
                 # R2: ahead or beside. Skipped when its occupancy never comes within the
                 # clearance of the ego's occupancy in x over the horizon
                 o_lo, o_hi = pred.occ_lo[i], pred.occ_hi[i]
+                if o_lo[:, 0].min() - all_hi[0] > self.clearance_m or all_lo[0] - o_hi[:, 0].max() > self.clearance_m:
+                    continue  # (before the nesting: it only narrows the boxes)
                 if prior is not None:
                     o_lo, o_hi = prior.clip(i, pred.times_s, o_lo, o_hi)
-                if o_lo[:, 0].min() - all_hi[0] > self.clearance_m or all_lo[0] - o_hi[:, 0].max() > self.clearance_m:
-                    continue
                 n += 1
                 c = self.clearance_m
                 near = np.nonzero(
