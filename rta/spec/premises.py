@@ -344,7 +344,11 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec, *,
                     f"speed {o.speed_mps:.2f} m/s)",
                 )
             )
-        if not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):
+        # the band premise allows one change (MOBIL's) within a period: checked against one
+        # period's prediction only; past it a vehicle that left through a side it may leave may
+        # have decided again (an older certificate's check keeps the footprint and the cut-in
+        # premises, and the monitor checks the last decision's prediction beside it)
+        if float(p.times_s[j]) <= expected.period_s + 1e-6 and not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):
             by = min(min(abs(o.y_m - a), abs(o.y_m - b)) for a, b in ivals)
             out.append(
                 PremiseViolation(
