@@ -9,12 +9,19 @@
   bang-bang, adversarial toward the nearest vehicle, the shipped PPO, the PPO with bounded
   noise (:class:`NoisyController`);
 * :func:`disturbances` — measurement errors and other-vehicle behaviours (hard braking,
-  acceleration jitter) inside a declared :class:`~rta.spec.Assumptions` model.
+  acceleration jitter) inside a declared :class:`~rta.spec.Assumptions` model;
+* :func:`monitor_configs` — the monitor's configuration: the intervention (``switch`` or
+  ``filter``), ``bc_filter``, the horizon k, the progress rule's settings, the filter's
+  bisection steps, the plant's period and sub-steps; a dict of :class:`Trace` fields
+  (``Trace(ac, ..., **config)``) that the plugin's ``simplex_shield`` factory takes too.
 
 Traces are data: :class:`rta.trace.Trace` (the scenario or a world, the controller as a spec dict
-and its role, the disturbance, the horizon, the steps; re-exported here) runs with
-:func:`run_trace` and replays from the command line with ``simplex-drive replay TRACE`` (a JSON
-file or the JSON text itself). A failing property prints that command for its shrunk example.
+and its role, the disturbance, the monitor's configuration, the steps; re-exported here) runs
+with :func:`run_trace` — which checks, at every decision, what the decision's source relies on
+(:func:`rta.trace.check_decision`: every applied command but the backup's recoverable, the AC's
+own with ``R(s, AC, kΔt) ⊆ phi_safe``) — and replays from the command line with
+``simplex-drive replay TRACE`` (a JSON file or the JSON text itself). A failing property prints
+that command for its shrunk example.
 
 Every strategy validates its arguments up front.
 """
@@ -31,7 +38,7 @@ from rta.constants import LANE_WIDTH_M
 from rta.controllers.base import ActuatorLimits
 from rta.highway.disturbance import Disturbance
 from rta.registry import BangBang, NoisyController, TowardNearest, controller_from_spec, controller_spec
-from rta.trace import Trace, TraceResult, run_trace
+from rta.trace import MONITOR_DEFAULTS, MONITOR_FIELDS, Trace, TraceResult, check_decision, run_trace
 from rta.world import VehicleState, WorldState
 
 __all__ = [
@@ -42,6 +49,9 @@ __all__ = [
     "advanced_controllers",
     "advanced_controller_specs",
     "disturbances",
+    "monitor_configs",
+    "MONITOR_FIELDS",
+    "MONITOR_DEFAULTS",
     "BangBang",
     "TowardNearest",
     "NoisyController",
@@ -51,6 +61,7 @@ __all__ = [
     "Trace",
     "TraceResult",
     "run_trace",
+    "check_decision",
 ]
 
 
@@ -222,3 +233,81 @@ def disturbances(draw: st.DrawFn, assumptions: Any = None, max_position_error_m:
         jitter_mps2=draw(st.sampled_from([0.0, 0.5, 2.0])),
         seed=draw(st.integers(0, 2**16)),
     )
+
+
+def _choices(name: str, values: Any) -> list[Any]:
+    """``values`` as a non-empty list of choices, each valid for the :class:`Trace` field ``name``."""
+    if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
+        raise InvalidInputError(f"monitor_configs: expected {name} a tuple of choices, got {values!r}")
+    out = list(values)
+    if not out:
+        raise InvalidInputError(f"monitor_configs: expected at least one choice of {name}, got none")
+    return out
+
+
+@st.composite
+def monitor_configs(
+    draw: st.DrawFn,
+    interventions: tuple[str, ...] = ("switch", "filter"),
+    bc_filter: tuple[bool, ...] = (False, True),
+    horizons: tuple[int, ...] = (1, 2, 4),
+    progress_periods: tuple[int | None, ...] = (2, None),
+    creep_accel_mps2: tuple[float, ...] = (1.0,),
+    block_lookahead_m: tuple[float, ...] = (60.0,),
+    stall_resume_mps: tuple[tuple[float, float], ...] = ((10.0, 12.0),),
+    filter_iterations: tuple[int, ...] = (4,),
+    plants: tuple[tuple[float, int], ...] = ((0.5, 5),),
+) -> dict[str, Any]:
+    """The monitor's configuration, as a dict of :class:`Trace` fields (:data:`MONITOR_FIELDS`,
+    the keywords of :class:`rta.monitor.RuntimeMonitor`): ``Trace(ac, ..., **config)``, or
+    ``simplex_shield(..., **config)`` with the plugin's fixture.
+
+    Each argument is the tuple of choices for one setting — a one-element tuple fixes it (e.g.
+    ``interventions=("filter",)`` for a filter-mode shield); shrinking moves each toward its
+    first choice:
+
+    * ``interventions``: ``"switch"`` (the paper's Simplex) and/or ``"filter"`` (the recoverable
+      command closest to the AC's proposal);
+    * ``bc_filter``: whether the composite BC filters ORCA-Drive's command too;
+    * ``horizons``: k, the AC check's periods (``horizon_periods``);
+    * ``progress_periods``: the progress rule's stalled periods (``None``: the rule off);
+    * ``creep_accel_mps2``, ``block_lookahead_m``: the creep's largest acceleration (0: no
+      creep) and the blocked-lane trigger's distance (0: off);
+    * ``stall_resume_mps``: ``(stall_speed_mps, resume_speed_mps)`` pairs;
+    * ``filter_iterations``: the bisection's steps;
+    * ``plants``: ``(period_s, substeps)`` pairs (Table II: ``(0.5, 5)``; highway-v0's own
+      1 Hz / 15 Hz is ``(1.0, 15)``).
+
+    Every choice is validated up front (as a :class:`Trace` field)."""
+    choices = {
+        "intervention": _choices("interventions", interventions),
+        "bc_filter": _choices("bc_filter", bc_filter),
+        "horizon_periods": _choices("horizons", horizons),
+        "progress_periods": _choices("progress_periods", progress_periods),
+        "creep_accel_mps2": _choices("creep_accel_mps2", creep_accel_mps2),
+        "block_lookahead_m": _choices("block_lookahead_m", block_lookahead_m),
+        "stall_resume": _choices("stall_resume_mps", stall_resume_mps),
+        "filter_iterations": _choices("filter_iterations", filter_iterations),
+        "plant": _choices("plants", plants),
+    }
+    probe = {"kind": "constant", "accel": 0.0, "steering": 0.0}
+    for name, values in choices.items():
+        for v in values:
+            try:
+                if name in ("stall_resume", "plant"):
+                    a, b = v
+                    keys = ("stall_speed_mps", "resume_speed_mps") if name == "stall_resume" \
+                        else ("period_s", "substeps")
+                    Trace(probe, **dict(zip(keys, (a, b), strict=True)))
+                else:
+                    Trace(probe, **{name: v})
+            except InvalidInputError as exc:
+                raise InvalidInputError(f"monitor_configs: {exc}") from None
+            except (TypeError, ValueError) as exc:
+                raise InvalidInputError(f"monitor_configs: expected {name} pairs, got {v!r}: {exc}") from None
+    cfg = {k: draw(st.sampled_from(v)) for k, v in choices.items()}
+    stall, resume = cfg.pop("stall_resume")
+    period, substeps = cfg.pop("plant")
+    cfg.update(stall_speed_mps=float(stall), resume_speed_mps=float(resume), period_s=float(period),
+               substeps=int(substeps))
+    return {k: cfg[k] for k in MONITOR_FIELDS}

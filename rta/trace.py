@@ -4,12 +4,21 @@ A :class:`Trace` names a start — the Table II scenario (``density``, ``seed``)
 given world (``world``, ``WorldState.to_dict``, on a road of ``lanes`` lanes) —, a controller
 (a spec of :func:`rta.registry.controller_from_spec`), its ``role``, the disturbance
 (:class:`~rta.highway.disturbance.Disturbance`: measurement errors, other vehicles braking
-hard), the monitor's horizon ``k`` and the number of ``steps``:
+hard), the monitor's whole configuration (:data:`MONITOR_FIELDS`: the horizon ``k``, the
+intervention — ``switch`` or ``filter`` —, ``bc_filter``, the progress rule's settings, the
+filter's bisection steps, the plant's period and sub-steps; a file without them reads with
+the defaults of :data:`MONITOR_DEFAULTS`) and the number of ``steps``:
 
 * ``role="ac"``: the controller is the AC behind the monitor (ORCA-Drive as the BC); a
-  property trace: at every decision Theorem 1's invariant on the true state (s ∈ phi_safe,
-  and in AC ``R(s, AC, kΔt) ⊆ phi_safe`` recomputed outside the monitor), AC kept only while
-  its check passes, no collision, and a fresh monitor on the recorded worlds replays the modes;
+  property trace: at every decision Theorem 1's invariant on the true state (s ∈ phi_safe),
+  and, recomputed outside the deciding monitor (a fresh checker monitor, with the decision's
+  nested prediction ``Decision.prior``), what the decision's source relies on
+  (:func:`check_decision`): the AC's own command (``ac``, either intervention) only while its
+  check passed, with ``R(s, AC, kΔt) ⊆ phi_safe``; every applied command but the backup's
+  (``ac``, ``ac-filtered``, ``orca-drive``, ``orca-filtered``, ``creep``) recoverable; a
+  filtered AC command keeps the proposal's steering at no higher acceleration; each source
+  one the configuration can produce. No collision, and a fresh monitor on the recorded worlds
+  replays the modes and the sources;
 * ``role="guarded"``: the controller is the BC guarded by the certified backup (the monitor
   with an AC that never answers: the composite BC of PO3);
 * ``role="alone"``: the controller drives alone (no monitor, nothing falls back).
@@ -44,9 +53,29 @@ from rta.highway.disturbance import Disturbance
 from rta.registry import controller_from_spec
 from rta.world import WorldSet, WorldState
 
-__all__ = ["ROLES", "Trace", "TraceResult", "run_trace", "NeverAC"]
+__all__ = ["ROLES", "MONITOR_FIELDS", "MONITOR_DEFAULTS", "Trace", "TraceResult", "run_trace", "check_decision",
+           "plant_config", "NeverAC"]
 
 ROLES = ("ac", "guarded", "alone")
+
+#: The monitor's configuration a trace carries, by the names of :class:`rta.monitor.RuntimeMonitor`'s
+#: keywords (``horizon_periods`` is k), with the values a trace file without them reads as (the
+#: monitor's defaults when these fields were added; the plant is Table II's, 10 Hz / 2 Hz).
+MONITOR_DEFAULTS: dict[str, Any] = {
+    "horizon_periods": 4,
+    "intervention": "switch",
+    "bc_filter": False,
+    "progress_periods": 2,
+    "creep_accel_mps2": 1.0,
+    "block_lookahead_m": 60.0,
+    "stall_speed_mps": 10.0,
+    "resume_speed_mps": 12.0,
+    "filter_iterations": 4,
+    "period_s": 0.5,
+    "substeps": 5,
+}
+MONITOR_FIELDS = tuple(MONITOR_DEFAULTS)
+_INTERVENTIONS = ("switch", "filter")  # rta.monitor.INTERVENTIONS (not imported: no monitor import here)
 
 
 @dataclass(frozen=True)
@@ -66,6 +95,18 @@ class Trace:
     first_command: tuple[float, float] | None = None
     obligation: str = ""
     violation: str = ""
+    # the monitor's configuration beside horizon_periods (MONITOR_DEFAULTS; RuntimeMonitor's keywords)
+    intervention: str = "switch"
+    bc_filter: bool = False
+    progress_periods: int | None = 2
+    creep_accel_mps2: float = 1.0
+    block_lookahead_m: float = 60.0
+    stall_speed_mps: float = 10.0
+    resume_speed_mps: float = 12.0
+    filter_iterations: int = 4
+    # the plant: the policy period Δt and highway-env's sub-steps per period
+    period_s: float = 0.5
+    substeps: int = 5
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
@@ -78,10 +119,41 @@ class Trace:
             raise InvalidInputError(
                 "Trace: expected no first_command with role 'ac' (the monitor decides every period)"
             )
-        for name in ("steps", "horizon_periods", "lanes"):
+        for name in ("steps", "horizon_periods", "lanes", "substeps"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InvalidInputError(f"Trace: expected {name} an int >= 1, got {v!r}")
+        if self.intervention not in _INTERVENTIONS:
+            raise InvalidInputError(
+                f"Trace: expected intervention one of {list(_INTERVENTIONS)}, got {self.intervention!r}")
+        if not isinstance(self.bc_filter, bool):
+            raise InvalidInputError(f"Trace: expected bc_filter a bool, got {self.bc_filter!r}")
+        pp = self.progress_periods
+        if pp is not None and (isinstance(pp, bool) or not isinstance(pp, int) or pp < 1):
+            raise InvalidInputError(f"Trace: expected progress_periods an int >= 1 or None, got {pp!r}")
+        fi = self.filter_iterations
+        if isinstance(fi, bool) or not isinstance(fi, int) or fi < 0:
+            raise InvalidInputError(f"Trace: expected filter_iterations an int >= 0, got {fi!r}")
+        for name in ("creep_accel_mps2", "block_lookahead_m", "stall_speed_mps", "resume_speed_mps", "period_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 \
+                    or (name == "period_s" and v <= 0):
+                bound = "> 0" if name == "period_s" else ">= 0"
+                raise InvalidInputError(f"Trace: expected {name} a finite number {bound}, got {v!r}")
+        if not self.stall_speed_mps < self.resume_speed_mps:
+            raise InvalidInputError("Trace: expected stall_speed_mps < resume_speed_mps, got "
+                                    f"{self.stall_speed_mps!r} and {self.resume_speed_mps!r}")
+        if self.creep_accel_mps2 > 5.0:
+            raise InvalidInputError(f"Trace: expected creep_accel_mps2 in [0, 5], got {self.creep_accel_mps2!r}")
+        try:
+            plant_config(self.period_s, self.substeps)
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"Trace: {exc}") from None
+
+    def monitor_kwargs(self) -> dict[str, Any]:
+        """The keywords of :class:`rta.monitor.RuntimeMonitor` this trace's monitor is built with
+        (:data:`MONITOR_FIELDS`)."""
+        return {k: getattr(self, k) for k in MONITOR_FIELDS}
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"kind": "trace", "role": self.role, "controller": self.controller}
@@ -90,7 +162,8 @@ class Trace:
         else:
             d["world"], d["lanes"] = self.world, self.lanes
         d["disturbance"] = self.disturbance.to_dict()
-        d["horizon_periods"], d["steps"] = self.horizon_periods, self.steps
+        d["steps"] = self.steps
+        d.update(self.monitor_kwargs())  # the whole configuration, explicit: a file replays as it was run
         if self.first_command is not None:
             d["first_command"] = list(self.first_command)
         for k in ("obligation", "violation"):
@@ -147,6 +220,13 @@ class Trace:
                     obligation=str(d.get("obligation", "")),
                     violation=str(d.get("violation", "")),
                 )
+            cfg = {k: d.get(k, v) for k, v in MONITOR_DEFAULTS.items()}
+            for k in ("horizon_periods", "filter_iterations", "substeps"):
+                cfg[k] = int(cfg[k])
+            if cfg["progress_periods"] is not None:
+                cfg["progress_periods"] = int(cfg["progress_periods"])
+            for k in ("creep_accel_mps2", "block_lookahead_m", "stall_speed_mps", "resume_speed_mps", "period_s"):
+                cfg[k] = float(cfg[k])
             return cls(
                 dict(d["controller"]),
                 str(d.get("role", "ac")),
@@ -155,11 +235,11 @@ class Trace:
                 d.get("world"),
                 int(d.get("lanes", 3)),
                 Disturbance(**d.get("disturbance", {})),
-                int(d.get("horizon_periods", 4)),
-                int(d.get("steps", 16)),
-                first_cmd,
-                str(d.get("obligation", "")),
-                str(d.get("violation", "")),
+                steps=int(d.get("steps", 16)),
+                first_command=first_cmd,
+                obligation=str(d.get("obligation", "")),
+                violation=str(d.get("violation", "")),
+                **cfg,
             )
         except (TypeError, ValueError, IndexError) as exc:
             raise InvalidInputError(f"Trace: a field has the wrong type: {exc}") from None
@@ -169,13 +249,48 @@ class Trace:
 
     def describe(self) -> str:
         start = f"density {self.density}, seed {self.seed}" if self.world is None else "a given world"
+        progress = ("no progress rule" if self.progress_periods is None else
+                    f"progress rule after {self.progress_periods} periods (creep {self.creep_accel_mps2:g} m/s², "
+                    f"lookahead {self.block_lookahead_m:g} m, stall {self.stall_speed_mps:g} / resume "
+                    f"{self.resume_speed_mps:g} m/s)")
+        monitor = (f"{self.intervention}{' + bc_filter' if self.bc_filter else ''}, {progress}")
         who = {
-            "ac": f"AC {self.controller}, k = {self.horizon_periods}",
-            "guarded": f"controller {self.controller} guarded by the backup",
+            "ac": f"AC {self.controller}, k = {self.horizon_periods}, {monitor}",
+            "guarded": f"controller {self.controller} guarded by the backup ({monitor})",
             "alone": f"controller {self.controller} alone",
         }
-        return (f"{self.obligation + ': ' if self.obligation else ''}{start}, {who[self.role]}, {self.steps} steps, "
-                f"disturbance {self.disturbance.to_dict()}")
+        plant = "" if (self.period_s, self.substeps) == (0.5, 5) else \
+            f", plant period {self.period_s:g} s in {self.substeps} sub-steps"
+        return (f"{self.obligation + ': ' if self.obligation else ''}{start}, {who[self.role]}{plant}, "
+                f"{self.steps} steps, disturbance {self.disturbance.to_dict()}")
+
+    def plant_overrides(self) -> dict[str, Any]:
+        """The highway-env config that makes the environment's plant this trace's
+        (:func:`plant_config`); empty for Table II's."""
+        return plant_config(self.period_s, self.substeps)
+
+
+def plant_config(period_s: float, substeps: int) -> dict[str, Any]:
+    """highway-env's ``policy_frequency`` and ``simulation_frequency`` for a plant of period
+    ``period_s`` in ``substeps`` simulation steps (what ``AbstractEnv._simulate`` runs per
+    action: ``int(simulation_frequency // policy_frequency)``); empty for Table II's 0.5 s in 5."""
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1 or isinstance(period_s, bool) \
+            or not isinstance(period_s, (int, float)) or not 0.0 < period_s < math.inf:
+        raise InvalidInputError(f"plant_config: expected period_s > 0 and substeps an int >= 1, got {period_s!r} and "
+                                f"{substeps!r}")
+    if (float(period_s), substeps) == (0.5, 5):
+        return {}
+    pol, sim = 1.0 / period_s, substeps / period_s
+
+    def held(sim: float) -> float:  # what highway-env holds each action for, in sub-steps
+        return sim // pol if math.isfinite(sim) and math.isfinite(pol) else math.nan
+
+    if held(sim) != substeps:  # a rounding below the integer ratio
+        sim = math.nextafter(sim, math.inf)
+    if held(sim) != substeps:
+        raise InvalidInputError(f"plant_config: period_s {period_s!r} with {substeps} sub-steps is no highway-env "
+                                "plant (simulation_frequency // policy_frequency differs)")
+    return {"policy_frequency": pol, "simulation_frequency": sim}
 
 
 @dataclass
@@ -230,11 +345,71 @@ def _ac_reach(checker: Any, ac: Any, ws: WorldSet, command: tuple[float, float],
             return Interval(list(command), list(command))
         h = S.interval_hull()
         others = ws.other_sets if getattr(ac, "command_set_ignores_world", False) else \
-            checker.predicted_other_sets(ws, period * checker.backup.period_s)
+            checker.predicted_other_sets(ws, period * checker.period_s)
         wsk = WorldSet(ws.nominal, Interval(h.lower, h.upper), others)
         return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)
 
-    return reach_bicycle(ws.ego_set, inputs, k, params=params)
+    return reach_bicycle(ws.ego_set, inputs, k, policy_period_s=checker.period_s, substeps=checker.substeps,
+                         params=params)
+
+
+#: the sources each configuration can produce, beside ``ac``, ``orca-drive`` and ``backup``
+def _allowed_sources(trace: Trace) -> set[str]:
+    out = {"ac", "orca-drive", "backup"}
+    if trace.intervention == "filter":
+        out.add("ac-filtered")
+    if trace.bc_filter or trace.progress_periods is not None:  # the progress rule filters ORCA-Drive's too
+        out.add("orca-filtered")
+    if trace.progress_periods is not None and trace.creep_accel_mps2 > 0.0:
+        out.add("creep")
+    return out
+
+
+def check_decision(trace: Trace, checker: Any, ac: Any, d: Any, ws: WorldSet, params: Any) -> list[str]:
+    """What one decision ``d`` of a monitor configured as ``trace`` relies on, recomputed outside
+    the deciding monitor on ``checker`` (a fresh :class:`~rta.monitor.RuntimeMonitor` of the same
+    configuration; ``ac``: a fresh AC for its ``command_set``) at ``ws`` (the measured world set,
+    with the decision's nested prediction ``d.prior``): the violations found (empty: none).
+
+    * ``ac`` (either intervention): the AC check passed (no fault) and ``R(s, AC, kΔt) ⊆
+      phi_safe`` (the applied command, then the AC's ``command_set``);
+    * ``ac-filtered``: the proposal's steering at no higher acceleration (filter mode only);
+    * every source but the backup's (``ac``, ``ac-filtered``, ``orca-drive``, ``orca-filtered``,
+      ``creep``): the applied command is recoverable, ``R(R(s, u, Δt), BK, ∞) ⊆ phi_safe`` —
+      the invariant every mode relies on (the backup's command drives only from a state the
+      previous decision certified);
+    * the source is one the configuration produces, the mode the source's (AC for ``ac`` and
+      ``ac-filtered``, BC for the rest).
+    """
+    from rta.mode_manager import Mode
+
+    t = f"t={ws.nominal.time_s:.1f}"
+    src, cmd = str(d.source), (float(d.command[0]), float(d.command[1]))
+    out: list[str] = []
+    if src not in _allowed_sources(trace):
+        out.append(f"{t}: source {src!r} from a monitor with intervention {trace.intervention!r}, bc_filter "
+                   f"{trace.bc_filter}, progress_periods {trace.progress_periods}")
+    if (d.mode is Mode.AC) != (src in ("ac", "ac-filtered")):
+        out.append(f"{t}: mode {d.mode.value} with source {src!r}")
+    ws = replace(ws, prior=d.prior)  # the others bounded as the decision had them (premises.Prior)
+    if src == "ac":
+        if not d.verdicts.ac_reach_safe or d.verdicts.ac_fault:
+            out.append(f"{t}: the AC's command applied although the AC check failed ({d.reason})")
+        k = trace.horizon_periods
+        fp = _ac_reach(checker, ac, ws, cmd, k, params)
+        v = checker.spec.check(fp, ws, checker.assumptions)
+        if not v.ok:
+            out.append(f"{t}: the AC's command applied but R(s, AC, {k}dt) not in phi_safe: {v.describe()}")
+    if src == "ac-filtered":
+        prop = d.ac_proposal
+        if prop is None or abs(float(prop[1]) - cmd[1]) > 1e-9 or cmd[0] > float(prop[0]) + 1e-9:
+            out.append(f"{t}: filtered command {cmd} is not the proposal {prop}'s steering at a lower acceleration")
+    if src != "backup":
+        ok, v, _ = checker.recoverable(ws, cmd)
+        if not ok:
+            why = v.describe() if v.violation else "the backup does not stop within its horizon"
+            out.append(f"{t}: {src}'s command ({cmd[0]:.3f}, {cmd[1]:.4f}) applied but not recoverable: {why}")
+    return out
 
 
 def _collision(step: Any, history: Any = ()) -> tuple[bool, bool, str]:
@@ -298,9 +473,10 @@ def run_trace(trace: Trace, *, check_invariant: bool = True, gif: Any = None) ->
 
     if not isinstance(trace, Trace):
         raise InvalidInputError(f"run_trace: expected an rta.trace.Trace, got {type(trace).__name__}")
-    spec_ = SafetySpec(lanes=trace.lanes)
+    # one policy period of reaction (Table II's 0.5 s unless the trace's plant says otherwise)
+    spec_ = SafetySpec(lanes=trace.lanes, reaction_s=trace.period_s)
     A = trace.disturbance.assumptions()
-    render = _RENDER if gif else {}
+    render = {**(_RENDER if gif else {}), **trace.plant_overrides()}
     if trace.world is not None:
         env = env_from_world(WorldState.from_dict(trace.world), lanes_count=trace.lanes, **render)
     else:
@@ -325,7 +501,8 @@ def _run_controller(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any) -> 
     from rta.monitor import RuntimeMonitor
 
     ctrl = controller_from_spec(trace.controller)
-    mon = RuntimeMonitor(NeverAC(), ctrl, spec=spec_, assumptions=A) if trace.role == "guarded" else None
+    mon = RuntimeMonitor(NeverAC(), ctrl, spec=spec_, assumptions=A, **trace.monitor_kwargs()) \
+        if trace.role == "guarded" else None
     modes: list[str] = []
     cmds: list[tuple[float, float]] = []
     sources: list[str] = []
@@ -397,7 +574,6 @@ def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, chec
     from reach import BicycleParams
     from rta import closed_loop
     from rta.controllers import OrcaDrive
-    from rta.mode_manager import Mode
     from rta.monitor import RuntimeMonitor
 
     params = BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
@@ -408,13 +584,18 @@ def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, chec
     sources: list[str] = []
     reasons: list[str] = []
     collided = caused = False
-    k = trace.horizon_periods
+    cfg = trace.monitor_kwargs()
+
+    def orca() -> Any:
+        return OrcaDrive(lanes=trace.lanes, period_s=trace.period_s, substeps=trace.substeps)
+
     ac = controller_from_spec(trace.controller)
-    monitor = RuntimeMonitor(ac, OrcaDrive(lanes=trace.lanes), spec=spec_, assumptions=A, horizon_periods=k)
-    # the k-period reach is recomputed outside the deciding monitor, with a fresh AC (its
-    # command_set) and a second monitor used only for the other vehicles' predicted boxes
+    monitor = RuntimeMonitor(ac, orca(), spec=spec_, assumptions=A, **cfg)
+    # what each decision relies on is recomputed outside the deciding monitor (check_decision),
+    # with a fresh AC (its command_set) and a second monitor of the same configuration, used
+    # only for its reach, spec check and the other vehicles' predicted boxes
     ac_check = controller_from_spec(trace.controller)
-    checker = RuntimeMonitor(ac_check, OrcaDrive(lanes=trace.lanes), spec=spec_, assumptions=A, horizon_periods=k)
+    checker = RuntimeMonitor(ac_check, orca(), spec=spec_, assumptions=A, **cfg)
     world = world_from_env(env)
     if not spec_.initial_state_ok(world).ok:
         violations.append(f"condition (1): s0 not in phi_safe: {spec_.initial_state_ok(world).describe()}")
@@ -442,17 +623,11 @@ def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, chec
         if check_invariant:
             if not spec_.is_safe(world):
                 violations.append(f"t={world.time_s:.1f}: s not in phi_safe: {spec_.explain(world).describe()}")
-            if d.mode is Mode.AC:
-                ws = WorldSet.around(measured, position_m=A.position_error_m, heading_rad=A.heading_error_rad,
-                                     speed_mps=A.speed_error_mps)
-                # the others bounded as the decision had them: its prediction nested in the
-                # certificate in force (premises.Prior, whose soundness the premise check carries)
-                ws = replace(ws, prior=d.prior)
-                fp = _ac_reach(checker, ac_check, ws, d.command, k, params)
-                if not spec_.check(fp, ws, A).ok:
-                    violations.append(f"t={world.time_s:.1f}: mode AC but R(s, AC, {k}dt) not in phi_safe")
-                if not d.verdicts.ac_reach_safe or d.verdicts.ac_fault:
-                    violations.append(f"t={world.time_s:.1f}: mode AC although the AC check failed ({d.reason})")
+            ws = WorldSet.around(measured, position_m=A.position_error_m, heading_rad=A.heading_error_rad,
+                                 speed_mps=A.speed_error_mps)
+            # check_decision bounds the others as the decision had them: its prediction nested in
+            # the certificate in force (premises.Prior, whose soundness the premise check carries)
+            violations.extend(check_decision(trace, checker, ac_check, d, ws, params))
         collided, caused, what = _collision(step, seen)
         if collided:
             violations.append(what)
@@ -462,16 +637,13 @@ def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, chec
         violations.append(
             f"t={world.time_s:.1f} (after the last step): s not in phi_safe: {spec_.explain(world).describe()}"
         )
-    replay = RuntimeMonitor(
-        controller_from_spec(trace.controller),
-        OrcaDrive(lanes=trace.lanes),
-        spec=spec_,
-        assumptions=A,
-        horizon_periods=k,
-    )
-    replay_modes = [replay.decide(h.world).mode.value for h in monitor.history if h.world is not None]
+    replay = RuntimeMonitor(controller_from_spec(trace.controller), orca(), spec=spec_, assumptions=A, **cfg)
+    replayed = [replay.decide(h.world) for h in monitor.history if h.world is not None]
+    replay_modes = [r.mode.value for r in replayed]
     if replay_modes != modes:
         violations.append(f"replay differs: {modes} vs {replay_modes}")
+    elif [r.source for r in replayed] != sources:
+        violations.append(f"replay's sources differ: {sources} vs {[r.source for r in replayed]}")
     return TraceResult(trace, modes, cmds, sources, reasons, violations, collided, caused, replay_modes, n)
 
 

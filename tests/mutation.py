@@ -399,6 +399,44 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "        if gap < 0.0:\n",
         ["tests/rta/test_responsibility.py"],
     ),
+    # every way the monitor chooses a command, each mutant killed by the property suite alone
+    # (tests/rta/test_simplex_properties.py: the trace checker's per-decision recheck)
+    (
+        "modes: filter mode skips its bisection, the AC's proposal applied when the lowest acceleration is "
+        "recoverable",
+        "rta/monitor.py",
+        "        best, best_fp, best_v, hi = lo, fp, v, a_prop\n",
+        "        return proposal\n",
+        ["tests/rta/test_simplex_properties.py::test_invariant_in_every_monitor_configuration"],
+    ),
+    (
+        "modes: filter mode applies the AC's proposal unlowered (its filtered command discarded)",
+        "rta/monitor.py",
+        "            filtered = self._filtered(p, cmd_ac)\n",
+        "            filtered = cmd_ac if self._filtered(p, cmd_ac) is not None else None\n",
+        ["tests/rta/test_simplex_properties.py::test_invariant_in_every_monitor_configuration"],
+    ),
+    (
+        "modes: bc_filter applies ORCA-Drive's command unlowered as orca-filtered",
+        "rta/monitor.py",
+        '            low = self._filtered(p, cmd, "bc_filtered")\n',
+        '            low = cmd if self._filtered(p, cmd, "bc_filtered") is not None else None\n',
+        ["tests/rta/test_simplex_properties.py::test_invariant_in_every_monitor_configuration"],
+    ),
+    (
+        "modes: k >= 2, the AC's k-period horizon verdict ignored",
+        "rta/monitor.py",
+        "        if not vh.ok:\n            return False, f\"R(s, AC, {self.k}\u0394t) leaves phi_safe",
+        "        if False:\n            return False, f\"R(s, AC, {self.k}\u0394t) leaves phi_safe",
+        ["tests/rta/test_simplex_properties.py::test_invariant_in_every_monitor_configuration"],
+    ),
+    (
+        "modes: the progress rule's creep applied unchecked (property test)",
+        "rta/monitor.py",
+        '            got = self._filtered(p, (self.creep_accel_mps2, steer), name="creep")\n',
+        "            got = (self.creep_accel_mps2, steer)\n",
+        ["tests/rta/test_simplex_properties.py::test_invariant_behind_a_blocked_lane_with_the_progress_rule"],
+    ),
 ]
 
 

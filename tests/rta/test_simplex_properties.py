@@ -1,6 +1,11 @@
 """Theorem 1's invariant over random traces in highway-env, with ORCA-Drive as BC behind the
 monitor and random / constant / bang-bang / adversarial ACs, the shipped PPO and the PPO with
-noise, with and without disturbances inside the assumption model (hypothesis).
+noise, with and without disturbances inside the assumption model, in every way the monitor
+chooses a command — switching or filter mode, ``bc_filter``, the progress rule and its creep,
+k = 1, 2, 4 (``rta.testing.monitor_configs``) — (hypothesis). At every decision the trace
+checker (``rta.trace.check_decision``) recomputes, outside the deciding monitor, what the
+decision's source relies on: the applied command recoverable (every source but the backup's),
+and ``R(s, AC, kΔt) ⊆ phi_safe`` for the AC's own command.
 
 The CI profile runs a few short traces; ``HYPOTHESIS_PROFILE=slow`` runs ``RTA_SLOW_FACTOR``
 (default 20) times as many (``benchmarks/property_campaign.py`` reports them). A failing
@@ -20,10 +25,12 @@ from hypothesis import strategies as st
 
 from rta.highway.disturbance import Disturbance
 from rta.testing import (
+    MONITOR_DEFAULTS,
     Trace,
     TrafficScenario,
     advanced_controller_specs,
     disturbances,
+    monitor_configs,
     run_trace,
     scenario_seeds,
     traffic_scenarios,
@@ -127,13 +134,46 @@ def test_invariant_on_drawn_traffic_scenarios(scenario, ac) -> None:
                 lanes=scenario.lanes))
 
 
+# Every way the monitor chooses a command (docs/monitor.md), each reached by an explicit example
+# and asserted to be (its sources counted in the run): the filter's lowered AC commands
+# (``ac-filtered``), ORCA-Drive's filtered command (``bc_filter``: ``orca-filtered``), and filter
+# mode's k-period AC check at k = 2 (the AC kept and filtered) and k = 4 (the AC kept); the creep
+# behind a blocked lane is the next test's. The drawn examples draw every configuration.
+_FULL = {"kind": "constant", "name": "constant", "accel": 5.0, "steering": 0.0}
+_BANG2 = {"kind": "bang-bang", "first": [5.0, 0.1], "second": [-5.0, -0.1], "every": 2}
+_BANG4 = {"kind": "bang-bang", "first": [5.0, 0.0], "second": [-5.0, 0.0], "every": 4}
+_FILTER_K1 = {**MONITOR_DEFAULTS, "intervention": "filter", "horizon_periods": 1}
+_BC_FILTER = {**MONITOR_DEFAULTS, "bc_filter": True, "horizon_periods": 1}
+_FILTER_K2 = {**MONITOR_DEFAULTS, "intervention": "filter", "horizon_periods": 2}
+_FILTER_K4 = {**MONITOR_DEFAULTS, "intervention": "filter", "horizon_periods": 4}
+_REACHES = ((_FILTER_K1, ("ac-filtered",)), (_BC_FILTER, ("orca-filtered",)), (_FILTER_K2, ("ac", "ac-filtered")),
+            (_FILTER_K4, ("ac",)))
+
+
+@settings(max_examples=budget(2), deadline=None)
+@given(scenario_seeds(), advanced_controller_specs(include=("constant", "random", "bang-bang", "adversarial")),
+       monitor_configs())
+@example((2.0, 5), _FULL, _FILTER_K1)
+@example((2.0, 5), {"kind": "toward-nearest"}, _BC_FILTER)
+@example((1.0, 7), _BANG2, _FILTER_K2)
+@example((1.0, 7), _BANG4, _FILTER_K4)
+def test_invariant_in_every_monitor_configuration(scenario, ac, config) -> None:
+    density, seed = scenario
+    res = check(Trace(ac, density=density, seed=seed, steps=10, **config))
+    for cfg, sources in _REACHES:
+        if config is cfg:  # an explicit example: it reaches the way it is there for
+            for src in sources:
+                assert res.sources.count(src) > 0, (src, res.sources)
+
+
 @settings(max_examples=budget(1), deadline=None)
-@given(st.sampled_from([2, 13, 18]))
-def test_invariant_behind_a_blocked_lane_with_the_progress_rule(seed) -> None:
+@given(st.sampled_from([2, 13, 18]), st.sampled_from(["switch", "filter"]), st.booleans())
+@example(13, "filter", True)
+def test_invariant_behind_a_blocked_lane_with_the_progress_rule(seed, intervention, bc_filter) -> None:
     """The blocked-lane scenario's start (crashed cars 70 m ahead in the ego's lane) with the
-    shield-trained PPO: the progress rule's creep and ORCA-Drive drive it out, in both modes;
-    Theorem 1's properties hold at every decision (the rule replaces commands only by
-    recoverable ones)."""
+    shield-trained PPO: the progress rule's creep and ORCA-Drive drive it out, in either
+    intervention, with or without ``bc_filter``; Theorem 1's properties hold at every decision
+    (the rule replaces commands only by recoverable ones: every creep recomputed recoverable)."""
     from rta.highway import make_env
     from rta.highway.adapter import world_from_env
     from rta.learning.controller import SHIELD_WEIGHTS
@@ -142,5 +182,6 @@ def test_invariant_behind_a_blocked_lane_with_the_progress_rule(seed) -> None:
     world = world_from_env(env)
     env.close()
     ac = {"kind": "ppo", "weights": str(SHIELD_WEIGHTS)}
-    res = check(Trace(ac, world=world.to_dict(), horizon_periods=1, steps=40))
-    assert "creep" in res.sources, res.sources
+    res = check(Trace(ac, world=world.to_dict(), horizon_periods=1, steps=40, intervention=intervention,
+                      bc_filter=bc_filter))
+    assert res.sources.count("creep") > 0, res.sources
