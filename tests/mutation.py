@@ -341,7 +341,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "runtime premise check: the band never reported",
         "rta/spec/premises.py",
-        "        if float(p.times_s[j]) <= expected.period_s + 1e-6 and not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):\n",
+        "        if float(p.times_s[j]) <= expected.period_s + 1e-6 and "
+        "not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):\n",
         "        if False:\n",
         ["tests/rta/test_premises.py"],
     ),
