@@ -28,7 +28,7 @@ def _ego_caused_v1(before, after, threshold_rad=0.03):
 
 
 NEW = ev._ego_caused
-ROWS = [("avo", 4), ("dqn-idm", 4), ("ppo", 4)]
+ROWS = [(r, 4) for r in sys.argv[5].split(",")]
 DENS = [float(x) for x in sys.argv[2].split(",")]
 SEEDS = range(int(sys.argv[3]), int(sys.argv[4]))
 out = open(sys.argv[1], "a")
