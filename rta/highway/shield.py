@@ -345,10 +345,16 @@ class SimplexShield(gym.Wrapper):
 
 
 def _collision(before: Any, after: Any) -> int | None:
-    """The index of the other vehicle the ego collided with during the step (the smallest
-    footprint gap at its end), or ``None`` when the ego was not newly crashed."""
+    """The index of the other vehicle the ego collided with during the step — the one the
+    responsibility rule judges (``rta.evaluation._vehicle_hit``: the crashed vehicle touching
+    the ego, a newly crashed one first) — or ``None`` when the ego was not newly crashed."""
+    from rta.evaluation import _vehicle_hit  # the evaluation imports this package: at call time
+
     if not after.ego.crashed or before.ego.crashed or not after.others:
         return None
-    gaps = [after.ego.gap_m(o) for o in after.others]
-    return int(min(range(len(gaps)), key=gaps.__getitem__))
+    hit = _vehicle_hit(before, after)
+    if hit is None:  # no other vehicle flagged crashed: the nearest footprint, never nothing
+        gaps = [after.ego.gap_m(o) for o in after.others]
+        hit = min(range(len(gaps)), key=gaps.__getitem__)
+    return int(hit)
 
