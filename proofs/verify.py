@@ -58,9 +58,10 @@ DEFAULT_REGIONS: tuple[Region, ...] = (
 )
 
 def controller_spec_from_name(name: str) -> dict[str, Any]:
-    """A controller spec from a CLI name (:func:`rta.registry.spec_from_name`): one of
-    ``orca-drive``, ``ppo``, ``dummy-slow``, ``dummy-aggressive``, ``toward-nearest``, or
-    ``module:attr`` (a controller or a factory)."""
+    """A controller's spec dict from a name of the one registry (:func:`rta.registry.parse`):
+    every built-in (``orca-drive``, ``ppo``, ``ppo-fast``, ``ppo-shield``, ``avo``, ``dqn-idm``,
+    ``dummy-slow``, ``dummy-aggressive``, ``toward-nearest``, ...), an MLP policy's ``.pt``,
+    ``module:attr`` or ``spec:{json}``; not ``simplex/...`` (the proofs check one controller)."""
     from rta.registry import spec_from_name
 
     return spec_from_name(name, "verify")

@@ -81,6 +81,10 @@ def simplex_shield() -> Any:
         substeps: int = 5,
         **overrides: Any,
     ) -> Any:
+        if isinstance(advanced, str):  # a registry name (rta.registry.parse), e.g. "ppo-shield"
+            from rta.registry import make
+
+            advanced = make(advanced)
         if progress_periods is _SHIELD_DEFAULT:
             progress_periods = inspect.signature(SimplexShield).parameters["progress_periods"].default
         settings = {"bc_filter": bc_filter, "creep_accel_mps2": creep_accel_mps2,

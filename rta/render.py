@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from reach.errors import InvalidInputError
+from rta.registry import HEADLINE_AC
 
 __all__ = ["render_episode"]
 
@@ -68,18 +69,23 @@ def _frame(img: Any, surf: Any, mode: str | None, label: str, with_sets: bool) -
     return out
 
 
-def render_episode(controller: str, seed: int, out: str | Path, *, density: float = 1.5, advanced: str = "ppo",
-                   horizon_periods: int = 1, steps: int = 60, scenario: str = "table2", fps: int = 4) -> dict[str, Any]:
-    """Render ``steps`` policy steps of one episode to ``out`` (a ``.gif``); returns a summary."""
+def render_episode(controller: str, seed: int, out: str | Path, *, density: float = 1.5,
+                   advanced: str = HEADLINE_AC, horizon_periods: int | None = None, steps: int = 60,
+                   scenario: str = "table2", fps: int = 4) -> dict[str, Any]:
+    """Render ``steps`` policy steps of one episode to ``out`` (a ``.gif``); returns a summary.
+    ``controller``: any name of :func:`rta.registry.parse`, or ``simplex`` (the monitor with
+    ``advanced`` as its AC, the headline AC by default); ``horizon_periods`` for a Simplex name
+    without ``/k``."""
     # "dummy" makes highway-env switch its viewer off; "offscreen" draws without a display
     if os.environ.get("SDL_VIDEODRIVER") in (None, "dummy"):
         os.environ["SDL_VIDEODRIVER"] = "offscreen"
     from PIL import Image, ImageDraw
 
     from rta import closed_loop
-    from rta.campaign import scenario_overrides
-    from rta.evaluation import ADVANCED, make_controller
+    from rta.controllers.base import DrivesEnv, Resettable
     from rta.highway import make_env
+    from rta.highway.scenarios import scenario_overrides
+    from rta.registry import build, parse
     from rta.highway.adapter import sim_surface
 
     outp = Path(out)
@@ -87,21 +93,14 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
         raise InvalidInputError(f"render: expected an output file ending in .gif, got {str(outp)!r}")
     if steps < 1:
         raise InvalidInputError(f"render: expected steps >= 1, got {steps}")
-    if controller == "simplex":
-        if advanced not in ADVANCED and ":" not in str(advanced) and not str(advanced).endswith(".pt"):
-            raise InvalidInputError(
-                f"render: expected --advanced one of {list(ADVANCED)} or module:attr, got {advanced!r}"
-            )
-        name = f"simplex/{advanced}"
-    else:
-        name = controller
-    ctrl = make_controller(name, horizon_periods)
+    name = f"simplex/{advanced}" if controller == "simplex" else controller
+    ctrl = build(parse(name, "render", horizon_periods=horizon_periods), "render")
     env = make_env(density, seed=seed, render_mode="rgb_array",
                    **{"offscreen_rendering": True, "screen_width": 900, "screen_height": 220, "scaling": 5.0,
                       "centering_position": [0.35, 0.5]}, **scenario_overrides(scenario, seed))
-    if hasattr(ctrl, "reset"):
+    if isinstance(ctrl, Resettable):
         ctrl.reset()
-    if getattr(ctrl, "drives_env", False):
+    if isinstance(ctrl, DrivesEnv) and ctrl.drives_env:
         ctrl.attach(env)
     frames: list[Any] = []
     modes: list[str] = []

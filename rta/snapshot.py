@@ -15,12 +15,16 @@ from typing import Any
 import numpy as np
 
 from reach.errors import InvalidInputError
+from rta.registry import HEADLINE_AC
 
 __all__ = ["snapshot"]
 
 
 def snapshot(seed: int, step: int, out: str | Path, *, scenario: str = "blocked-lane", density: float = 1.5,
-             advanced: str = "ppo", horizon_periods: int = 1) -> dict[str, Any]:
+             advanced: str = HEADLINE_AC, horizon_periods: int | None = None) -> dict[str, Any]:
+    """Draw policy step ``step`` of one episode of the monitor with ``advanced`` as its AC (a name
+    of :func:`rta.registry.parse` that may follow ``simplex/``; ``horizon_periods`` where it
+    gives no ``/k``) to ``out``; returns a summary."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -28,14 +32,16 @@ def snapshot(seed: int, step: int, out: str | Path, *, scenario: str = "blocked-
     from matplotlib.patches import Rectangle
 
     from rta import closed_loop
-    from rta.campaign import scenario_overrides
     from rta.controllers import OrcaDrive
-    from rta.evaluation import make_controller
     from rta.highway import make_env
+    from rta.highway.scenarios import scenario_overrides
+    from rta.registry import SimplexSpec, build, parse
 
     if step < 0:
         raise InvalidInputError(f"snapshot: expected step >= 0, got {step}")
-    ctrl = make_controller(f"simplex/{advanced}", horizon_periods)
+    spec = parse(f"simplex/{advanced}", "snapshot", horizon_periods=horizon_periods)
+    assert isinstance(spec, SimplexSpec)
+    ctrl = build(spec, "snapshot")
     ctrl.reset()
     env = make_env(density, seed=seed, **scenario_overrides(scenario, seed))
     dec = None

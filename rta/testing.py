@@ -37,7 +37,7 @@ from reach.errors import InvalidInputError
 from rta.constants import LANE_WIDTH_M
 from rta.controllers.base import ActuatorLimits
 from rta.highway.disturbance import Disturbance
-from rta.registry import BangBang, NoisyController, TowardNearest, controller_from_spec, controller_spec
+from rta.registry import NAMES, BangBang, NoisyController, TowardNearest, controller_from_spec, controller_spec
 from rta.trace import MONITOR_DEFAULTS, MONITOR_FIELDS, Trace, TraceResult, check_decision, run_trace
 from rta.world import VehicleState, WorldState
 
@@ -188,7 +188,11 @@ def advanced_controller_specs(
         return {"kind": "toward-nearest"}
     if kind == "orca-drive":
         return {"kind": "orca-drive"}
-    ppo: dict[str, Any] = {"kind": "ppo"} if ppo_weights is None else {"kind": "ppo", "weights": str(ppo_weights)}
+    ppo: dict[str, Any] = {"kind": "ppo"}
+    if ppo_weights is not None:  # a registry name of a shipped policy (ppo-shield, ...) or a weights file
+        named = NAMES.get(str(ppo_weights))
+        ppo = (named.to_dict() if named is not None and named.kind == "ppo"
+               else {"kind": "ppo", "weights": str(ppo_weights)})
     if kind == "ppo":
         return ppo
     return {"kind": "noisy", "base": ppo, "width": [draw(st.floats(0.0, 3.0)), draw(st.floats(0.0, 0.2))],
@@ -200,8 +204,8 @@ def advanced_controllers(draw: st.DrawFn, include: tuple[str, ...] = ("constant"
                          ppo_weights: str | None = None) -> Any:
     """An AC for the monitor. ``include`` names the kinds among ``constant``, ``random``,
     ``bang-bang``, ``adversarial`` (toward the nearest vehicle), ``ppo`` (the shipped weights,
-    or ``ppo_weights``), ``ppo-noise`` (the PPO with bounded noise) and ``orca-drive``
-    (ORCA-Drive as the AC too)."""
+    or ``ppo_weights``: a weights file, or a registry name such as ``ppo-shield``), ``ppo-noise``
+    (the PPO with bounded noise) and ``orca-drive`` (ORCA-Drive as the AC too)."""
     return controller_from_spec(draw(advanced_controller_specs(include, ppo_weights)))
 
 

@@ -11,7 +11,10 @@ them. Available now:
   metrics and writes them with every episode's record.
 * ``simplex-drive table1 [--episodes 50] [--densities 1,1.5,2] [--workers N] [--backend local|ray]
   [--horizon K] [--scenario table2|blocked-lane] [--out DIR]``: every Table I row on the same
-  seeds, per-episode results (resumable), ``table1.{json,md,csv}`` and plots (``rta.campaign``).
+  seeds, per-episode results (resumable), ``table1.{json,md,csv}`` and plots (``rta.eval``).
+
+Every ``--controller`` / ``--advanced`` / ``--rows`` name is read by one registry
+(:func:`rta.registry.parse`).
 * ``simplex-drive render --controller simplex --seed S --out FILE.gif``: one episode's frames
   (highway-env, offscreen) with the mode and the ego's reachable sets overlaid (``rta.render``).
 * ``simplex-drive verify --controller C --obligation PO1..PO4|all [--region FILE] --out DIR``:
@@ -20,6 +23,8 @@ them. Available now:
   relative states with the simulated ground truth beside it (PNG heat maps + JSON).
 * ``simplex-drive snapshot --scenario blocked-lane --seed S --step K --out FILE.png``: the
   paper's Fig. 5 view of one step (vehicles, reachable sets, ORCA half-planes).
+* ``simplex-drive report [--campaigns DIR,...] [--out docs/results.md]``: the results page
+  regenerated from campaign folders, each labelled with its provenance (``rta.eval.results``).
 * ``simplex-drive replay TRACE``: re-run a trace (``rta.trace.Trace`` JSON, from a file or
   inline) in highway-env in its role (behind the monitor, guarded by the backup, or alone),
   print every decision and the verdicts.
@@ -86,32 +91,20 @@ def _reach_demo(args: argparse.Namespace) -> int:
     return 0 if escapes == 0 else 1
 
 
+def _controller_name(args: argparse.Namespace) -> str:
+    """``--controller`` as a registry name: ``simplex`` is the monitor with ``--advanced``."""
+    return f"simplex/{args.advanced}" if args.controller == "simplex" else args.controller
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     from reach.errors import SimplexDriveError
-    from rta.evaluation import ADVANCED, CONTROLLERS, evaluate, make_controller
+    from rta.eval.campaign import evaluate
+    from rta.highway.scenarios import SCENARIOS
+    from rta.registry import build, parse
 
-    name = args.controller
-    if name == "simplex":
-        if args.advanced not in ADVANCED and ":" not in args.advanced and not args.advanced.endswith(".pt"):
-            print(
-                f"simplex-drive evaluate: expected --advanced one of {list(ADVANCED)}, an MLP policy's .pt or "
-                "module:attr, "
-                f"got {args.advanced!r}",
-                file=sys.stderr,
-            )
-            return 2
-        name = f"simplex/{args.advanced}"
-    elif args.intervention is not None:
+    name = _controller_name(args)
+    if args.intervention is not None and not name.startswith("simplex/"):
         print("simplex-drive evaluate: --intervention applies to --controller simplex", file=sys.stderr)
-        return 2
-    elif name not in CONTROLLERS and ":" not in name and not name.endswith(".pt"):
-        print(f"simplex-drive evaluate: unknown controller {name!r}; expected one of {sorted(CONTROLLERS)}, simplex "
-              "or module:attr", file=sys.stderr)
-        return 2
-    try:
-        make_controller(name, args.horizon, args.intervention)  # a bad module:attr is a one-line error
-    except SimplexDriveError as exc:
-        print(f"simplex-drive evaluate: {exc}", file=sys.stderr)
         return 2
     bad = _bad_options(
         args,
@@ -124,20 +117,21 @@ def _evaluate(args: argparse.Namespace) -> int:
     if bad:
         print(f"simplex-drive evaluate: {bad}", file=sys.stderr)
         return 2
-    if args.horizon < 1:
-        print("simplex-drive evaluate: expected --horizon >= 1", file=sys.stderr)
-        return 2
-    if args.scenario not in ("table2", "blocked-lane"):
-        print(
-            f"simplex-drive evaluate: expected --scenario table2 or blocked-lane, got {args.scenario!r}",
-            file=sys.stderr,
-        )
+    if args.scenario not in SCENARIOS:
+        print(f"simplex-drive evaluate: expected --scenario one of {list(SCENARIOS)}, got {args.scenario!r}",
+              file=sys.stderr)
         return 2
     if args.intervention not in (None, "switch", "filter"):
         print(
             f"simplex-drive evaluate: expected --intervention switch or filter, got {args.intervention!r}",
             file=sys.stderr,
         )
+        return 2
+    try:  # one registry: a bad name or module:attr is a one-line error
+        build(parse(name, "--controller", horizon_periods=args.horizon, intervention=args.intervention),
+              "--controller")
+    except SimplexDriveError as exc:
+        print(f"simplex-drive evaluate: {exc}", file=sys.stderr)
         return 2
     out = evaluate(name, args.density, args.episodes, args.seed, workers=args.workers, max_steps=args.max_steps,
                    horizon_periods=args.horizon, scenario=args.scenario, intervention=args.intervention)
@@ -249,8 +243,11 @@ def _prove(args: argparse.Namespace) -> int:
 
 
 def _table1(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from reach.errors import SimplexDriveError
-    from rta.campaign import DUMMY_ROWS, ROWS, run_table1
+    from rta.eval.campaign import DUMMY_ROWS, ROWS, run_table1
+    from rta.registry import SimplexSpec, parse
 
     try:
         dens = [float(x) for x in args.densities.split(",") if x.strip()]
@@ -258,25 +255,32 @@ def _table1(args: argparse.Namespace) -> int:
         print(f"simplex-drive table1: expected --densities like 1,1.5,2, got {args.densities!r}", file=sys.stderr)
         return 2
     known = {name: label for label, name in ROWS + DUMMY_ROWS}
-    rows = None
-    if args.rows:
-        names = [x.strip() for x in args.rows.split(",") if x.strip()]
-        bad = [n for n in names if n not in known and ":" not in n]  # module:attr: a user's controller as a row
-        if bad:
-            print(f"simplex-drive table1: unknown rows {bad}; expected some of {sorted(known)}", file=sys.stderr)
-            return 2
-        rows = [(known.get(n, n), n) for n in names]
     if args.intervention not in (None, "switch", "filter"):
         print(
             f"simplex-drive table1: expected --intervention switch or filter, got {args.intervention!r}",
             file=sys.stderr,
         )
         return 2
+    rows = None
+    if args.rows:
+        names = [x.strip() for x in args.rows.split(",") if x.strip()]
+        bad = []
+        for n in names:
+            try:
+                parse(n, "--rows")
+            except SimplexDriveError:
+                bad.append(n)
+        if bad:
+            print(f"simplex-drive table1: unknown rows {bad}; expected names of the registry, e.g. some of "
+                  f"{sorted(known)}", file=sys.stderr)
+            return 2
+        rows = [(known.get(n, n), n) for n in names]
     if args.intervention == "filter":  # every Simplex row in filter mode
         filtered: dict[str, str] = {}
         for label, name in (rows if rows is not None else ROWS):
-            if name.startswith("simplex/") and not name.endswith("+filter"):
-                label, name = f"{label}, filter mode", name + "+filter"
+            spec = parse(name, "table1")
+            if isinstance(spec, SimplexSpec) and spec.intervention != "filter":
+                label, name = f"{label}, filter mode", replace(spec, intervention="filter").name
             filtered.setdefault(name, known.get(name, label))
         rows = [(label, name) for name, label in filtered.items()]
     try:
@@ -424,6 +428,22 @@ def _replay(args: argparse.Namespace) -> int:
     return 1
 
 
+def _report(args: argparse.Namespace) -> int:
+    from reach.errors import SimplexDriveError
+    from rta.eval.results import DEFAULT_CAMPAIGNS, write_results
+
+    campaigns = [x.strip() for x in args.campaigns.split(",") if x.strip()] if args.campaigns else list(
+        DEFAULT_CAMPAIGNS)
+    try:
+        written = write_results(campaigns, args.out, root=".", verification=args.verification)
+    except SimplexDriveError as exc:
+        print(f"simplex-drive report: {exc}", file=sys.stderr)
+        return 2
+    for p in written:
+        print(f"wrote {p}")
+    return 0
+
+
 def _bad_options(args: argparse.Namespace, **limits: tuple[float, str]) -> str:
     """The first option below its limit, as 'expected --NAME to be WHAT, got VALUE' ('' if none).
     A limit of 0.0 is exclusive (> 0), an integer limit inclusive."""
@@ -471,14 +491,16 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--controller",
         default="orca-drive",
-        help="orca-drive, avo, ppo, ppo-fast, ppo-shield, dqn-idm, idm-mobil, dummy-slow, dummy-aggressive, simplex, "
-        "or module:attr (your own; the current directory is on the import path)",
+        help="a registry name (docs/evaluation.md, Controllers): orca-drive, avo, ppo, ppo-fast, ppo-shield, dqn-idm, "
+        "idm-mobil, dummy-slow, dummy-aggressive, toward-nearest, simplex/<ac>[+filter][+bcfilter][/k<K>], an MLP "
+        "policy's .pt, module:attr (your own; the current directory is on the import path), or simplex (the "
+        "monitor with --advanced)",
     )
     ev.add_argument(
         "--advanced",
-        default="dummy-slow",
+        default="ppo-shield",
         help="with --controller simplex: the AC (dummy-slow, dummy-aggressive, ppo, ppo-fast, ppo-shield, avo, "
-        "toward-nearest, or module:attr)",
+        "toward-nearest, an MLP policy's .pt or module:attr; default the headline AC of Table I)",
     )
     ev.add_argument("--density", type=float, default=1.5, help="vehicles_density of the Table II scenario (> 0)")
     ev.add_argument("--episodes", type=int, default=5, help="number of seeded episodes (>= 1)")
@@ -570,7 +592,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rn.add_argument("--controller", default="simplex", help="simplex or any evaluate controller")
     rn.add_argument(
-        "--advanced", default="ppo", help="with --controller simplex: the AC (a built-in name or module:attr)"
+        "--advanced", default="ppo-shield", help="with --controller simplex: the AC (a built-in name or module:attr)"
     )
     rn.add_argument("--seed", type=int, default=0, help="episode seed")
     rn.add_argument("--density", type=float, default=1.5, help="vehicles_density of the scenario")
@@ -588,8 +610,9 @@ def build_parser() -> argparse.ArgumentParser:
     vf.add_argument(
         "--controller",
         required=True,
-        help="orca-drive, ppo, dummy-slow, dummy-aggressive, toward-nearest, an MLP policy's .pt file "
-        "(MLPPolicy.save), or module:attr (the current directory is on the import path)",
+        help="a registry name but simplex/...: orca-drive, ppo, ppo-fast, ppo-shield, avo, dqn-idm, dummy-slow, "
+        "dummy-aggressive, toward-nearest, an MLP policy's .pt file (MLPPolicy.save), or module:attr (the current "
+        "directory is on the import path)",
     )
     vf.add_argument(
         "--obligation", default="all", help="PO1, PO2, PO3, PO4, LEMMA (comma-separated) or all (the default)"
@@ -644,7 +667,8 @@ def build_parser() -> argparse.ArgumentParser:
     sn.add_argument("--seed", type=int, default=0, help="episode seed")
     sn.add_argument("--step", type=int, default=6, help="the policy step to draw")
     sn.add_argument("--density", type=float, default=1.5, help="vehicles_density of the scenario")
-    sn.add_argument("--advanced", default="ppo", help="the AC behind the monitor (a built-in name or module:attr)")
+    sn.add_argument("--advanced", default="ppo-shield",
+                    help="the AC behind the monitor (a built-in name or module:attr)")
     sn.add_argument("--horizon", type=int, default=1, help="k of Eq. (1)")
     sn.add_argument("--out", default="out/snapshot.png", help="the PNG to write")
     sn.set_defaults(func=_snapshot)
@@ -657,6 +681,20 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("trace", help="a trace JSON file, or the JSON text itself")
     rp.add_argument("--gif", default=None, help="also draw the replay to this GIF")
     rp.set_defaults(func=_replay)
+    rt = sub.add_parser(
+        "report",
+        help="regenerate docs/results.md from stamped campaign folders",
+        description="regenerate docs/results.md from campaign folders, each with its provenance (or its lack)",
+        formatter_class=_Fmt,
+    )
+    rt.add_argument("--campaigns", default=None,
+                    help="comma-separated campaign folders, the headline first (default: docs/table1, then the "
+                         "archived campaigns the page cites)")
+    rt.add_argument("--out", default="docs/results.md", help="the page to write")
+    rt.add_argument("--verification", default=None,
+                    help="also write verification.md beside --out from this folder of verify runs "
+                         "(e.g. docs/verification)")
+    rt.set_defaults(func=_report)
     return ap
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -12,7 +12,8 @@ from reach.errors import InvalidInputError
 from rta.constants import ACCEL_MAX_MPS2, ACCEL_MIN_MPS2, STEERING_MAX_RAD
 from rta.world import WorldSet, WorldState
 
-__all__ = ["Controller", "ActuatorLimits", "ConstantController", "DUMMY_SLOW", "DUMMY_AGGRESSIVE"]
+__all__ = ["Controller", "Resettable", "DrivesEnv", "Deciding", "Summarising",
+           "ActuatorLimits", "ConstantController", "DUMMY_SLOW", "DUMMY_AGGRESSIVE"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,40 @@ class Controller(Protocol):
     def command(self, world: WorldState) -> tuple[float, float]: ...
 
     def command_set(self, world_set: WorldSet) -> Interval: ...
+
+
+@runtime_checkable
+class Resettable(Protocol):
+    """A controller with state across an episode: ``reset()`` before each episode."""
+
+    def reset(self) -> None: ...
+
+
+@runtime_checkable
+class DrivesEnv(Protocol):
+    """A controller that drives the ego inside the environment itself (highway-env's IDM/MOBIL):
+    ``attach(env)`` after the environment's reset, where ``drives_env`` is true."""
+
+    drives_env: bool
+
+    def attach(self, env: Any) -> None: ...
+
+
+@runtime_checkable
+class Deciding(Protocol):
+    """A controller whose ``decide(world)`` returns a decision with a ``command`` (the monitor's
+    :class:`rta.monitor.Decision`, ORCA-Drive's :class:`rta.controllers.OrcaDecision`): the loop
+    prefers it to ``command`` (:func:`rta.closed_loop.policy`)."""
+
+    def decide(self, world: WorldState) -> Any: ...
+
+
+@runtime_checkable
+class Summarising(Protocol):
+    """A controller that sums up its episode: ``summary()`` with ``bc_active_ratio`` and
+    ``switches`` (:class:`rta.simplex.SimplexController`)."""
+
+    def summary(self) -> dict[str, Any]: ...
 
 
 @dataclass(frozen=True)
