@@ -81,7 +81,7 @@ def render_episode(controller: str, seed: int, out: str | Path, *, density: floa
         os.environ["SDL_VIDEODRIVER"] = "offscreen"
     from PIL import Image, ImageDraw
 
-    from rta import closed_loop
+    import rta.closed_loop as closed_loop
     from rta.controllers.base import DrivesEnv, Resettable
     from rta.highway import make_env
     from rta.highway.scenarios import scenario_overrides

@@ -31,7 +31,7 @@ def snapshot(seed: int, step: int, out: str | Path, *, scenario: str = "blocked-
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
-    from rta import closed_loop
+    import rta.closed_loop as closed_loop
     from rta.controllers import OrcaDrive
     from rta.highway import make_env
     from rta.highway.scenarios import scenario_overrides

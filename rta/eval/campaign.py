@@ -24,11 +24,13 @@ from typing import Any
 
 from reach.errors import InvalidInputError
 from rta.eval.provenance import stamp
+from rta.eval.report import PAPER_TABLE1
+from rta.eval.store import RECORD_EXTRAS, _key, load_records, row_key
 from rta.highway.scenarios import scenario_overrides
 from rta.parallel import run_jobs
 from rta.registry import SimplexSpec, Spec, build, parse
 
-__all__ = ["ROWS", "DUMMY_ROWS", "PAPER_TABLE1", "run_table1", "load_records", "evaluate", "row_key"]
+__all__ = ["ROWS", "DUMMY_ROWS", "PAPER_TABLE1", "RECORD_EXTRAS", "run_table1", "load_records", "evaluate", "row_key"]
 
 # (row label, controller name of rta.registry); the Simplex rows are keyed with "/k<horizon>"
 ROWS: tuple[tuple[str, str], ...] = (
@@ -51,52 +53,6 @@ DUMMY_ROWS: tuple[tuple[str, str], ...] = (
     ("Simplex, dummy-slow AC", "simplex/dummy-slow"),
     ("Simplex, dummy-aggressive AC", "simplex/dummy-aggressive"),
 )
-
-# The paper's Table I: (target lane rate, collision rate, avg speed, min dist, avg min dist)
-PAPER_TABLE1: dict[float, dict[str, tuple[float, float, float, float, float]]] = {
-    1.0: {"ORCA-Drive": (0.90, 0.0, 17.44, 19.22, 24.80), "AVO": (0.63, 0.35, 18.96, 5.35, 12.73),
-          "Attention PPO": (0.97, 0.27, 19.44, 8.19, 16.31), "DQN & IDM": (1.00, 0.36, 19.87, 7.55, 10.87),
-          "Simplex-Drive": (0.95, 0.0, 19.36, 19.17, 21.32)},
-    1.5: {"ORCA-Drive": (0.77, 0.0, 14.96, 10.62, 20.52), "AVO": (0.33, 0.72, 18.31, 4.74, 10.70),
-          "Attention PPO": (0.92, 0.73, 19.44, 5.32, 12.35), "DQN & IDM": (1.00, 0.95, 19.73, 4.55, 8.87),
-          "Simplex-Drive": (0.89, 0.0, 17.91, 10.22, 19.36)},
-    2.0: {"ORCA-Drive": (0.56, 0.0, 15.27, 8.30, 14.09), "AVO": (0.30, 0.94, 17.66, 4.56, 8.70),
-          "Attention PPO": (0.87, 0.83, 19.44, 5.32, 12.35), "DQN & IDM": (1.00, 1.00, 19.76, 3.95, 6.81),
-          "Simplex-Drive": (0.85, 0.0, 17.80, 7.23, 15.78)},
-}
-
-#: what an episode record holds besides :class:`rta.eval.episode.EpisodeRecord`'s fields
-RECORD_EXTRAS = ("controller_spec", "scenario", "commit", "dirty")
-
-
-def row_key(name: str, horizon: int) -> tuple[str, Spec | None, str | None]:
-    """A row's key in ``episodes.jsonl`` (``simplex/<ac>.../k<K>``, else the canonical name),
-    its spec, and the error that keeps it from being built (``None``: none)."""
-    try:
-        spec = parse(name, "make_controller", horizon_periods=horizon)
-    except InvalidInputError as exc:
-        return (f"{name}/k{horizon}" if name.startswith("simplex/") else name), None, f"InvalidInputError: {exc}"
-    return (spec.key if isinstance(spec, SimplexSpec) else spec.name), spec, None
-
-
-def _key(controller: str, density: float, seed: int) -> str:
-    return f"{controller}|{density:g}|{seed}"
-
-
-def load_records(path: Path) -> dict[str, dict[str, Any]]:
-    """The episodes already in ``episodes.jsonl`` (a torn last line, from an interrupted
-    write, is ignored)."""
-    out: dict[str, dict[str, Any]] = {}
-    if not path.exists():
-        return out
-    for line in path.read_text().splitlines():
-        try:
-            r = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        out[_key(r["controller_spec"], float(r["density"]), int(r["seed"]))] = r
-    return out
-
 
 def _run_job(job: tuple[str, Spec | None, str | None, float, int, int, str, dict[str, Any]]) -> dict[str, Any]:
     from rta.eval.episode import EpisodeRecord, run_episode
@@ -146,8 +102,6 @@ def run_table1(
     """Run (or resume) the campaign and write its report; returns the report dict."""
     from tqdm import tqdm
 
-    from rta.eval.report import write_report
-
     dens = [float(d) for d in densities]
     if episodes < 1 or not dens or any(not math.isfinite(d) or d <= 0 for d in dens):
         raise InvalidInputError(f"run_table1: expected episodes >= 1 and positive densities, got {episodes}, {dens}")
@@ -187,6 +141,8 @@ def run_table1(
             bar.update(1)
             bar.set_postfix_str(f"{rec['controller_spec']} d={rec['density']:g} s={rec['seed']}")
     bar.close()
+    from rta.eval.report import write_report
+
     return write_report(out)
 
 

@@ -35,7 +35,6 @@ from __future__ import annotations
 import math
 import traceback
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -43,49 +42,12 @@ import numpy as np
 from rta.constants import LANE_WIDTH_M
 from rta.controllers.base import ActuatorLimits, DrivesEnv, Resettable, Summarising
 from rta.eval.metrics import speed_accounting
+from rta.eval.record import EpisodeRecord, record_from_dict
 from rta.eval.responsibility import ego_caused
 from rta.highway.adapter import env_config, world_from_env
 from rta.world import WorldState
 
 __all__ = ["EpisodeRecord", "run_episode", "record_from_dict"]
-
-
-@dataclass
-class EpisodeRecord:
-    controller: str
-    density: float
-    seed: int
-    steps: int = 0
-    collided: bool = False
-    ego_caused: bool = False
-    collision_step: int | None = None
-    reached_target_lane: bool = False
-    target_lane_step: int | None = None
-    avg_speed_mps: float = float("nan")
-    traffic_speed_mps: float = float("nan")
-    min_distance_m: float = float("nan")
-    avg_min_distance_m: float = float("nan")
-    min_gap_m: float = float("nan")
-    avg_min_gap_m: float = float("nan")
-    decision_ms_median: float = float("nan")
-    decision_ms_p99: float = float("nan")
-    env_step_ms_median: float = float("nan")
-    fallback_steps: int = 0
-    speed_first20_mps: float = float("nan")
-    assumption_violations: int | None = None  # None: run before the runtime premise check existed
-    outside_guarantee: bool | None = None
-    initial_state_ok: bool = True
-    bc_active_ratio: float | None = None
-    switches: int | None = None
-    error: str | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        for k, v in list(d.items()):
-            if isinstance(v, float) and not math.isfinite(v):
-                d[k] = None
-        return d
 
 
 def _nearest(world: WorldState) -> tuple[float, float]:
@@ -146,7 +108,7 @@ def run_episode(
         viol_log: list[dict[str, Any]] = [{"step": 0, **v.to_dict()} for v in start_issues]
         rec.assumption_violations = len(start_issues)
         expected = premises.expect(WorldSet.around(world), spec, assumptions, period_s)
-        from rta import closed_loop
+        import rta.closed_loop as closed_loop
 
         seen: list[WorldState] = []  # the decisions so far (R3 reads where the ego entered a lane)
         for st in closed_loop.run(env, closed_loop.policy(controller), max_steps, limits=limits):
@@ -213,12 +175,3 @@ def run_episode(
     except Exception as exc:  # recorded, never dropped
         rec.error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"
     return rec
-
-
-_OPTIONAL = ("collision_step", "target_lane_step", "bc_active_ratio", "switches", "error")
-
-
-def record_from_dict(d: dict[str, Any]) -> EpisodeRecord:
-    """Inverse of :meth:`EpisodeRecord.to_dict` (``None`` figures back to NaN)."""
-    kw: dict[str, Any] = {k: (v if v is not None or k in _OPTIONAL else float("nan")) for k, v in d.items()}
-    return EpisodeRecord(**kw)

@@ -12,12 +12,11 @@ the progress rule and the premise reports are read from the decision's fields.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from rta.eval.episode import EpisodeRecord
+from rta.eval.record import EpisodeRecord
 
 __all__ = ["reason_class", "speed_accounting", "aggregate"]
 

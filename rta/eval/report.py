@@ -13,9 +13,22 @@ import math
 from pathlib import Path
 from typing import Any
 
-from rta.eval.campaign import PAPER_TABLE1, RECORD_EXTRAS, load_records, row_key
+from rta.eval.store import RECORD_EXTRAS, load_records, row_key
 
-__all__ = ["write_report", "campaign_provenance", "provenance_line"]
+__all__ = ["write_report", "campaign_provenance", "provenance_line", "PAPER_TABLE1"]
+
+# The paper's Table I: (target lane rate, collision rate, avg speed, min dist, avg min dist)
+PAPER_TABLE1: dict[float, dict[str, tuple[float, float, float, float, float]]] = {
+    1.0: {"ORCA-Drive": (0.90, 0.0, 17.44, 19.22, 24.80), "AVO": (0.63, 0.35, 18.96, 5.35, 12.73),
+          "Attention PPO": (0.97, 0.27, 19.44, 8.19, 16.31), "DQN & IDM": (1.00, 0.36, 19.87, 7.55, 10.87),
+          "Simplex-Drive": (0.95, 0.0, 19.36, 19.17, 21.32)},
+    1.5: {"ORCA-Drive": (0.77, 0.0, 14.96, 10.62, 20.52), "AVO": (0.33, 0.72, 18.31, 4.74, 10.70),
+          "Attention PPO": (0.92, 0.73, 19.44, 5.32, 12.35), "DQN & IDM": (1.00, 0.95, 19.73, 4.55, 8.87),
+          "Simplex-Drive": (0.89, 0.0, 17.91, 10.22, 19.36)},
+    2.0: {"ORCA-Drive": (0.56, 0.0, 15.27, 8.30, 14.09), "AVO": (0.30, 0.94, 17.66, 4.56, 8.70),
+          "Attention PPO": (0.87, 0.83, 19.44, 5.32, 12.35), "DQN & IDM": (1.00, 1.00, 19.76, 3.95, 6.81),
+          "Simplex-Drive": (0.85, 0.0, 17.80, 7.23, 15.78)},
+}
 
 
 def _speed_ratios(report: dict[str, Any]) -> None:

@@ -83,7 +83,7 @@ def _body(folder: Path) -> str:
 
 def _section(folder: Path, docs: Path, root: Path, headline: bool) -> list[str]:
     meta = json.loads((folder / "campaign.json").read_text())
-    from rta.eval.campaign import load_records
+    from rta.eval.store import load_records
 
     recs = list(load_records(folder / "episodes.jsonl").values())
     prov = campaign_provenance(folder, meta, recs)
