@@ -29,7 +29,8 @@ def trace(name: str, density: float, seed: int, steps: int, horizon: int, progre
     mon = getattr(ctrl, "monitor", None)
     if mon is not None:
         for r, d in zip(rows, mon.history, strict=True):
-            r += [d.mode.value, d.source]
+            r += [d.mode.value, d.source, d.reason, d.guarantee, bool(d.progress_rule),
+                  sorted(f"{v.premise}:{v.vehicle}" for v in d.assumption_violations)]
     return {"controller": name, "density": density, "seed": seed, "steps": rows, "collided": rec.collided,
             "error": rec.error}
 

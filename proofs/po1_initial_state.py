@@ -29,20 +29,19 @@ class PO1Result:
 
 
 def check_po1(densities: tuple[float, ...] = (1.0, 1.5, 2.0), seeds: range = range(50), spec: Any = None) -> PO1Result:
-    from rta.controllers import DUMMY_SLOW, OrcaDrive
+    from rta.certify import Certifier
     from rta.highway import make_env
-    from rta.monitor import RuntimeMonitor
     from rta.spec import SafetySpec
 
     spec = spec or SafetySpec()
-    mon = RuntimeMonitor(DUMMY_SLOW, OrcaDrive(), spec=spec)
+    cert = Certifier(spec=spec)
     res = PO1Result(holds=True)
     for d in densities:
         for s in seeds:
             env = make_env(d, seed=s)
             w = world_from_env(env)
             v = spec.initial_state_ok(w)
-            ok_b, vb, _ = mon.recoverable(mon.world_set(w), None)
+            ok_b, vb, _ = cert.recoverable(cert.world_set(w), None)
             rec = {"density": d, "seed": s, "phi_safe_and_rss": v.ok, "backup_recoverable": ok_b}
             res.checked.append(rec)
             if not (v.ok and ok_b):
@@ -63,15 +62,14 @@ def check_po1_cells(regions: list[Any] | None = None, *, samples: int = 2, seed:
     import numpy as np
 
     from proofs.cells import Region
-    from rta.controllers import DUMMY_SLOW, OrcaDrive
-    from rta.monitor import RuntimeMonitor
+    from rta.certify import Certifier
 
     regs = list(regions) if regions is not None else [Region(kind="leader"), Region(kind="follower")]
-    mon = RuntimeMonitor(DUMMY_SLOW, OrcaDrive())
+    cert = Certifier()
     out = []
     for reg in regs:
         for cell in reg.cells():
-            ok, v, _ = mon.recoverable(cell.world_set(reg), None)
+            ok, v, _ = cert.recoverable(cell.world_set(reg), None)
             status, detail = (
                 ("proven", "s0 in phi_safe and R(s0, BK, inf) in phi_safe over the cell") if ok else ("open", "")
             )
@@ -79,8 +77,8 @@ def check_po1_cells(regions: list[Any] | None = None, *, samples: int = 2, seed:
                 detail = f"not shown over the cell: {v.describe() if v.violation else 'the backup did not stop'}"
                 rng = np.random.default_rng([seed, 1, cell.i, cell.j])
                 for w in cell.samples(reg, samples, rng):
-                    vi = mon.spec.initial_state_ok(w)
-                    okb, vb, _ = mon.recoverable(mon.world_set(w), None)
+                    vi = cert.spec.initial_state_ok(w)
+                    okb, vb, _ = cert.recoverable(cert.world_set(w), None)
                     if not (vi.ok and okb):
                         status = "falsified"
                         detail = (

@@ -5,7 +5,7 @@ For each cell of a :class:`~proofs.cells.Region`:
 * **proven** when the BC is *guarded* (the toolkit's BC: the baseline applied only when its
   command is recoverable, the certified backup BK otherwise — the monitor in BC mode) and
   ``R(cell, BK, ∞) ⊆ phi_safe`` holds by reachable sets over the cell's whole world set
-  (``RuntimeMonitor.recoverable``): by the stopped-invariance lemma of docs/monitor.md the
+  (``Certifier.recoverable``): by the stopped-invariance lemma of docs/monitor.md the
   guarded BC then keeps every state of the cell in phi_safe for ever, under the assumptions.
   The controller is read as well: when its ``command_set`` over the cell is recoverable the
   cell's certificate *rests on the controller*, otherwise *on the backup* (the report says
@@ -55,25 +55,24 @@ def prove_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], guar
     recoverable). The detail starts with which one, and says why the controller's part failed."""
     if not guarded:
         return False, "unguarded BC: a black box (invariance under it alone for ever has no reachable-set proof)"
-    from rta.controllers import DUMMY_SLOW, OrcaDrive
-    from rta.monitor import RuntimeMonitor
+    from rta.certify import Certifier
     from rta.registry import controller_from_spec
 
-    mon = RuntimeMonitor(DUMMY_SLOW, OrcaDrive())  # only its backup and reach machinery are used
+    cert = Certifier()
     ws = cell.world_set(region)
-    ok, v, fp = mon.recoverable(ws, None)
+    ok, v, fp = cert.recoverable(ws, None)
     if not ok:
         return False, v.describe() if v.violation else "backup set did not stop within its horizon"
     backup = f"R(cell, BK, inf) in phi_safe ({len(fp.step_sets)} sub-steps, stopped)"
-    own = _controller_part(mon, ws, controller_from_spec(controller_spec))
+    own = _controller_part(cert, ws, controller_from_spec(controller_spec))
     if own is None:
         return True, f"rests on the controller: its command set over the cell, then BK, stays in phi_safe; {backup}"
     return True, f"rests on the backup: {backup}; the controller alone not shown ({own})"
 
 
-def _controller_part(mon: Any, ws: Any, bc: Any) -> str | None:
+def _controller_part(cert: Any, ws: Any, bc: Any) -> str | None:
     """``None`` when ``R(R(cell, BC's command_set, Δt), BK, ∞) ⊆ phi_safe``; else why not."""
-    from reach import Interval, reach_bicycle
+    from reach import Interval
 
     if not hasattr(bc, "command_set"):
         return "no command_set: a black box"
@@ -82,13 +81,9 @@ def _controller_part(mon: Any, ws: Any, bc: Any) -> str | None:
         U = Interval(np.asarray(U.lower, dtype=float), np.asarray(U.upper, dtype=float))
     except Exception as exc:
         return f"command_set raised {type(exc).__name__}: {exc}"
-    S0 = ws.ego_set
-    n = mon._stop_periods(float(S0.upper[3]) + max(float(U.upper[0]), 0.0) * mon.backup.period_s) + 1
-    fp = reach_bicycle(
-        S0, lambda period, S: U if period == 0 else mon.backup.input_set(S), n, params=mon.params, order=6.0
-    )
-    stopped = mon._stopped(fp)
-    v = mon.spec.check(fp, ws, mon.assumptions, standing_tail=stopped)
+    fp = cert.recovery_flowpipe_from(ws.ego_set, U)
+    stopped = cert.stopped(fp)
+    v = cert.spec.check(fp, ws, cert.assumptions, standing_tail=stopped)
     if v.ok and stopped:
         return None
     box = f"command set a [{U.lower[0]:.2f}, {U.upper[0]:.2f}] m/s², steering [{U.lower[1]:.3f}, {U.upper[1]:.3f}] rad"
@@ -96,16 +91,14 @@ def _controller_part(mon: Any, ws: Any, bc: Any) -> str | None:
 
 
 def in_premise(w: Any, premise: str) -> bool:
-    from rta.controllers import DUMMY_SLOW, OrcaDrive
-    from rta.monitor import RuntimeMonitor
-    from rta.spec import SafetySpec
+    from rta.certify import Certifier
 
-    if not SafetySpec().is_safe(w):
+    cert = Certifier()
+    if not cert.spec.is_safe(w):
         return False
     if premise == "phi_safe":
         return True
-    mon = RuntimeMonitor(DUMMY_SLOW, OrcaDrive())
-    return bool(mon.recoverable(mon.world_set(w), None)[0])
+    return bool(cert.recoverable(cert.world_set(w), None)[0])
 
 
 def falsify_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], guarded: bool, *,

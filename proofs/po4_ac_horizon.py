@@ -33,34 +33,19 @@ def prove_cell(cell: Cell, region: Region, controller_spec: dict[str, Any], hori
     ``R(R(cell, AC, kΔt), BK, ∞) ⊆ phi_safe`` (the set Theorem 1's invariant needs as the
     monitor runs: ``Cert``): one flowpipe, the AC's ``command_set`` for ``k`` periods, then the
     backup until it stands, checked with its standing tail."""
-    from reach import Interval, Zonotope, reach_bicycle
-    from rta.controllers import OrcaDrive
-    from rta.monitor import RuntimeMonitor
+    from rta.certify import Certifier
     from rta.registry import controller_from_spec
-    from rta.world import WorldSet
 
     ac = controller_from_spec(controller_spec)
-    mon = RuntimeMonitor(ac, OrcaDrive(), horizon_periods=horizon_periods)
+    cert = Certifier()
     ws = cell.world_set(region)
     k = horizon_periods
-    dt = mon.backup.period_s
-
-    def inputs(period: int, S: Zonotope) -> Any:
-        if period >= k:
-            return mon.backup.input_set(S)
-        h = S.interval_hull()
-        others = ws.other_sets if getattr(ac, "command_set_ignores_world", False) or period == 0 \
-            else mon.predicted_other_sets(ws, period * dt)
-        wsk = WorldSet(ws.nominal, Interval(h.lower, h.upper), others)
-        return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)
-
-    v_max = float(ws.ego_set.upper[3]) + max(mon.limits.accel_max_mps2, 0.0) * k * dt
     try:
-        fp = reach_bicycle(ws.ego_set, inputs, k + mon._stop_periods(v_max), params=mon.params, order=6.0)
+        fp = cert.ac_certificate_flowpipe(ws, ac, k)
     except Exception as exc:  # the AC's bound failed: not provable
         return False, f"command_set failed: {type(exc).__name__}: {exc}"
-    stopped = mon._stopped(fp)
-    v = mon.spec.check(fp, ws, mon.assumptions, standing_tail=stopped)
+    stopped = cert.stopped(fp)
+    v = cert.spec.check(fp, ws, cert.assumptions, standing_tail=stopped)
     m = fp.substeps * k  # the sub-step that ends the AC's k periods
     if v.ok and stopped:
         return True, f"R(cell, AC, {k}dt) in phi_safe and lands in the certified set (R(., BK, inf) in phi_safe)"

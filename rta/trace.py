@@ -335,24 +335,6 @@ class NeverAC:
         return Interval([0.0, 0.0], [0.0, 0.0])
 
 
-def _ac_reach(checker: Any, ac: Any, ws: WorldSet, command: tuple[float, float], k: int, params: Any) -> Any:
-    """``R(s, AC, kΔt)``: the applied command for the first period, the AC's ``command_set``
-    over the ego's reachable box and the other vehicles' predicted boxes for the later ones."""
-    from reach import reach_bicycle
-
-    def inputs(period: int, S: Any) -> Any:
-        if period == 0:
-            return Interval(list(command), list(command))
-        h = S.interval_hull()
-        others = ws.other_sets if getattr(ac, "command_set_ignores_world", False) else \
-            checker.predicted_other_sets(ws, period * checker.period_s)
-        wsk = WorldSet(ws.nominal, Interval(h.lower, h.upper), others)
-        return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)
-
-    return reach_bicycle(ws.ego_set, inputs, k, policy_period_s=checker.period_s, substeps=checker.substeps,
-                         params=params)
-
-
 #: the sources each configuration can produce, beside ``ac``, ``orca-drive`` and ``backup``
 def _allowed_sources(trace: Trace) -> set[str]:
     out = {"ac", "orca-drive", "backup"}
@@ -365,10 +347,11 @@ def _allowed_sources(trace: Trace) -> set[str]:
     return out
 
 
-def check_decision(trace: Trace, checker: Any, ac: Any, d: Any, ws: WorldSet, params: Any) -> list[str]:
+def check_decision(trace: Trace, checker: Any, ac: Any, d: Any, ws: WorldSet, params: Any = None) -> list[str]:
     """What one decision ``d`` of a monitor configured as ``trace`` relies on, recomputed outside
-    the deciding monitor on ``checker`` (a fresh :class:`~rta.monitor.RuntimeMonitor` of the same
-    configuration; ``ac``: a fresh AC for its ``command_set``) at ``ws`` (the measured world set,
+    the deciding monitor on ``checker`` (a :class:`~rta.certify.Certifier` of the same
+    configuration, or a monitor whose certifier is used; ``ac``: a fresh AC for its ``command_set``;
+    ``params``: unused, the certifier's bicycle is) at ``ws`` (the measured world set,
     with the decision's nested prediction ``d.prior``): the violations found (empty: none).
 
     * ``ac`` (either intervention): the AC check passed (no fault) and ``R(s, AC, kΔt) ⊆
@@ -383,6 +366,7 @@ def check_decision(trace: Trace, checker: Any, ac: Any, d: Any, ws: WorldSet, pa
     """
     from rta.mode_manager import Mode
 
+    cert = getattr(checker, "certifier", checker)
     t = f"t={ws.nominal.time_s:.1f}"
     src, cmd = str(d.source), (float(d.command[0]), float(d.command[1]))
     out: list[str] = []
@@ -396,8 +380,8 @@ def check_decision(trace: Trace, checker: Any, ac: Any, d: Any, ws: WorldSet, pa
         if not d.verdicts.ac_reach_safe or d.verdicts.ac_fault:
             out.append(f"{t}: the AC's command applied although the AC check failed ({d.reason})")
         k = trace.horizon_periods
-        fp = _ac_reach(checker, ac, ws, cmd, k, params)
-        v = checker.spec.check(fp, ws, checker.assumptions)
+        fp = cert.ac_horizon_flowpipe(ws, ac, cmd, k)
+        v = cert.spec.check(fp, ws, cert.assumptions)
         if not v.ok:
             out.append(f"{t}: the AC's command applied but R(s, AC, {k}dt) not in phi_safe: {v.describe()}")
     if src == "ac-filtered":
@@ -405,7 +389,7 @@ def check_decision(trace: Trace, checker: Any, ac: Any, d: Any, ws: WorldSet, pa
         if prop is None or abs(float(prop[1]) - cmd[1]) > 1e-9 or cmd[0] > float(prop[0]) + 1e-9:
             out.append(f"{t}: filtered command {cmd} is not the proposal {prop}'s steering at a lower acceleration")
     if src != "backup":
-        ok, v, _ = checker.recoverable(ws, cmd)
+        ok, v, _ = cert.recoverable(ws, cmd)
         if not ok:
             why = v.describe() if v.violation else "the backup does not stop within its horizon"
             out.append(f"{t}: {src}'s command ({cmd[0]:.3f}, {cmd[1]:.4f}) applied but not recoverable: {why}")
@@ -573,6 +557,8 @@ def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, chec
     """``ac``: behind the monitor, Theorem 1's properties at every decision."""
     from reach import BicycleParams
     from rta import closed_loop
+    from rta.backup import BrakeInLane
+    from rta.certify import Certifier
     from rta.controllers import OrcaDrive
     from rta.monitor import RuntimeMonitor
 
@@ -592,10 +578,9 @@ def _run_monitored(trace: Trace, env: Any, spec_: Any, A: Any, frames: Any, chec
     ac = controller_from_spec(trace.controller)
     monitor = RuntimeMonitor(ac, orca(), spec=spec_, assumptions=A, **cfg)
     # what each decision relies on is recomputed outside the deciding monitor (check_decision),
-    # with a fresh AC (its command_set) and a second monitor of the same configuration, used
-    # only for its reach, spec check and the other vehicles' predicted boxes
+    # with a fresh AC (its command_set) and a certifier of the same configuration
     ac_check = controller_from_spec(trace.controller)
-    checker = RuntimeMonitor(ac_check, orca(), spec=spec_, assumptions=A, **cfg)
+    checker = Certifier(spec_, A, params, BrakeInLane(period_s=float(trace.period_s)), int(trace.substeps))
     world = world_from_env(env)
     if not spec_.initial_state_ok(world).ok:
         violations.append(f"condition (1): s0 not in phi_safe: {spec_.initial_state_ok(world).describe()}")

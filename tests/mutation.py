@@ -55,7 +55,7 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "never silent: no flood detection",
         "rta/monitor.py",
-        "        if sum(self._flood) > self.flood_reports:\n",
+        "        if sum(flood) > self.flood_reports:\n",
         "        if False:\n",
         [_NEVER_SILENT + "::test_a_flood_of_premise_reports_voids_the_guarantee_loudly"],
     ),
@@ -120,37 +120,36 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ),
     (
         "progress rule's creep applied unchecked",
-        "rta/monitor.py",
-        '            got = self._filtered(p, (self.creep_accel_mps2, steer), name="creep")\n',
-        "            got = (self.creep_accel_mps2, steer)\n",
+        "rta/progress.py",
+        '            got = mon.filtered(p, (mon.creep_accel_mps2, steer), name="creep")\n',
+        "            got = (mon.creep_accel_mps2, steer)\n",
         ["tests/rta/test_filter_mode.py"],
     ),
     (
         "progress rule: the blocked-lane trigger never fires",
-        "rta/monitor.py",
+        "rta/progress.py",
         "        return plan if plan != lane else None\n",
         "        return None\n",
         ["tests/rta/test_filter_mode.py"],
     ),
     (
         "progress rule: no creep in BC behind a block",
-        "rta/monitor.py",
-        "            creep = self._creep(p) if blocked is not None else None\n",
+        "rta/progress.py",
+        "            creep = self._creep(mon, p) if blocked is not None else None\n",
         "            creep = None\n",
         ["tests/rta/test_filter_mode.py"],
     ),
     (
         "creep heads back into a blocked lane",
-        "rta/monitor.py",
-        "                 if 0 <= k < self.spec.lanes and not self._standing_ahead(p.world, k)\n"
-        "                 and (k != lane or abs(ego.y_m - k * w) > 0.5)]\n",
-        "                 if 0 <= k < self.spec.lanes and k != lane]\n",
+        "rta/progress.py",
+        '                 if 0 <= k < road.lanes and not self._standing_ahead(mon, p.world, k)\n                 and (k != lane or abs(ego.y_m - road.lane_center(k)) > 0.5)]\n',
+        '                 if 0 <= k < road.lanes and k != lane]\n',
         ["tests/rta/test_filter_mode.py"],
     ),
     (
         "progress rule does not filter ORCA-Drive's command",
-        "rta/monitor.py",
-        "        if bc_ok is False and bc_fault is None and not self.bc_filter:\n",
+        "rta/progress.py",
+        "        if bc_ok is False and bc_fault is None and not mon.bc_filter:\n",
         "        if False:\n",
         ["tests/rta/test_filter_mode.py"],
     ),
@@ -172,23 +171,21 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ),
     (
         "first period evaluated with a zero command",
-        "rta/monitor.py",
-        "            if period == 0:\n                return Interval([proposal[0], proposal[1]], [proposal[0], "
-        "proposal[1]])",
-        "            if period == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
+        "rta/certify.py",
+        '            if period == 0 and first is not None:\n                return Interval([first[0], first[1]], [first[0], first[1]])',
+        '            if period == 0 and first is not None:\n                return Interval([0.0, 0.0], [0.0, 0.0])',
         ["tests/rta/test_monitor.py"],
     ),
     (
         "k = 1: recovery's first period with a zero command",
-        "rta/monitor.py",
-        "            if first is not None and period == 0:\n                return Interval([first[0], first[1]], "
-        "[first[0], first[1]])",
-        "            if first is not None and period == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])",
+        "rta/certify.py",
+        '            if U0 is not None and period == 0:\n                return U0',
+        '            if U0 is not None and period == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])',
         ["tests/rta/test_monitor.py", "tests/rta/test_simplex_properties.py"],
     ),
     (
         "deept: softmax linear term dropped",
-        "rta/learning/bounds.py",
+        "rta/learning/bounds_deept.py",
         "        w_c, w_G = _with_fresh(w0, J @ s_G, w_rem, syms)",
         "        w_c, w_G = _with_fresh(w0, 0.0 * (J @ s_G), w_rem, syms)",
         ["tests/rta/test_attention_ppo.py"],
@@ -223,26 +220,23 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ),
     (
         "k periods: the AC's first command held for every period (its command set discarded)",
-        "rta/monitor.py",
-        "            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n",
-        "            self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n"
-        "            return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])\n",
+        "rta/certify.py",
+        '            return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)\n',
+        '            ac.command_set(wsk)\n            return Interval([first[0], first[1]], [first[0], first[1]]) if first is not None else ac.command_set(wsk)\n',
         ["tests/rta/test_monitor.py"],
     ),
     (
         "k periods (property test): the AC's first command held for every period",
-        "rta/monitor.py",
-        "            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n",
-        "            self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n"
-        "            return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])\n",
+        "rta/certify.py",
+        '            return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)\n',
+        '            ac.command_set(wsk)\n            return Interval([first[0], first[1]], [first[0], first[1]]) if first is not None else ac.command_set(wsk)\n',
         ["tests/rta/test_simplex_properties.py::test_invariant_holds_at_every_decision"],
     ),
     (
         "k periods (PPO property test): the AC's first command held for every period",
-        "rta/monitor.py",
-        "            return self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n",
-        "            self.advanced.command_set(WorldSet(ws.nominal, ego_box, others))\n"
-        "            return Interval([proposal[0], proposal[1]], [proposal[0], proposal[1]])\n",
+        "rta/certify.py",
+        '            return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)\n',
+        '            ac.command_set(wsk)\n            return Interval([first[0], first[1]], [first[0], first[1]]) if first is not None else ac.command_set(wsk)\n',
         ["tests/rta/test_simplex_properties.py::test_invariant_with_the_ppo_and_the_noisy_ppo"],
     ),
     (
@@ -290,8 +284,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "blind lanes ignored",
         "rta/spec/safety.py",
-        "        pred = self.predict(world_set, A, np.asarray(times, dtype=float), blind, front, cache)",
-        "        pred = self.predict(world_set, A, np.asarray(times, dtype=float), frozenset(), front, cache)",
+        "        pred = self.predict(world_set, A, np.asarray(times, dtype=float), blind, front, context)",
+        "        pred = self.predict(world_set, A, np.asarray(times, dtype=float), frozenset(), front, context)",
         ["tests/rta/test_spec.py"],
     ),
     # the conformance premises (tests/rta/test_conformance.py), each bound tightened by 10 %
@@ -333,8 +327,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ),
     (
         "premise: the band drops the lane a change came from",
-        "rta/spec/safety.py",
-        "                lanes.add(self.lane_of(c + math.copysign(self.lane_width_m, off)))\n",
+        "rta/spec/prediction.py",
+        "            lanes.add(road.lane_of(c + math.copysign(road.lane_width_m, off)))\n",
         "                pass\n",
         ["tests/rta/test_conformance.py::test_lane_changes_stay_in_the_prediction"],
     ),
@@ -348,7 +342,7 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ),
     (
         "the ego may reverse (braking not limited to the stop)",
-        "rta/monitor.py",
+        "rta/certify.py",
         "        return (max(cmd[0], a_floor), cmd[1]) if cmd[0] < a_floor else cmd\n",
         "        return cmd\n",
         ["tests/rta/test_conformance.py::test_the_ego_never_reverses_under_the_shield"],
@@ -405,23 +399,23 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "modes: filter mode skips its bisection, the AC's proposal applied when the lowest acceleration is "
         "recoverable",
-        "rta/monitor.py",
+        "rta/certify.py",
         "        best, best_fp, best_v, hi = lo, fp, v, a_prop\n",
-        "        return proposal\n",
+        "        return proposal, fp, v\n",
         ["tests/rta/test_simplex_properties.py::test_invariant_in_every_monitor_configuration"],
     ),
     (
         "modes: filter mode applies the AC's proposal unlowered (its filtered command discarded)",
         "rta/monitor.py",
-        "            filtered = self._filtered(p, cmd_ac)\n",
-        "            filtered = cmd_ac if self._filtered(p, cmd_ac) is not None else None\n",
+        "            filtered = self.filtered(p, cmd_ac)\n",
+        "            filtered = cmd_ac if self.filtered(p, cmd_ac) is not None else None\n",
         ["tests/rta/test_simplex_properties.py::test_invariant_in_every_monitor_configuration"],
     ),
     (
         "modes: bc_filter applies ORCA-Drive's command unlowered as orca-filtered",
         "rta/monitor.py",
-        '            low = self._filtered(p, cmd, "bc_filtered")\n',
-        '            low = cmd if self._filtered(p, cmd, "bc_filtered") is not None else None\n',
+        '            low = self.filtered(p, cmd, "bc_filtered")\n',
+        '            low = cmd if self.filtered(p, cmd, "bc_filtered") is not None else None\n',
         ["tests/rta/test_simplex_properties.py::test_invariant_in_every_monitor_configuration"],
     ),
     (
@@ -433,9 +427,9 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ),
     (
         "modes: the progress rule's creep applied unchecked (property test)",
-        "rta/monitor.py",
-        '            got = self._filtered(p, (self.creep_accel_mps2, steer), name="creep")\n',
-        "            got = (self.creep_accel_mps2, steer)\n",
+        "rta/progress.py",
+        '            got = mon.filtered(p, (mon.creep_accel_mps2, steer), name="creep")\n',
+        "            got = (mon.creep_accel_mps2, steer)\n",
         ["tests/rta/test_simplex_properties.py::test_invariant_behind_a_blocked_lane_with_the_progress_rule"],
     ),
 ]

@@ -9,7 +9,7 @@ lane (chosen by the seed), the middle lane as target, other vehicles (IDM/MOBIL)
 Layout rule (Theorem 1's condition (1), s0 in phi_safe and recoverable by braking): the
 vehicles are placed as highway-env places them (``create_random``, every other vehicle ahead
 of the ego at the density's spacing), then, in order of distance ahead, any vehicle for which
-``SafetySpec.initial_state_ok`` or the certified backup's check (``RuntimeMonitor.recoverable``
+``SafetySpec.initial_state_ok`` or the certified backup's check (``Certifier.recoverable``
 from the start, under the assumptions) fails is moved forward along its lane by the deficit,
 together with every vehicle ahead of it (so spacings ahead are kept). The check is the spec's own (RSS
 safe following gap + clearance), not a hand-tuned distance, and the result is deterministic
@@ -125,19 +125,18 @@ class TableIIHighwayEnv(HighwayEnv):
             self.road.vehicles.append(v)
 
     def _make_initial_state_safe(self) -> None:
-        from rta.controllers import DUMMY_SLOW
+        from rta.certify import Certifier
         from rta.highway.adapter import world_from_env
-        from rta.monitor import RuntimeMonitor
         from rta.spec import SafetySpec
 
         spec = SafetySpec(lanes=self.config["lanes_count"])
-        monitor = RuntimeMonitor(DUMMY_SLOW, None, spec=spec)
+        certifier = Certifier(spec=spec)
         for _ in range(4 * len(self.road.vehicles) + 10):
             world = world_from_env(self)
             verdict = spec.initial_state_ok(world)
             if verdict.ok:
                 # and the certified backup from it (the monitor's invariant from the first decision)
-                _, verdict, _ = monitor.recoverable(monitor.world_set(world), None)
+                _, verdict, _ = certifier.recoverable(certifier.world_set(world), None)
                 if verdict.ok:
                     return
             viol = verdict.violation

@@ -4,7 +4,7 @@ ranges at given times, under :class:`~rta.spec.assumptions.Assumptions`.
 One prediction serves every spec check of a decision, the monitor's world boxes for an AC's
 ``command_set`` and the runtime premise check (:mod:`rta.spec.premises`). Per vehicle:
 
-* its **band** (:meth:`SafetySpec.y_band`): a lane-keeping vehicle's lane (plus blind lanes);
+* its **band** (:func:`y_band`): a lane-keeping vehicle's lane (plus blind lanes);
   a changing vehicle's two bracketing lanes and the lane its heading points to (an aborted
   change, or a new decision past the midline);
 * its **kinematic bound** (``reach.other_vehicle_reach_bounds``): acceleration in
@@ -21,23 +21,45 @@ One prediction serves every spec check of a decision, the monitor's world boxes 
 * speeds in ``[-reverse_speed_max, ...]`` for a vehicle with someone ahead in its band.
 
 Every bound is an over-approximation under the assumptions (docs/assumptions.md).
+
+A decision asks for the prediction at many times (every flowpipe's sub-steps, the AC's world
+boxes, the premise expectation, the standing tail's far value): a :class:`PredictionContext`
+computes it once per (blind lanes, sub-step, start) on a shared grid and serves prefixes of it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from reach.occupancy import OtherVehicleBounds, other_vehicle_footprint_pad, other_vehicles_reach_bounds
+from rta.road import Road
 from rta.spec.assumptions import Assumptions
-from rta.world import WorldSet
+from rta.world import VehicleState, WorldSet
 
-if TYPE_CHECKING:
-    from rta.spec.safety import SafetySpec
+__all__ = ["OthersPrediction", "PredictionContext", "predict_others", "y_band", "blind_lanes", "GRID_SUBSTEPS",
+           "STANDING_TAIL_S"]
 
-__all__ = ["OthersPrediction", "predict_others"]
+#: one prediction over 8 s of 0.1 s sub-steps serves every flowpipe of a decision
+GRID_SUBSTEPS = 80
+#: the time at which the standing tail's far prediction is read (``SafetySpec.check``,
+#: ``standing_tail``): every predicted lateral range has reached its lane band by then, and
+#: from any time up to 10 s on, a lower x bound stays above the lower of its value then and
+#: its value here (checked by ``proofs.po_stopped``)
+STANDING_TAIL_S = 70.0
+
+
+class _HasRoad(Protocol):
+    @property
+    def road(self) -> Road: ...
+
+
+def _road(road: Road | _HasRoad) -> Road:
+    return road if isinstance(road, Road) else road.road
 
 
 @dataclass(frozen=True)
@@ -66,17 +88,161 @@ class OthersPrediction:
     bounds: tuple[OtherVehicleBounds, ...]
 
 
-def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, times_s: np.ndarray, *,
+def y_band(road: Road, other: VehicleState, assumptions: Assumptions,
+           blind_lanes: frozenset[int] | set[int] = frozenset()) -> tuple[tuple[float, float], bool]:
+    """The band of ``other``'s centre over the horizon, and whether it may be changing
+    lanes (its heading bound is then the lane-change one).
+
+    ``blind_lanes``: lanes the ego's footprint may overlap while its centre is too far
+    from them for a deciding vehicle to take it into account (:func:`blind_lanes`); a
+    lane-keeping vehicle next to one may change into it, so its band covers that lane.
+    """
+    lane = road.lane_of(other.y_m)
+    c = road.lane_center(lane)
+    tol = assumptions.lane_tolerance_m + assumptions.position_error_m
+    off = other.y_m - c
+    thr = assumptions.lane_change_heading_threshold_rad
+    changing = abs(other.heading_rad) > thr or abs(off) > assumptions.lane_tolerance_m
+    lo, hi = c - tol, c + tol
+    if other.crashed:
+        # a crashed vehicle keeps its heading and travels at most |v0| * 1 s (a = -v)
+        dy = (abs(other.speed_mps) + assumptions.speed_error_mps) * abs(math.sin(other.heading_rad))
+        return (other.y_m - dy - assumptions.position_error_m, other.y_m + dy + assumptions.position_error_m), False
+    elif changing:
+        # MOBIL may abort a change (back to the lane it came from) or, past the midline,
+        # decide again at once: the band keeps both lanes that bracket the centre and the
+        # lane the heading points to
+        lanes = {lane}
+        if abs(off) > assumptions.lane_tolerance_m:
+            lanes.add(road.lane_of(c + math.copysign(road.lane_width_m, off)))
+        if abs(other.heading_rad) > thr:
+            lanes.add(road.lane_of(c + math.copysign(road.lane_width_m, other.heading_rad)))
+        for ln in lanes:
+            ct = road.lane_center(ln)
+            lo, hi = min(lo, ct - tol), max(hi, ct + tol)
+    # a lane-keeping vehicle, or a changing one once in its target lane, may change into a
+    # blind lane next to it
+    for b in blind_lanes:
+        if abs(b - lane) == 1:
+            cb = road.lane_center(b)
+            lo, hi = min(lo, cb - tol), max(hi, cb + tol)
+            changing = True
+    lo = min(lo, other.y_m - assumptions.position_error_m)
+    hi = max(hi, other.y_m + assumptions.position_error_m)
+    return (lo, hi), changing
+
+
+def blind_lanes(road: Road, H_lo: np.ndarray, H_hi: np.ndarray, C_lo: np.ndarray, C_hi: np.ndarray,
+                assumptions: Assumptions) -> frozenset[int]:
+    """Lanes the ego's occupancy overlaps (rows of ``H_lo``/``H_hi``, the occupancy hulls'
+    bounds, y in column 1) at a sub-step where its centre (``C_lo``/``C_hi``, the centre's
+    bounds) may lie farther than ``lane_width/2 + lane_visibility_margin_m`` from that
+    lane's centre: other vehicles deciding a lane change do not see the ego there."""
+    far = road.lane_width_m / 2 + assumptions.lane_visibility_margin_m
+    out: set[int] = set()
+    for j in range(H_lo.shape[0]):
+        for lane in road.lanes_covered(float(H_lo[j, 1]), float(H_hi[j, 1])):
+            cl = road.lane_center(lane)
+            if max(abs(float(C_lo[j, 1]) - cl), abs(float(C_hi[j, 1]) - cl)) > far:
+                out.add(lane)
+    return frozenset(out)
+
+
+def prediction_grid(dt_s: float, substeps: int, t0_s: float = 0.0) -> np.ndarray:
+    """The times a decision's shared prediction is computed at: ``substeps + 1`` sub-steps
+    of ``dt_s`` from ``t0_s``, then :data:`STANDING_TAIL_S` (the standing tail's far value,
+    read from the same prediction; a prediction at a time does not depend on later times)."""
+    grid = t0_s + dt_s * np.arange(substeps + 1)
+    return np.append(grid, STANDING_TAIL_S) if STANDING_TAIL_S > grid[-1] + 1e-9 else grid
+
+
+def _prefix(p: OthersPrediction, T: int) -> OthersPrediction:
+    return dataclasses.replace(p, times_s=p.times_s[:T], centre_lo=p.centre_lo[:, :T], centre_hi=p.centre_hi[:, :T],
+                               occ_lo=p.occ_lo[:, :T], occ_hi=p.occ_hi[:, :T], speed_lo=p.speed_lo[:, :T],
+                               speed_hi=p.speed_hi[:, :T])
+
+
+class PredictionContext:
+    """One decision's prediction of the others from one world set under one model, memoised.
+
+    :meth:`prefix` answers the prediction at a flowpipe's times from one prediction per (blind
+    lanes, sub-step, start) on :func:`prediction_grid` (``GRID_SUBSTEPS`` sub-steps, then
+    :data:`STANDING_TAIL_S`) when the times are a prefix of it (a prediction at a time does not
+    depend on the horizon), else computes it; :meth:`far` the footprint boxes at
+    ``STANDING_TAIL_S`` (the standing tail's far value) from the same prediction. Asked with
+    another world set or model, it computes without memoising (same bound, never a stale one).
+    Kept for one decision: it replaces the id()-keyed dict the checks shared before.
+    """
+
+    def __init__(self, world_set: WorldSet, road: Road | _HasRoad, assumptions: Assumptions, *,
+                 grid_substeps: int = GRID_SUBSTEPS) -> None:
+        self.world_set = world_set
+        self.road = _road(road)
+        self.assumptions = assumptions
+        self.grid_substeps = int(grid_substeps)
+        self._grids: dict[tuple[frozenset[int], float, float], OthersPrediction] = {}
+        self._far: dict[tuple[frozenset[int], bytes], tuple[np.ndarray, np.ndarray]] = {}
+
+    def serves(self, world_set: WorldSet, assumptions: Assumptions) -> bool:
+        """Whether this context memoises predictions of ``world_set`` under ``assumptions``."""
+        return world_set is self.world_set and assumptions == self.assumptions
+
+    def prefix(self, times: np.ndarray, blind: frozenset[int], front: np.ndarray) -> OthersPrediction:
+        """The prediction at ``times`` (increasing, from ``times[0]``), the blind-lane extension
+        for the vehicles where ``front``."""
+        ws, A = self.world_set, self.assumptions
+        if times.shape[0] < 2:
+            return predict_others(ws, self.road, A, times, blind_lanes=blind, blind_mask=front)
+        dt = float(times[1] - times[0])
+        key = (blind, round(dt, 12), float(times[0]))
+        p = self._grids.get(key)
+        if p is None or p.times_s.shape[0] < times.shape[0] or \
+                not np.allclose(p.times_s[: times.shape[0]], times, rtol=0, atol=1e-9):
+            grid = prediction_grid(dt, max(self.grid_substeps, times.shape[0]), float(times[0]))
+            if not np.allclose(grid[: times.shape[0]], times, rtol=0, atol=1e-9):
+                return predict_others(ws, self.road, A, times, blind_lanes=blind, blind_mask=front)
+            p = predict_others(ws, self.road, A, grid, blind_lanes=blind, blind_mask=front)
+            self._grids[key] = p
+        return _prefix(p, times.shape[0])
+
+    def far(self, pred: OthersPrediction, blind: frozenset[int], front: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The footprint boxes ``(lo, hi)``, shape ``(n, 2)``, at ``STANDING_TAIL_S``: from the
+        shared prediction ``pred`` was served from when it ends there, else from a prediction at
+        ``[0, STANDING_TAIL_S]`` (memoised per blind lanes and mask)."""
+        t = pred.times_s
+        if t.shape[0] >= 2:
+            hit = self._grids.get((blind, round(float(t[1] - t[0]), 12), float(t[0])))
+            if hit is not None and abs(float(hit.times_s[-1]) - STANDING_TAIL_S) < 1e-9:
+                return hit.occ_lo[:, -1], hit.occ_hi[:, -1]
+        key = (blind, front.tobytes())
+        got = self._far.get(key)
+        if got is None:
+            got = far_prediction(self.world_set, self.road, self.assumptions, blind, front)
+            self._far[key] = got
+        return got
+
+
+def far_prediction(world_set: WorldSet, road: Road | _HasRoad, assumptions: Assumptions, blind: frozenset[int],
+                   front: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The footprint boxes at ``STANDING_TAIL_S`` from a prediction at ``[0, STANDING_TAIL_S]``."""
+    far = predict_others(world_set, road, assumptions, np.array([0.0, STANDING_TAIL_S]), blind_lanes=blind,
+                         blind_mask=front)
+    return far.occ_lo[:, 1], far.occ_hi[:, 1]
+
+
+def predict_others(world_set: WorldSet, road: Road | _HasRoad, assumptions: Assumptions, times_s: np.ndarray, *,
                    blind_lanes: frozenset[int] = frozenset(), blind_mask: np.ndarray | None = None) -> OthersPrediction:
     """Predict every other vehicle of ``world_set`` at ``times_s`` (see the module docstring).
 
     Args:
         world_set: the measured world with its error boxes.
-        spec, assumptions: the road and the model.
+        road: the road (a :class:`~rta.road.Road`, or a spec that has one).
+        assumptions: the model.
         times_s: increasing times >= 0 relative to the decision.
         blind_lanes: lanes a lane-keeping vehicle may change into unseen
-            (:meth:`SafetySpec.blind_lanes`), applied to the vehicles where ``blind_mask``.
+            (:func:`blind_lanes`), applied to the vehicles where ``blind_mask``.
     """
+    road = _road(road)
     A = assumptions
     world = world_set.nominal
     t = np.asarray(times_s, dtype=float).reshape(-1)
@@ -94,7 +260,7 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
     bnds: list[OtherVehicleBounds] = []
     for i, o in enumerate(world.others):
         blind = blind_lanes if (blind_mask is None or bool(blind_mask[i])) else frozenset()
-        bands[i], changing[i] = spec.y_band(o, A, blind)
+        bands[i], changing[i] = y_band(road, o, A, blind)
     x0 = np.array([o.x_m for o in world.others])
     lane_lo = np.array([bands[i][0] - world.others[i].width_m / 2 for i in range(n)])
     lane_hi = np.array([bands[i][1] + world.others[i].width_m / 2 for i in range(n)])
@@ -103,7 +269,7 @@ def predict_others(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptio
     states = np.empty((n, 4))
     for i, o in enumerate(world.others):
         b = A.bounds_for(
-            bands[i], changing[i], o.length_m, o.width_m, crashed=o.crashed, lane_width_m=spec.lane_width_m
+            bands[i], changing[i], o.length_m, o.width_m, crashed=o.crashed, lane_width_m=road.lane_width_m
         )
         heading = o.heading_rad if o.crashed else min(max(o.heading_rad, -b.heading_max_rad), b.heading_max_rad)
         states[i] = (o.x_m, o.y_m, heading, o.speed_mps)

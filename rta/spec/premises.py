@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rta.spec.assumptions import Assumptions
-from rta.spec.prediction import OthersPrediction
+from rta.spec.prediction import OthersPrediction, PredictionContext
 from rta.world import WorldSet, WorldState
 
 if TYPE_CHECKING:
@@ -187,12 +187,12 @@ def prior(expected: Expectation | None, world: WorldState, spec: SafetySpec,
 
 
 def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, period_s: float, *, substeps: int = 5,
-           cache: dict[Any, Any] | None = None, horizon_s: float | None = None) -> Expectation:
+           context: PredictionContext | None = None, horizon_s: float | None = None) -> Expectation:
     """The declared model's prediction of every other vehicle at the sub-steps
     ``period_s / substeps`` apart from now up to ``horizon_s`` (default: one period) —
     what a certificate made now rests on, so that :func:`check` can compare every later
-    observation with it (``cache``: the decision's prediction cache of
-    :meth:`SafetySpec.check`, reused)."""
+    observation with it (``context``: the decision's
+    :class:`~rta.spec.prediction.PredictionContext`, reused)."""
     A = assumptions
     world = world_set.nominal
     dt = period_s / substeps
@@ -200,8 +200,8 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
     # the grid (a prefix of the decision's shared prediction) and the standing tail's far time
     # (read from the same prediction where the decision has one)
     front = np.ones(len(world.others), dtype=bool)
-    pred = spec.predict(world_set, A, dt * np.arange(n + 1), frozenset(), front, cache)
-    far_lo, far_hi = spec._far_prediction(pred, world_set, A, frozenset(), front, cache)
+    pred = spec.predict(world_set, A, dt * np.arange(n + 1), frozenset(), front, context)
+    far_lo, far_hi = spec.far_prediction(pred, world_set, A, frozenset(), front, context)
     far_lo, far_hi = far_lo[:, None, :], far_hi[:, None, :]
     # the standing-tail region for a stop at each time (SafetySpec.check's claim: x above the
     # lower of its lower bounds then and at the far time, y in the hull of the ranges then)

@@ -23,9 +23,9 @@ list.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, fields
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -35,7 +35,9 @@ from reach.errors import InvalidInputError, UnknownOptionError
 from reach.occupancy import ego_occupancy_hulls
 from rta.constants import LANE_WIDTH_M
 from rta.spec.assumptions import Assumptions
-from rta.spec.prediction import predict_others
+from rta.road import Road
+from rta.spec import prediction
+from rta.spec.prediction import PredictionContext, predict_others
 from rta.world import VehicleState, WorldSet, WorldState
 
 __all__ = ["SafetySpec", "Verdict", "Violation"]
@@ -125,19 +127,24 @@ class SafetySpec:
         return cls(**d)
 
     # ------------------------------------------------------------------ geometry
+    @cached_property
+    def road(self) -> Road:
+        """The road these rules hold on (:class:`rta.road.Road`): every lane computation."""
+        return Road(self.lanes, self.lane_width_m)
+
     @property
     def road_y_min_m(self) -> float:
-        return -self.lane_width_m / 2
+        return self.road.y_min_m
 
     @property
     def road_y_max_m(self) -> float:
-        return (self.lanes - 0.5) * self.lane_width_m
+        return self.road.y_max_m
 
     def lane_center(self, lane: int) -> float:
-        return lane * self.lane_width_m
+        return self.road.lane_center(lane)
 
     def lane_of(self, y_m: float) -> int:
-        return int(min(max(round(y_m / self.lane_width_m), 0), self.lanes - 1))
+        return self.road.lane_of(y_m)
 
     def safe_following_gap_m(self, v_follower_mps: float, v_leader_mps: float, *, reaction_s: float | None = None,
                              follower_brake_mps2: float | None = None, leader_brake_mps2: float | None = None) -> float:
@@ -158,61 +165,13 @@ class SafetySpec:
 
     def y_band(self, other: VehicleState, assumptions: Assumptions,
                blind_lanes: frozenset[int] | set[int] = frozenset()) -> tuple[tuple[float, float], bool]:
-        """The band of ``other``'s centre over the horizon, and whether it may be changing
-        lanes (its heading bound is then the lane-change one).
-
-        ``blind_lanes``: lanes the ego's footprint may overlap while its centre is too far
-        from them for a deciding vehicle to take it into account (:meth:`blind_lanes`); a
-        lane-keeping vehicle next to one may change into it, so its band covers that lane.
-        """
-        lane = self.lane_of(other.y_m)
-        c = self.lane_center(lane)
-        tol = assumptions.lane_tolerance_m + assumptions.position_error_m
-        off = other.y_m - c
-        thr = assumptions.lane_change_heading_threshold_rad
-        changing = abs(other.heading_rad) > thr or abs(off) > assumptions.lane_tolerance_m
-        lo, hi = c - tol, c + tol
-        if other.crashed:
-            # a crashed vehicle keeps its heading and travels at most |v0| * 1 s (a = -v)
-            dy = (abs(other.speed_mps) + assumptions.speed_error_mps) * abs(math.sin(other.heading_rad))
-            return (other.y_m - dy - assumptions.position_error_m, other.y_m + dy + assumptions.position_error_m), False
-        elif changing:
-            # MOBIL may abort a change (back to the lane it came from) or, past the midline,
-            # decide again at once: the band keeps both lanes that bracket the centre and the
-            # lane the heading points to
-            lanes = {lane}
-            if abs(off) > assumptions.lane_tolerance_m:
-                lanes.add(self.lane_of(c + math.copysign(self.lane_width_m, off)))
-            if abs(other.heading_rad) > thr:
-                lanes.add(self.lane_of(c + math.copysign(self.lane_width_m, other.heading_rad)))
-            for ln in lanes:
-                ct = self.lane_center(ln)
-                lo, hi = min(lo, ct - tol), max(hi, ct + tol)
-        # a lane-keeping vehicle, or a changing one once in its target lane, may change into a
-        # blind lane next to it
-        for b in blind_lanes:
-            if abs(b - lane) == 1:
-                cb = self.lane_center(b)
-                lo, hi = min(lo, cb - tol), max(hi, cb + tol)
-                changing = True
-        lo = min(lo, other.y_m - assumptions.position_error_m)
-        hi = max(hi, other.y_m + assumptions.position_error_m)
-        return (lo, hi), changing
+        """:func:`rta.spec.prediction.y_band` on this spec's road."""
+        return prediction.y_band(self.road, other, assumptions, blind_lanes)
 
     def blind_lanes(self, H_lo: np.ndarray, H_hi: np.ndarray, C_lo: np.ndarray, C_hi: np.ndarray,
                     assumptions: Assumptions) -> frozenset[int]:
-        """Lanes the ego's occupancy overlaps (rows of ``H_lo``/``H_hi``, the occupancy hulls'
-        bounds, y in column 1) at a sub-step where its centre (``C_lo``/``C_hi``, the centre's
-        bounds) may lie farther than ``lane_width/2 + lane_visibility_margin_m`` from that
-        lane's centre: other vehicles deciding a lane change do not see the ego there."""
-        far = self.lane_width_m / 2 + assumptions.lane_visibility_margin_m
-        out: set[int] = set()
-        for j in range(H_lo.shape[0]):
-            for lane in self._lanes_covered(float(H_lo[j, 1]), float(H_hi[j, 1])):
-                cl = self.lane_center(lane)
-                if max(abs(float(C_lo[j, 1]) - cl), abs(float(C_hi[j, 1]) - cl)) > far:
-                    out.add(lane)
-        return frozenset(out)
+        """:func:`rta.spec.prediction.blind_lanes` on this spec's road."""
+        return prediction.blind_lanes(self.road, H_lo, H_hi, C_lo, C_hi, assumptions)
 
     # ------------------------------------------------------------------ point checks
     def explain(self, world: WorldState) -> Verdict:
@@ -255,11 +214,11 @@ class SafetySpec:
         if not v.ok:
             return v
         ego = world.ego
-        ego_lanes = self._lanes_covered(ego.y_m - ego.width_m / 2, ego.y_m + ego.width_m / 2)
+        ego_lanes = self.road.lanes_covered(ego.y_m - ego.width_m / 2, ego.y_m + ego.width_m / 2)
         for i, o in enumerate(world.others):
             if o.x_m <= ego.x_m:
                 continue
-            if not (self._lanes_covered(o.y_m - o.width_m / 2, o.y_m + o.width_m / 2) & ego_lanes):
+            if not (self.road.lanes_covered(o.y_m - o.width_m / 2, o.y_m + o.width_m / 2) & ego_lanes):
                 continue
             gap = (o.x_m - o.length_m / 2) - (ego.x_m + ego.length_m / 2)
             need = self.safe_following_gap_m(ego.speed_mps, o.speed_mps) + self.clearance_m
@@ -268,67 +227,45 @@ class SafetySpec:
         return v
 
     def lanes_covered(self, y_lo: float, y_hi: float) -> set[int]:
-        """The lanes that the band ``[y_lo, y_hi]`` overlaps."""
-        return self._lanes_covered(y_lo, y_hi)
-
-    def _lanes_covered(self, y_lo: float, y_hi: float) -> set[int]:
-        # clamped to the road before counting: a diverged set (metres to kilometres wide) must
-        # not make this a loop over millions of lane indices
-        w = self.lane_width_m
-        a = (y_lo + w / 2) / w
-        b = (y_hi + w / 2) / w - 1e-12
-        lo = 0 if not math.isfinite(a) or a < 0 else min(math.floor(a), self.lanes)
-        hi = self.lanes - 1 if not math.isfinite(b) or b > self.lanes else max(math.floor(b), -1)
-        return set(range(max(lo, 0), min(hi, self.lanes - 1) + 1))
+        """The lanes that the band ``[y_lo, y_hi]`` overlaps (:meth:`rta.road.Road.lanes_covered`)."""
+        return self.road.lanes_covered(y_lo, y_hi)
 
     # ------------------------------------------------------------------ set check
-    _CACHE_SUBSTEPS = 80  # one prediction over 8 s of 0.1 s sub-steps serves every flowpipe of a decision
+    _CACHE_SUBSTEPS = prediction.GRID_SUBSTEPS
+    STANDING_TAIL_S = prediction.STANDING_TAIL_S  #: :data:`rta.spec.prediction.STANDING_TAIL_S`
 
     def predict(self, world_set: WorldSet, A: Assumptions, times: np.ndarray, blind: frozenset[int],
-                 front: np.ndarray, cache: dict[Any, Any] | None) -> Any:
-        """The other vehicles' prediction at ``times``: from ``cache`` (one per world set, blind
-        set and sub-step) when the times are a prefix of its grid — a prediction at a time does
-        not depend on the horizon — else computed."""
-        if cache is None or times.shape[0] < 2:
-            return predict_others(world_set, self, A, times, blind_lanes=blind, blind_mask=front)
-        dt = float(times[1] - times[0])
-        key = (id(world_set), blind, A, round(dt, 12), float(times[0]))
-        hit = cache.get(key)
-        if hit is not None and hit[0] is world_set and hit[1].times_s.shape[0] >= times.shape[0] and \
-                np.allclose(hit[1].times_s[: times.shape[0]], times, rtol=0, atol=1e-9):
-            p = hit[1]
-        else:
-            grid = self.prediction_grid(dt, max(self._CACHE_SUBSTEPS, times.shape[0]), float(times[0]))
-            if not np.allclose(grid[: times.shape[0]], times, rtol=0, atol=1e-9):
-                return predict_others(world_set, self, A, times, blind_lanes=blind, blind_mask=front)
-            p = predict_others(world_set, self, A, grid, blind_lanes=blind, blind_mask=front)
-            cache[key] = (world_set, p)
-        T = times.shape[0]
-        return dataclasses.replace(p, times_s=p.times_s[:T], centre_lo=p.centre_lo[:, :T], centre_hi=p.centre_hi[:, :T],
-                                   occ_lo=p.occ_lo[:, :T], occ_hi=p.occ_hi[:, :T], speed_lo=p.speed_lo[:, :T],
-                                   speed_hi=p.speed_hi[:, :T])
-    def prediction_grid(self, dt_s: float, substeps: int, t0_s: float = 0.0) -> np.ndarray:
-        """The times a decision's shared prediction is computed at: ``substeps + 1`` sub-steps
-        of ``dt_s`` from ``t0_s``, then ``STANDING_TAIL_S`` (the standing tail's far value,
-        read from the same prediction; a prediction at a time does not depend on later times)."""
-        grid = t0_s + dt_s * np.arange(substeps + 1)
-        return np.append(grid, self.STANDING_TAIL_S) if self.STANDING_TAIL_S > grid[-1] + 1e-9 else grid
+                front: np.ndarray, context: PredictionContext | None = None) -> prediction.OthersPrediction:
+        """The other vehicles' prediction at ``times``: from ``context`` (the decision's
+        :class:`~rta.spec.prediction.PredictionContext`) when it serves this world set and
+        model, else computed."""
+        if context is not None and context.serves(world_set, A):
+            return context.prefix(times, blind, front)
+        return predict_others(world_set, self.road, A, times, blind_lanes=blind, blind_mask=front)
 
-    #: the time at which the standing tail's far prediction is read (:meth:`check`,
-    #: ``standing_tail``): every predicted lateral range has reached its lane band by then, and
-    #: from any time up to 10 s on, a lower x bound stays above the lower of its value then and
-    #: its value here (checked by ``proofs.po_stopped``)
-    STANDING_TAIL_S = 70.0
+    def far_prediction(self, pred: prediction.OthersPrediction, world_set: WorldSet, A: Assumptions,
+                       blind: frozenset[int], front: np.ndarray,
+                       context: PredictionContext | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The occupancy boxes ``(lo, hi)``, shape ``(n, 2)``, at ``STANDING_TAIL_S``: from the
+        decision's shared prediction when the check's prediction came from it
+        (:meth:`PredictionContext.far`), else from a prediction at ``[0, STANDING_TAIL_S]``."""
+        if context is not None and context.serves(world_set, A):
+            return context.far(pred, blind, front)
+        return prediction.far_prediction(world_set, self.road, A, blind, front)
+
+    def prediction_grid(self, dt_s: float, substeps: int, t0_s: float = 0.0) -> np.ndarray:
+        """:func:`rta.spec.prediction.prediction_grid`."""
+        return prediction.prediction_grid(dt_s, substeps, t0_s)
 
     def check(self, ego_flowpipe: Flowpipe, world_set: WorldSet | WorldState, assumptions: Assumptions | None = None,
-              *, cache: dict[Any, Any] | None = None, standing_tail: bool = False) -> Verdict:
+              *, context: PredictionContext | None = None, standing_tail: bool = False) -> Verdict:
         """Whether every ego set of ``ego_flowpipe`` stays in phi_safe at every sub-step,
         against the other vehicles' occupancies predicted from ``world_set`` under
         ``assumptions``. Sound under the assumptions: a ``True`` verdict means no run of the
         flowpipe's model violates R1-R3 at a sub-step. Returns the earliest violation
-        (sub-step, vehicle, kind) otherwise. ``cache``: a dict kept for one decision, in which
-        the other vehicles' prediction (:func:`rta.spec.prediction.predict_others`) is shared
-        between the checks on the same world set.
+        (sub-step, vehicle, kind) otherwise. ``context``: the decision's
+        :class:`~rta.spec.prediction.PredictionContext`, through which the other vehicles'
+        prediction is shared between the checks on the same world set.
 
         ``standing_tail``: the flowpipe ends with the ego standing (the backup's stop), and the
         check covers every time after it too — the stopped-invariance lemma's premise
@@ -366,7 +303,7 @@ class SafetySpec:
         all_lo = H_lo.min(axis=0)
         all_hi = H_hi.max(axis=0)
         ego_rear0 = float(world_set.ego_set.lower[0]) - ego.length_m / 2
-        ego_lanes0 = self._lanes_covered(float(H_lo[0, 1]), float(H_hi[0, 1]))
+        ego_lanes0 = self.road.lanes_covered(float(H_lo[0, 1]), float(H_hi[0, 1]))
         n = 0
         se = max(world_set.speed_error_mps, A.speed_error_mps)
         pe = max(world_set.position_error_m, A.position_error_m)
@@ -377,7 +314,7 @@ class SafetySpec:
         # changes into (it has the ego ahead of it): the blind-lane extension is for R2
         front = np.array([float(box.upper[0]) + o.length_m / 2 > ego_rear0
                           for o, box in zip(world.others, world_set.other_sets, strict=True)], dtype=bool)
-        pred = self.predict(world_set, A, np.asarray(times, dtype=float), blind, front, cache)
+        pred = self.predict(world_set, A, np.asarray(times, dtype=float), blind, front, context)
         prior = world_set.prior  # the certificate in force still bounds the others (premises.Prior)
         for i, o in enumerate(world.others):
             band = pred.bands[i]
@@ -405,7 +342,7 @@ class SafetySpec:
                         break
             else:
                 # R3: the ego entering this follower's lane
-                f_lanes = self._lanes_covered(band[0] - o.width_m / 2, band[1] + o.width_m / 2)
+                f_lanes = self.road.lanes_covered(band[0] - o.width_m / 2, band[1] + o.width_m / 2)
                 if f_lanes & ego_lanes0:
                     continue
                 n += 1
@@ -416,7 +353,7 @@ class SafetySpec:
                 # >= 0) against the follower's front at this one, the lower speed of the two
                 inside = False
                 for j in range(horizon):
-                    now = bool(f_lanes & self._lanes_covered(float(H_lo[j, 1]), float(H_hi[j, 1])))
+                    now = bool(f_lanes & self.road.lanes_covered(float(H_lo[j, 1]), float(H_hi[j, 1])))
                     entering = now and not inside
                     inside = now
                     if not entering:
@@ -433,32 +370,11 @@ class SafetySpec:
                         horizon = j
                         break
         if first is None and standing_tail:
-            first = self._standing_tail(step_sets[-1], pred, len(step_sets) - 1, world_set, A, blind, front, cache)
+            first = self._standing_tail(step_sets[-1], pred, len(step_sets) - 1, world_set, A, blind, front,
+                                       context)
         if first is not None:
             return Verdict(False, first, n)
         return Verdict(True, None, n)
-
-    def _far_prediction(self, pred: Any, world_set: WorldSet, A: Assumptions, blind: frozenset[int], front: np.ndarray,
-                        cache: dict[Any, Any] | None) -> tuple[np.ndarray, np.ndarray]:
-        """The occupancy boxes ``(lo, hi)``, shape ``(n, 2)``, at ``STANDING_TAIL_S``: from the
-        decision's shared prediction (:meth:`prediction_grid` ends there) when the check's
-        prediction came from it, else from a prediction at ``[0, STANDING_TAIL_S]``."""
-        t = pred.times_s
-        if cache is not None and t.shape[0] >= 2:
-            hit = cache.get((id(world_set), blind, A, round(float(t[1] - t[0]), 12), float(t[0])))
-            if hit is not None and hit[0] is world_set and abs(float(hit[1].times_s[-1]) - self.STANDING_TAIL_S) < 1e-9:
-                return hit[1].occ_lo[:, -1], hit[1].occ_hi[:, -1]
-        key = ("standing-tail", id(world_set), blind, A, front.tobytes())
-        got = cache.get(key) if cache is not None else None
-        if got is not None and got[0] is world_set:
-            return got[1]
-        far = predict_others(
-            world_set, self, A, np.array([0.0, self.STANDING_TAIL_S]), blind_lanes=blind, blind_mask=front
-        )
-        out = (far.occ_lo[:, 1], far.occ_hi[:, 1])
-        if cache is not None:
-            cache[key] = (world_set, out)
-        return out
 
     def _standing_tail(
         self,
@@ -469,7 +385,7 @@ class SafetySpec:
         A: Assumptions,
         blind: frozenset[int],
         front: np.ndarray,
-        cache: dict[Any, Any] | None = None,
+        context: PredictionContext | None = None,
     ) -> Violation | None:
         """The standing ego's last set against every front vehicle for all times after the stop
         (see :meth:`check`): ``pred`` is the check's own prediction (its last time is the
@@ -477,7 +393,7 @@ class SafetySpec:
         or of a prediction at ``[0, STANDING_TAIL_S]`` (:meth:`_far_prediction`; the premises of
         both forms: ``proofs.po_stopped``)."""
         ego = world_set.nominal.ego
-        far = self._far_prediction(pred, world_set, A, blind, front, cache)
+        far = self.far_prediction(pred, world_set, A, blind, front, context)
         occ = ego_occupancy(final, ego.length_m, ego.width_m)
         oh = occ.interval_hull()
         o_lo, o_hi = np.asarray(oh.lower, dtype=float), np.asarray(oh.upper, dtype=float)

@@ -25,9 +25,9 @@ def _standing_check(other: VehicleState) -> tuple[bool, bool, str]:
     fp = reach_bicycle(ws.ego_set, lambda S: Interval([0.0, 0.0], [0.0, 0.0]), 1, params=mon.params)
     a = mon.spec.check(fp, ws, mon.assumptions)
     b = mon.spec.check(fp, ws, mon.assumptions, standing_tail=True)
-    cache: dict = {}
-    c = mon.spec.check(fp, ws, mon.assumptions, standing_tail=True, cache=cache)
-    assert any(k[0] != "standing-tail" and v[1].times_s[-1] == mon.spec.STANDING_TAIL_S for k, v in cache.items())
+    ctx = mon.certifier.context(ws)
+    c = mon.spec.check(fp, ws, mon.assumptions, standing_tail=True, context=ctx)
+    assert any(v.times_s[-1] == mon.spec.STANDING_TAIL_S for v in ctx._grids.values())
     assert (c.ok, c.describe()) == (b.ok, b.describe())
     return a.ok, b.ok, b.describe()
 
