@@ -54,7 +54,7 @@ def campaign_labels(folder: Path, prov: dict[str, Any]) -> list[str]:
     out = []
     commits = sorted({r.get("commit") for r in prov["runs"] if r.get("commit")})
     for c in commits:
-        changed = changed_since(c, folder)
+        changed = changed_since(c)
         if changed is None:
             out.append(f"**Code unknown**: commit `{c[:10]}` is not in this checkout.")
         elif changed:
