@@ -43,9 +43,24 @@ import numpy as np
 
 from reach import Interval
 from reach.errors import InvalidInputError
-from rta.constants import LANE_WIDTH_M, POLICY_PERIOD_S
+from rta.constants import LANE_WIDTH_M, POLICY_PERIOD_S, SUBSTEPS_PER_PERIOD
 from rta.controllers import lp2d
 from rta.controllers.base import ActuatorLimits
+from rta.controllers.orca_geometry import (
+    box_obstacle_polygon,
+    fallback_velocity,
+    heading_range,
+    nearest_boundary,
+    nearest_on_faces,
+    speed_range,
+    steering_for,
+)
+from rta.controllers.orca_geometry import box_obstacle_polygon as _box_obstacle_polygon  # noqa: F401  (former names)
+from rta.controllers.orca_geometry import closest_on_edge as _closest_on_edge  # noqa: F401
+from rta.controllers.orca_geometry import convex_hull as _convex_hull  # noqa: F401
+from rta.controllers.orca_geometry import nearest_boundary as _nearest_boundary  # noqa: F401
+from rta.controllers.orca_geometry import nearest_on_faces as _nearest_on_faces  # noqa: F401
+from rta.controllers.orca_geometry import polygon_edges as _edges  # noqa: F401
 from rta.spec.assumptions import Assumptions
 from rta.world import VehicleState, WorldSet, WorldState
 
@@ -58,7 +73,7 @@ class OrcaDriveConfig:
 
     tau_s: float = 2.0
     period_s: float = POLICY_PERIOD_S
-    substeps: int = 5  # simulation sub-steps per period (highway-env: 10 Hz / 2 Hz)
+    substeps: int = SUBSTEPS_PER_PERIOD  # simulation sub-steps per period (highway-env: 10 Hz / 2 Hz)
     speed_min_mps: float = 0.0
     speed_max_mps: float = 20.0
     v_target_mps: float = 20.0
@@ -99,87 +114,6 @@ class OrcaDecision:
     stop_lines: list[lp2d.Line] = field(default_factory=list)
 
 
-def _box_obstacle_polygon(p: np.ndarray, hx: float, hy: float, w: np.ndarray, tau: float, s_max: float) -> np.ndarray:
-    """Vertices (CCW) of ``conv(s0 B ∪ s_max B) ⊕ W`` with ``B = box(p, hx, hy)``,
-    ``W = box(0, w)``, ``s0 = 1 / tau``: the velocity obstacle of a box over (0, tau] truncated
-    at the speed scale ``s_max``, Minkowski-summed with the other's velocity set."""
-    pts = []
-    for s in (1.0 / tau, s_max):
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                pts.append([s * p[0] + sx * (s * hx + w[0]), s * p[1] + sy * (s * hy + w[1])])
-    P = np.array(pts)
-    return _convex_hull(P)
-
-
-def _convex_hull(P: np.ndarray) -> np.ndarray:
-    P = np.unique(P, axis=0)
-    if len(P) < 3:
-        return P
-    P = P[np.lexsort((P[:, 1], P[:, 0]))]
-
-    def half(points: np.ndarray) -> list[np.ndarray]:
-        h: list[np.ndarray] = []
-        for q in points:
-            while len(h) >= 2 and lp2d.cross(h[-1] - h[-2], q - h[-2]) <= 0:
-                h.pop()
-            h.append(q)
-        return h
-
-    lower = half(P)
-    upper = half(P[::-1])
-    return np.array(lower[:-1] + upper[:-1])
-
-
-def _edges(poly: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float, np.ndarray]]:
-    """Each edge of a convex CCW polygon: (start, edge vector, length, outward unit normal)."""
-    out = []
-    for i in range(len(poly)):
-        a = poly[i]
-        e = poly[(i + 1) % len(poly)] - a
-        L = float(np.hypot(e[0], e[1]))
-        if L > 0:
-            out.append((a, e, L, np.array([e[1], -e[0]]) / L))
-    return out
-
-
-def _closest_on_edge(q: np.ndarray, a: np.ndarray, e: np.ndarray, L: float) -> tuple[np.ndarray, float]:
-    t = min(max(float((q - a) @ e) / (L * L), 0.0), 1.0)
-    c = a + t * e
-    return c, float(np.hypot(*(q - c)))
-
-
-def _nearest_on_faces(poly: np.ndarray, q: np.ndarray, max_normal_x: float) -> tuple[np.ndarray, np.ndarray] | None:
-    """Nearest point to ``q`` on the edges of a convex CCW polygon whose outward normal has
-    ``n_x <= max_normal_x`` (the faces facing backward), and that normal; ``None`` if none."""
-    best: tuple[float, np.ndarray, np.ndarray] | None = None
-    for a, e, L, out in _edges(poly):
-        if out[0] > max_normal_x:
-            continue
-        c, d = _closest_on_edge(q, a, e, L)
-        if best is None or d < best[0]:
-            best = (d, c, out)
-    return None if best is None else (best[1], best[2])
-
-
-def _nearest_boundary(poly: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Nearest point of the boundary of a convex CCW polygon to ``q``, the outward normal
-    there (pointing from the set toward outside), and whether ``q`` is inside."""
-    best_d = math.inf
-    best_p = poly[0]
-    best_n = np.array([1.0, 0.0])
-    inside = True
-    for a, e, L, out in _edges(poly):
-        if float(out @ (q - a)) > 0:
-            inside = False
-        c, d = _closest_on_edge(q, a, e, L)
-        if d < best_d:
-            best_d, best_p, best_n = d, c, out
-    if not inside and best_d > 1e-12:
-        best_n = (q - best_p) / best_d
-    return best_p, best_n, inside
-
-
 class OrcaDrive:
     """ORCA-Drive (Algorithm 1). See the module docstring.
 
@@ -209,22 +143,10 @@ class OrcaDrive:
         return self.config.length_m / 2
 
     def _speed_range(self, v: float) -> tuple[float, float]:
-        c = self.config
-        dv = c.actuators.accel_max_mps2 * c.period_s
-        dvn = -c.actuators.accel_min_mps2 * c.period_s
-        lo = max(c.speed_min_mps, v - dvn)
-        hi = min(c.speed_max_mps, v + dv)
-        return lo, max(hi, lo)
+        return speed_range(self.config, v)
 
     def _heading_range(self, psi: float, v: float) -> tuple[float, float]:
-        c = self.config
-        beta_max = math.atan(0.5 * math.tan(c.actuators.steering_max_rad))
-        dpsi = max(v, 0.0) * math.sin(beta_max) / self._lr() * c.period_s
-        lo = max(-c.heading_max_rad, psi - dpsi)
-        hi = min(c.heading_max_rad, psi + dpsi)
-        if lo > hi:  # heading outside the bound: steer back as hard as possible
-            lo = hi = min(max(0.0, psi - dpsi), psi + dpsi)
-        return lo, hi
+        return heading_range(self.config, psi, v)
 
     def _lane_speed(self, world: WorldState, lane: int) -> float:
         """Expected speed in ``lane``: V_target if free ahead, else what its leader allows;
@@ -361,13 +283,13 @@ class OrcaDrive:
             hx = 0.5 * (c.length_m + o.length_m) + c.clearance_m
             hy = 0.5 * (c.width_m + o.width_m) + c.clearance_m
             vb = o.velocity
-            poly = _box_obstacle_polygon(p, hx, hy, self._other_band(ego, o), c.tau_s, s_max=20.0)
+            poly = box_obstacle_polygon(p, hx, hy, self._other_band(ego, o), c.tau_s, s_max=20.0)
             v_rel = va - vb
-            point, normal, inside = _nearest_boundary(poly, v_rel)
+            point, normal, inside = nearest_boundary(poly, v_rel)
             if p[0] > 0 and abs(p[1]) < hy and inside:
                 # a leader in the ego's lane: escape by slowing down (the backward faces),
                 # not by swerving into the next lane
-                face = _nearest_on_faces(poly, v_rel, -0.5)
+                face = nearest_on_faces(poly, v_rel, -0.5)
                 if face is not None:
                     point, normal = face
             # permitted: normal . (v_A - (v_B + point)) >= 0
@@ -441,40 +363,12 @@ class OrcaDrive:
 
     def _fallback(self, world: WorldState, orca: list[lp2d.Line], own: list[lp2d.Line],
                   stops: list[lp2d.Line] | None = None) -> np.ndarray:
-        """Alg. 1 lines 13-18: sample ``V_A`` (speed x heading grid); score
-        ``W_orca * sum_i min(d_i, 1) - W_current * |v - v_current|`` over the ORCA lines, the
-        road lines and the stopping lines kept hard (a sample that violates one is taken only
-        if all do, the least-violating first; a stopping line bounds the speed, so that no
-        sample meets it by turning)."""
-        c = self.config
+        """Alg. 1 lines 13-18 over ``V_A`` (:func:`~rta.controllers.orca_geometry.fallback_velocity`),
+        the road lines (the last two of ``own``) and the stopping lines kept hard."""
         ego = world.ego
-        v_lo, v_hi = self._speed_range(ego.speed_mps)
-        h_lo, h_hi = self._heading_range(ego.heading_rad, ego.speed_mps)
-        road = own[-2:]
-        sp = np.linspace(v_lo, v_hi, c.fallback_samples)
-        hs = np.linspace(h_lo, h_hi, c.fallback_samples)
-        V = (sp[:, None, None] * np.stack([np.cos(hs), np.sin(hs)], axis=-1)[None, :, :]).reshape(-1, 2)
-        def dist(lines: list[lp2d.Line]) -> np.ndarray:
-            if not lines:
-                return np.zeros((V.shape[0], 0))
-            P = np.array([ln.point for ln in lines])
-            D = np.array([ln.direction for ln in lines])
-            # signed distance into the permitted side: cross(d, v - p)
-            return D[None, :, 0] * (V[:, None, 1] - P[None, :, 1]) - D[None, :, 1] * (V[:, None, 0] - P[None, :, 0])
-        d_orca = dist(orca)
-        d_road = dist(road)
-        road_violation = np.maximum(-d_road, 0.0).sum(axis=1)
-        if stops:
-            # a stopping line v_x <= v_safe, hard, on the *speed*: a sample may not satisfy it
-            # by turning (lowering v_x by heading sideways), only by slowing down
-            v_safe = np.array([-ln.violation(np.zeros(2)) for ln in stops])
-            road_violation = road_violation + np.maximum(
-                np.hypot(V[:, 0], V[:, 1])[:, None] - v_safe[None, :], 0.0
-            ).sum(axis=1)
-        vc = ego.velocity
-        score = c.w_orca * np.minimum(d_orca, 1.0).sum(axis=1) - c.w_current * np.hypot(*(V - vc).T)
-        score = score - 1e6 * road_violation
-        return V[int(np.argmax(score))]
+        speeds = self._speed_range(ego.speed_mps)
+        headings = self._heading_range(ego.heading_rad, ego.speed_mps)
+        return fallback_velocity(self.config, speeds, headings, ego.velocity, orca, own[-2:], stops)
 
     # ------------------------------------------------------------------ the controller
     def track(self, world: WorldState, velocity: np.ndarray) -> tuple[float, float]:
@@ -492,15 +386,7 @@ class OrcaDrive:
         return accel, steering
 
     def _steering_for(self, heading_des: float, psi: float, v: float) -> float:
-        c = self.config
-        if v < 0.5:
-            return 0.0
-        beta_max = math.atan(0.5 * math.tan(c.actuators.steering_max_rad))
-        yaw = (heading_des - psi) / c.period_s
-        sb = float(np.clip(yaw * self._lr() / v, -math.sin(beta_max), math.sin(beta_max)))
-        beta = math.asin(sb)
-        delta = math.atan(2.0 * math.tan(beta))
-        return float(np.clip(delta, -c.actuators.steering_max_rad, c.actuators.steering_max_rad))
+        return steering_for(self.config, heading_des, psi, v)
 
     def decide(self, world: WorldState) -> OrcaDecision:
         """One full decision with its intermediate sets (Algorithm 1)."""
