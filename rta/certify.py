@@ -26,18 +26,16 @@ import numpy as np
 from reach import BicycleParams, Flowpipe, Interval, Zonotope, reach_bicycle
 from reach.errors import InvalidInputError
 from rta.backup import BrakeInLane
-from rta.constants import SIMULATION_FREQUENCY_HZ, POLICY_FREQUENCY_HZ
+from rta.constants import SUBSTEPS_PER_PERIOD
 from rta.controllers.base import ActuatorLimits
 from rta.spec import Assumptions, SafetySpec, Verdict
 from rta.spec.prediction import PredictionContext, predict_others
 from rta.world import WorldSet, WorldState
 
-__all__ = ["Certifier", "RECOVERY_ORDER", "SUBSTEPS"]
+__all__ = ["Certifier", "RECOVERY_ORDER"]
 
 #: the zonotope order the recovery flowpipes are reduced to (the backup's closed loop)
 RECOVERY_ORDER = 6.0
-#: the plant's simulation sub-steps per policy period (Table II: 10 Hz / 2 Hz)
-SUBSTEPS = SIMULATION_FREQUENCY_HZ // POLICY_FREQUENCY_HZ
 
 
 def _table2_params() -> BicycleParams:
@@ -61,7 +59,7 @@ class Certifier:
     assumptions: Assumptions = field(default_factory=Assumptions)
     params: BicycleParams = field(default_factory=_table2_params)
     backup: BrakeInLane = field(default_factory=BrakeInLane)
-    substeps: int = SUBSTEPS
+    substeps: int = SUBSTEPS_PER_PERIOD
     order: float = RECOVERY_ORDER
 
     def __post_init__(self) -> None:

@@ -41,7 +41,7 @@ from reach import BicycleParams, Flowpipe, Interval
 from reach.errors import GuaranteeVoidError, InvalidInputError
 from rta.backup import BrakeInLane
 from rta.certify import Certifier
-from rta.constants import ACCEL_MAX_MPS2
+from rta.constants import ACCEL_MAX_MPS2, SUBSTEPS_PER_PERIOD
 from rta.decision import Decision, DecisionPass, Evidence, Proposal
 from rta.mode_manager import Mode, Source, Verdicts, next_mode, next_source
 from rta.premise_watch import PremiseWatch
@@ -115,7 +115,7 @@ class RuntimeMonitor:
         bc_filter: bool = False,
         creep_accel_mps2: float = 1.0,
         block_lookahead_m: float = 60.0,
-        substeps: int = 5,
+        substeps: int = SUBSTEPS_PER_PERIOD,
         period_s: float | None = None,
         flood_reports: int = 20,
         flood_window: int = 10,

@@ -30,9 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from reach import Flowpipe, Interval, clearance, ego_occupancy
+from reach import Flowpipe, Interval, Zonotope, clearance, ego_occupancy
 from reach.errors import InvalidInputError, UnknownOptionError
 from reach.occupancy import ego_occupancy_hulls
+from reach.solve.problem import FlowpipeLike
 from rta.constants import LANE_WIDTH_M
 from rta.spec.assumptions import Assumptions
 from rta.road import Road
@@ -259,7 +260,9 @@ class SafetySpec:
 
     def check(self, ego_flowpipe: Flowpipe, world_set: WorldSet | WorldState, assumptions: Assumptions | None = None,
               *, context: PredictionContext | None = None, standing_tail: bool = False) -> Verdict:
-        """Whether every ego set of ``ego_flowpipe`` stays in phi_safe at every sub-step,
+        """Whether every ego set of ``ego_flowpipe`` (any flowpipe of the protocol
+        ``reach.solve.problem.FlowpipeLike``: zonotope sets as they are, Taylor-model sets by
+        their zonotope enclosure) stays in phi_safe at every sub-step,
         against the other vehicles' occupancies predicted from ``world_set`` under
         ``assumptions``. Sound under the assumptions: a ``True`` verdict means no run of the
         flowpipe's model violates R1-R3 at a sub-step. Returns the earliest violation
@@ -277,8 +280,16 @@ class SafetySpec:
         sub-step
         with the kind ``"standing"``.
         """
-        if not isinstance(ego_flowpipe, Flowpipe):
-            raise InvalidInputError(f"SafetySpec.check: expected a reach.Flowpipe, got {type(ego_flowpipe).__name__}")
+        if isinstance(ego_flowpipe, Flowpipe):
+            step_sets = ego_flowpipe.step_sets
+        elif isinstance(ego_flowpipe, FlowpipeLike):
+            # a Taylor-model flowpipe (reach.TaylorFlowpipe): each set by its zonotope enclosure
+            step_sets = [S if isinstance(S, Zonotope) else S.to_zonotope() for S in ego_flowpipe.step_sets]
+        else:
+            raise InvalidInputError(
+                "SafetySpec.check: expected a flowpipe (reach.Flowpipe or reach.TaylorFlowpipe), got "
+                f"{type(ego_flowpipe).__name__}"
+            )
         if isinstance(world_set, WorldState):
             world_set = WorldSet.around(world_set)
         if not isinstance(world_set, WorldSet):
@@ -289,7 +300,6 @@ class SafetySpec:
         world = world_set.nominal
         ego = world.ego
         times = ego_flowpipe.times_s
-        step_sets = ego_flowpipe.step_sets
         H_lo, H_hi = ego_occupancy_hulls(step_sets, ego.length_m, ego.width_m)
         # R1: the road (the interval hull is exact in y: the y-support of the occupancy)
         first: Violation | None = None
