@@ -33,15 +33,25 @@ DEFAULT_CAMPAIGNS = ("docs/table1", "docs/archive/table1_v9", "docs/archive/tabl
                      "docs/archive/table1_blocked_v8")
 
 
-def _added_in(folder: Path) -> str | None:
-    """The commit that first added ``folder/campaign.json`` (following renames)."""
+def _git(args: list[str], cwd: Path) -> str | None:
     try:
-        r = subprocess.run(["git", "log", "--follow", "--diff-filter=A", "--format=%h", "--", "campaign.json"],
-                           cwd=folder, capture_output=True, text=True, timeout=30)
+        r = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=30)
     except (OSError, subprocess.SubprocessError):
         return None
-    lines = r.stdout.split()
-    return lines[-1] if r.returncode == 0 and lines else None
+    return r.stdout if r.returncode == 0 else None
+
+
+def _added_in(folder: Path) -> str | None:
+    """The commit that first added ``folder/episodes.jsonl``, followed back through exact moves
+    (``-M100%``: a move, never a similar campaign elsewhere)."""
+    top = _git(["rev-parse", "--show-toplevel"], folder)
+    if top is None:
+        return None
+    root = Path(top.strip())
+    path = (folder / "episodes.jsonl").resolve().relative_to(root.resolve()).as_posix()
+    out = _git(["log", "--follow", "-M100%", "--diff-filter=A", "--format=%h", "--", path], root)
+    lines = (out or "").split()
+    return lines[-1] if lines else None
 
 
 def campaign_labels(folder: Path, prov: dict[str, Any]) -> list[str]:
@@ -95,7 +105,7 @@ def _section(folder: Path, docs: Path, root: Path, headline: bool) -> list[str]:
              f"(seeds 0-{meta['episodes'] - 1}), Simplex horizon k = {meta['horizon_periods']}; rows: {rows}.", ""]
     cmds = meta.get("commands")
     lines += [*(f"    {c}" for c in (cmds or [_command(meta, shown)])), ""]
-    lines += [provenance_line(prov), "", *campaign_labels(folder, prov), ""]
+    lines += [*([provenance_line(prov), ""] if prov.get("stamped") else []), *campaign_labels(folder, prov), ""]
     if (folder / "README.md").exists():
         lines += [f"Notes on this campaign: [`{shown}/README.md`]({rel}/README.md).", ""]
     lines += [_body(folder), ""]
