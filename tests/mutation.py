@@ -389,7 +389,7 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ),
     (
         "responsibility: a cut-in judged without the follower's RSS gap (R3)",
-        "rta/evaluation.py",
+        "rta/eval/responsibility.py",
         "        if gap < spec.follower_gap_required_m(f.speed_mps, w.ego.speed_mps):\n",
         "        if gap < 0.0:\n",
         ["tests/rta/test_responsibility.py"],
