@@ -5,6 +5,12 @@ spec's own rules (``SafetySpec.initial_state_ok``: phi_safe and the RSS gap to e
 and with the certified backup (``R(s0, BK, ∞) ⊆ phi_safe`` by reachable sets, so that the
 monitor's invariant holds from the first decision). The result is a certificate listing what
 was checked, or the counterexamples, each replayable with ``rta.make_env(density, seed)``.
+
+Over the scenario's seeds this holds **by construction**: the scenario repairs each start
+(``rta.highway.scenario``: vehicles too close are moved away) with the same two checks PO1 then
+makes, so :func:`check_po1` confirms the repair ran — it is not independent evidence about
+highway-env's spawn. :func:`check_po1_cells` is the set-based form over regions of starts that
+no repair touched.
 """
 
 from __future__ import annotations
@@ -24,7 +30,9 @@ class PO1Result:
     counterexamples: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"obligation": "PO1 s0 in phi_safe", "holds": self.holds, "checked": self.checked,
+        return {"obligation": "PO1 s0 in phi_safe", "holds": self.holds,
+                "note": "by construction over the scenario's seeds: the scenario repairs each start with the same "
+                        "checks (initial_state_ok and the backup's recoverability)", "checked": self.checked,
                 "counterexamples": self.counterexamples}
 
 

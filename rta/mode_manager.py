@@ -8,7 +8,10 @@ Which command is applied in the mode decided is a second table, :data:`SOURCES`
 (:func:`next_source`): in AC mode the AC's certified proposal; in BC mode ORCA-Drive's
 command when it is recoverable, else (the guard's filter) its steering with the largest
 recoverable acceleration, else the backup's. The filter mode of the monitor adds the AC's
-filtered command (its steering, a lower acceleration that is recoverable) before them.
+filtered command (its steering, a lower acceleration that is recoverable) before them. The
+progress rule (:mod:`rta.progress`, liveness) reads the same table: in BC its verdict is
+ORCA-Drive's command (recoverable), its filtered one, or the creep. Each source's mode is
+:data:`MODE_OF`.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from enum import Enum
 
 from reach.errors import InvalidInputError
 
-__all__ = ["Mode", "Source", "Verdicts", "TRANSITIONS", "SOURCES", "next_mode", "next_source"]
+__all__ = ["Mode", "Source", "Verdicts", "TRANSITIONS", "SOURCES", "MODE_OF", "next_mode", "next_source", "mode_of"]
 
 
 class Mode(str, Enum):
@@ -33,7 +36,7 @@ class Source(str, Enum):
     FILTERED = "ac-filtered"
     ORCA = "orca-drive"
     ORCA_FILTERED = "orca-filtered"
-    CREEP = "creep"  # the progress rule's way out of a standstill (rta.monitor.RuntimeMonitor._creep)
+    CREEP = "creep"  # the progress rule's way out of a standstill (rta.progress.ProgressRule)
     BACKUP = "backup"
 
 
@@ -81,8 +84,9 @@ def next_mode(mode: Mode, verdicts: Verdicts) -> Mode:
 
 
 # (mode decided, AC proposal certified, filtered command found, ORCA-Drive's command recoverable
-# — True, False, or "filtered": its steering with a lower acceleration is) -> source; None: that
-# verdict is not computed in this row (it cannot change the source)
+# — True, False, or "filtered": its steering with a lower acceleration is; "creep": the progress
+# rule's creep is) -> source; None: that verdict is not computed in this row (it cannot change
+# the source)
 SOURCES: dict[tuple[Mode, bool | None, bool | None, bool | str | None], Source] = {
     (Mode.AC, True, None, None): Source.AC,  # switching: AC mode applies the certified proposal
     (Mode.AC, True, False, None): Source.AC,  # filter: the proposal itself is certified
@@ -90,7 +94,25 @@ SOURCES: dict[tuple[Mode, bool | None, bool | None, bool | str | None], Source] 
     (Mode.BC, None, None, True): Source.ORCA,
     (Mode.BC, None, None, "filtered"): Source.ORCA_FILTERED,
     (Mode.BC, None, None, False): Source.BACKUP,
+    (Mode.BC, None, None, "creep"): Source.CREEP,  # the progress rule: its creep is recoverable
 }
+
+#: the mode of each source: the AC's own and filtered commands are AC mode, the rest BC
+MODE_OF: dict[Source, Mode] = {
+    Source.AC: Mode.AC,
+    Source.FILTERED: Mode.AC,
+    Source.ORCA: Mode.BC,
+    Source.ORCA_FILTERED: Mode.BC,
+    Source.CREEP: Mode.BC,
+    Source.BACKUP: Mode.BC,
+}
+
+
+def mode_of(source: Source) -> Mode:
+    """The mode a source drives in (:data:`MODE_OF`)."""
+    if not isinstance(source, Source):
+        raise InvalidInputError(f"mode_of: expected a Source, got {source!r}")
+    return MODE_OF[source]
 
 
 def next_source(mode: Mode, bc_recoverable: bool | str | None, *, ac_certified: bool | None = None,
@@ -110,7 +132,8 @@ def next_source(mode: Mode, bc_recoverable: bool | str | None, *, ac_certified: 
     else:
         if bc_recoverable is None:
             raise InvalidInputError("next_source: in BC mode, expected whether ORCA-Drive's command is recoverable")
-        key = (mode, None, None, bc_recoverable if bc_recoverable == "filtered" else bool(bc_recoverable))
+        key = (mode, None, None,
+               bc_recoverable if bc_recoverable in ("filtered", "creep") else bool(bc_recoverable))
     if key not in SOURCES:
         raise InvalidInputError(f"next_source: no source for {key!r}")
     return SOURCES[key]

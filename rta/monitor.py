@@ -43,7 +43,7 @@ from rta.backup import BrakeInLane
 from rta.certify import Certifier
 from rta.constants import ACCEL_MAX_MPS2, SUBSTEPS_PER_PERIOD
 from rta.decision import Decision, DecisionPass, Evidence, Proposal
-from rta.mode_manager import Mode, Source, Verdicts, next_mode, next_source
+from rta.mode_manager import Mode, Source, Verdicts, mode_of, next_mode, next_source
 from rta.premise_watch import PremiseWatch
 from rta.progress import ProgressRule
 from rta.spec import Assumptions, SafetySpec, Verdict, premises
@@ -538,7 +538,7 @@ class RuntimeMonitor:
             bc_ok, bc_cmd, bc_fault = self.bc_command(p)
         source = next_source(Mode.AC if (ac_ok or filtered is not None) else Mode.BC, bc_ok,
                              ac_certified=ac_ok, filtered=filtered is not None)
-        mode = Mode.AC if source in (Source.AC, Source.FILTERED) else Mode.BC
+        mode = mode_of(source)
         # filter mode does not consult next_mode: in_phi_rec records whether a recoverable
         # command was found for this state (every source but the backup's)
         verdicts = Verdicts(ac_reach_safe=ac_ok, in_phi_rec=source is not Source.BACKUP, ac_fault=fault is not None)

@@ -17,7 +17,7 @@ import numpy as np
 
 from rta.constants import TARGET_LANE
 from rta.decision import DecisionPass
-from rta.mode_manager import Mode, Source
+from rta.mode_manager import Mode, Source, mode_of, next_source
 from rta.world import WorldState
 
 __all__ = ["ProgressRule"]
@@ -97,11 +97,12 @@ class ProgressRule:
                 creep, f"{why}, and ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) does not move it: ")
         self.hold = True
         self.stalled = 0
-        if bc_ok == "filtered":
-            return (Mode.BC, Source.ORCA_FILTERED, bc_cmd,
+        src = next_source(Mode.BC, bc_ok)  # ORCA-Drive's command or its filtered one (SOURCES)
+        if src is Source.ORCA_FILTERED:
+            return (mode_of(src), src, bc_cmd,
                     f"BC (orca-filtered): progress rule: {why}; ORCA-Drive's command is not recoverable, its steering "
                     f"with acceleration {bc_cmd[0]:.2f} ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) moves the ego and is", True)
-        return (Mode.BC, Source.ORCA, bc_cmd,
+        return (mode_of(src), src, bc_cmd,
                 f"BC (orca-drive): progress rule: {why}, and ORCA-Drive's command ({bc_cmd[0]:.2f}, {bc_cmd[1]:.3f}) "
                 f"moves it and is recoverable", True)
 
@@ -112,7 +113,8 @@ class ProgressRule:
         self.stalled = 0
         (a, d), lane = creep
         reason = f"BC (creep): progress rule: {why}creeping toward lane {lane} with ({a:.2f}, {d:.3f}), recoverable"
-        return Mode.BC, Source.CREEP, (a, d), reason + after, True
+        src = next_source(Mode.BC, "creep")  # SOURCES' progress-rule row
+        return mode_of(src), src, (a, d), reason + after, True
 
     def _standing_ahead(self, mon: Any, world: WorldState, lane: int) -> bool:
         """A standing or crashed vehicle in ``lane`` within ``block_lookahead_m`` ahead of the ego."""

@@ -52,7 +52,8 @@ class Violation:
         step: the sub-step index (0 = the decision time).
         time_s: its time relative to the decision.
         vehicle: index into ``world.others`` (-1 for the road).
-        kind: ``"off-road"``, ``"clearance"`` or ``"cut-in"``.
+        kind: ``"off-road"``, ``"clearance"``, ``"cut-in"`` or ``"standing"`` (the standing tail
+            after the backup's stop, :meth:`SafetySpec.check`).
         gap_m: the gap lower bound found (negative: the road edge overshoot).
         required_m: the gap the rule requires.
     """

@@ -8,7 +8,7 @@ import pytest
 
 from reach.errors import InvalidInputError
 from rta.controllers import ConstantController, OrcaDrive
-from rta.mode_manager import SOURCES, Mode, Source, next_source
+from rta.mode_manager import MODE_OF, SOURCES, Mode, Source, mode_of, next_source
 from rta.monitor import RuntimeMonitor
 from rta.world import VehicleState, WorldState
 
@@ -19,7 +19,10 @@ def test_the_source_table() -> None:
     assert next_source(Mode.BC, False) is Source.BACKUP
     assert next_source(Mode.AC, False, ac_certified=True, filtered=False) is Source.AC
     assert next_source(Mode.AC, False, ac_certified=False, filtered=True) is Source.FILTERED
-    assert set(SOURCES.values()) == set(Source) - {Source.CREEP}  # the creep is the progress rule's
+    assert next_source(Mode.BC, "filtered") is Source.ORCA_FILTERED
+    assert next_source(Mode.BC, "creep") is Source.CREEP  # the progress rule's row
+    assert set(SOURCES.values()) == set(Source)  # every source has its row
+    assert set(MODE_OF) == set(Source) and {s for s in Source if mode_of(s) is Mode.AC} == {Source.AC, Source.FILTERED}
     with pytest.raises(InvalidInputError, match="BC mode"):
         next_source(Mode.BC, None)
     with pytest.raises(InvalidInputError, match="no source"):
