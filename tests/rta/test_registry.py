@@ -125,3 +125,23 @@ def test_the_old_tables_are_views_of_the_one() -> None:
     assert set(CONTROLLERS) == set(NAMES)
     assert type(CONTROLLERS["dummy-slow"]()) is type(build(NAMES["dummy-slow"]))
     assert CONTROLLERS["dummy-slow"]() == make("dummy-slow")
+
+
+def test_the_command_line_resolvers_refuse_and_take_the_same_names(tmp_path, capsys) -> None:
+    import json
+
+    from simplex_drive.cli import main
+
+    for argv in (["evaluate", "--controller", "nope"], ["evaluate", "--controller", "simplex", "--advanced", "nope"],
+                 ["table1", "--rows", "orca-drive,nope"], ["render", "--controller", "nope", "--out", "x.gif"],
+                 ["verify", "--controller", "nope"], ["verify", "--controller", "simplex/ppo-shield"]):
+        assert main(argv) == 2, argv
+        assert "expected" in capsys.readouterr().err
+    region = tmp_path / "region.json"
+    region.write_text(json.dumps({"kind": "leader", "gap_m": [20.0, 40.0, 1], "rel_speed_mps": [0.0, 5.0, 1]}))
+    out = tmp_path / "v"
+    code = main(["verify", "--controller", "ppo-shield", "--obligation", "PO4", "--region", str(region), "--samples",
+                 "0", "--proven-samples", "-1", "--out", str(out)])
+    assert code in (0, 1)  # the headline AC is verified, not refused (its cells proven, open or falsified)
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["controller"] == {"kind": "ppo", "name": "ppo-shield"} and rep["results"]["PO4"]["error"] == 0
