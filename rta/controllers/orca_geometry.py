@@ -7,14 +7,11 @@ functions of their arguments (the controller's configuration where one is needed
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rta.controllers import lp2d
-
-if TYPE_CHECKING:
-    from rta.controllers.orca_drive import OrcaDriveConfig
+from rta.controllers.orca_config import OrcaDriveConfig
 
 __all__ = [
     "box_obstacle_polygon",
