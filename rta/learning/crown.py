@@ -34,17 +34,32 @@ drawn by hypothesis, and against auto_LiRPA where it is installed (``benchmarks/
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from reach.errors import InvalidInputError
 
-__all__ = ["Layer", "layers_of", "ibp", "deepz", "crown", "LinearBound", "bound", "METHODS", "state_feedback_input"]
+__all__ = [
+    "Layer",
+    "layers_of",
+    "propagate",
+    "relu_chord",
+    "deepz_relu",
+    "ibp",
+    "deepz",
+    "crown",
+    "LinearBound",
+    "bound",
+    "METHODS",
+    "state_feedback_input",
+]
 
 METHODS = ("ibp", "deepz", "crown")
 PAD = 1e-5  # relative margin for float32 evaluation (eps32 = 1.2e-7, a few hundred terms)
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -99,6 +114,15 @@ def layers_of(module: Any) -> list[Layer]:
     return out
 
 
+def propagate(layers: list[Layer], state: T, linear: Callable[[Layer, T], T], activation: Callable[[Layer, T], T]) -> T:
+    """The one walk through a network: ``state`` through every layer in turn, ``linear`` for a
+    ``linear`` layer, ``activation`` for any other. Every tier (IBP, DeepZ, and the attention
+    PPO's bounds in :mod:`rta.learning.bounds`) is a pair of such steps."""
+    for layer in layers:
+        state = linear(layer, state) if layer.kind == "linear" else activation(layer, state)
+    return state
+
+
 def _pad(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = PAD * (1.0 + np.maximum(np.abs(lo), np.abs(hi)))
     return lo - m, hi + m
@@ -135,6 +159,35 @@ def _stationary(kind: str, k: np.ndarray) -> list[np.ndarray]:
         return out
 
 
+def relu_chord(l: np.ndarray, u: np.ndarray, slope: float = 0.0) -> np.ndarray:
+    """The slope of the chord of a ReLU (``LeakyReLU(slope)``) from ``(l, f(l))`` to ``(u, f(u))``
+    for ``l < 0 < u``: the upper line of every ReLU relaxation here (CROWN's and DeepZ's)."""
+    return (u - slope * l) / (u - l)
+
+
+def deepz_relu(c: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """DeepZ's ReLU relaxation of the affine form ``c + G e`` (rows = neurons, ``e`` in
+    [-1, 1]): ``(c', G', cross, mu)``. Over the form's bounds ``[lo, hi]`` a dead neuron
+    (``hi <= 0``) becomes 0; a straddling one (``lo < 0 < hi``) becomes ``lam x + mu`` (``lam``
+    the chord's slope, ``mu = -lam lo / 2``: the middle of the band between the chord and its
+    parallel through 0) and needs a fresh error term of radius ``mu``, which the caller
+    appends (``cross`` marks those rows); any other is exact. New arrays; the input is not
+    modified."""
+    r = np.abs(G).sum(axis=1)
+    lo, hi = c - r, c + r
+    c = c.copy()
+    G = G.copy()
+    dead = hi <= 0
+    c[dead] = 0.0
+    G[dead] = 0.0
+    cross = (lo < 0) & (hi > 0)
+    lam = np.where(cross, relu_chord(np.where(cross, lo, -1.0), np.where(cross, hi, 1.0)), 0.0)
+    mu = -lam * lo / 2.0
+    c[cross] = lam[cross] * c[cross] + mu[cross]
+    G[cross] = lam[cross, None] * G[cross]
+    return c, G, cross, mu
+
+
 def relax(layer: Layer, l: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per-neuron lines ``al x + bl <= f(x) <= au x + bu`` on ``[l, u]`` (see the module
     docstring)."""
@@ -150,7 +203,7 @@ def relax(layer: Layer, l: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.nd
         mid = (l < 0.0) & (u > 0.0)
         if mid.any():
             lm, um = l[mid], u[mid]
-            k = (um - s * lm) / (um - lm)
+            k = relu_chord(lm, um, s)
             au[mid] = k
             bu[mid] = um - k * um
             al[mid] = np.where(um > -lm, 1.0, s)
@@ -201,45 +254,51 @@ def _check_box(layers: list[Layer], lower: Any, upper: Any) -> tuple[np.ndarray,
 
 def ibp(layers: list[Layer], lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
     """Interval bound propagation: ``(lower, upper)`` of the output over the box."""
-    lo, hi = _check_box(layers, lower, upper)
-    for layer in layers:
-        if layer.kind == "linear":
-            assert layer.W is not None and layer.b is not None
-            c, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
-            c, r = layer.W @ c + layer.b, np.abs(layer.W) @ r
-            lo, hi = _pad(c - r, c + r)
-        else:  # every supported activation is monotone non-decreasing
-            lo, hi = _f(layer.kind, lo, layer), _f(layer.kind, hi, layer)
-    return lo, hi
+    return propagate(layers, _check_box(layers, lower, upper), _ibp_linear, ibp_activation)
+
+
+def _ibp_linear(layer: Layer, box: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    assert layer.W is not None and layer.b is not None
+    lo, hi = box
+    c, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    c, r = layer.W @ c + layer.b, np.abs(layer.W) @ r
+    return _pad(c - r, c + r)
+
+
+def ibp_activation(layer: Layer, box: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """An activation over a box: every supported activation is monotone non-decreasing."""
+    return _f(layer.kind, box[0], layer), _f(layer.kind, box[1], layer)
 
 
 def deepz(layers: list[Layer], lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
     """Zonotope propagation: ``(lower, upper)`` of the output over the box."""
     lo, hi = _check_box(layers, lower, upper)
-    c = 0.5 * (lo + hi)
-    G = np.diag(0.5 * (hi - lo))
-    for layer in layers:
-        if layer.kind == "linear":
-            assert layer.W is not None and layer.b is not None
-            c, G = layer.W @ c + layer.b, layer.W @ G
-            r = np.abs(G).sum(axis=1)
-            m = PAD * (1.0 + np.abs(c) + r)
-            G = np.hstack([G, np.diag(m)])
-        else:
-            r = np.abs(G).sum(axis=1)
-            al, bl, au, bu = relax(layer, c - r, c + r)
-            # f(x) in [al x + bl, au x + bu]; with al == au (every relaxation but ReLU's
-            # straddling lower line) that is k x + mid +- half; else the midline of the two
-            # lines, whose gap over [l, u] is the new error term
-            k = 0.5 * (al + au)
-            lo_x, hi_x = c - r, c + r
-            gap_hi = np.maximum((au - k) * lo_x + bu, (au - k) * hi_x + bu)  # upper line - k x, its max
-            gap_lo = np.minimum((al - k) * lo_x + bl, (al - k) * hi_x + bl)  # lower line - k x, its min
-            mid, half = 0.5 * (gap_hi + gap_lo), 0.5 * (gap_hi - gap_lo)
-            c = k * c + mid
-            G = np.hstack([k[:, None] * G, np.diag(half)])
+    c, G = propagate(layers, (0.5 * (lo + hi), np.diag(0.5 * (hi - lo))), _deepz_linear, _deepz_activation)
     r = np.abs(G).sum(axis=1)
     return _pad(c - r, c + r)
+
+
+def _deepz_linear(layer: Layer, z: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    assert layer.W is not None and layer.b is not None
+    c, G = layer.W @ z[0] + layer.b, layer.W @ z[1]
+    r = np.abs(G).sum(axis=1)
+    m = PAD * (1.0 + np.abs(c) + r)
+    return c, np.hstack([G, np.diag(m)])
+
+
+def _deepz_activation(layer: Layer, z: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    c, G = z
+    r = np.abs(G).sum(axis=1)
+    al, bl, au, bu = relax(layer, c - r, c + r)
+    # f(x) in [al x + bl, au x + bu]; with al == au (every relaxation but ReLU's straddling
+    # lower line) that is k x + mid +- half; else the midline of the two lines, whose gap over
+    # [l, u] is the new error term
+    k = 0.5 * (al + au)
+    lo_x, hi_x = c - r, c + r
+    gap_hi = np.maximum((au - k) * lo_x + bu, (au - k) * hi_x + bu)  # upper line - k x, its max
+    gap_lo = np.minimum((al - k) * lo_x + bl, (al - k) * hi_x + bl)  # lower line - k x, its min
+    mid, half = 0.5 * (gap_hi + gap_lo), 0.5 * (gap_hi - gap_lo)
+    return k * c + mid, np.hstack([k[:, None] * G, np.diag(half)])
 
 
 # ------------------------------------------------------------------ CROWN

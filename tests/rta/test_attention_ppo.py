@@ -161,11 +161,12 @@ def test_deept_canary_without_the_attention_dependence_is_caught(monkeypatch) ->
     """The same sampling that passes the sound bound catches a variant that drops how the
     attention output depends on the world set (its centre kept, its generators zeroed)."""
     import rta.learning.bounds as bnd
+    import rta.learning.bounds_deept as deept
     from rta.highway import make_env
     from rta.world import WorldSet
 
     ppo = AttentionPPO.load_default()
-    orig = bnd._f_attention
+    orig = deept._f_attention
 
     def centre_only(att, rc, rg, syms):  # type: ignore[no-untyped-def]
         c, G = orig(att, rc, rg, syms)
@@ -177,7 +178,7 @@ def test_deept_canary_without_the_attention_dependence_is_caught(monkeypatch) ->
     cmds = [ppo.command(ws.sample(rng)) for _ in range(300)]
     sound = bnd.command_bounds(ppo, ws, "deept")
     assert all(sound.contains_point(c, tol=1e-9) for c in cmds)
-    monkeypatch.setattr(bnd, "_f_attention", centre_only)
+    monkeypatch.setattr(deept, "_f_attention", centre_only)
     broken = bnd.command_bounds(ppo, ws, "deept")
     assert sum(not broken.contains_point(c, tol=1e-9) for c in cmds) > 0
 
