@@ -21,19 +21,15 @@ import json
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from reach.solve import substep  # noqa: E402
-from rta import closed_loop  # noqa: E402
-from rta.controllers import ActuatorLimits, OrcaDrive  # noqa: E402
-from rta.highway import make_env  # noqa: E402
-from rta.monitor import RuntimeMonitor  # noqa: E402
-from rta.registry import make  # noqa: E402
+from reach.solve import substep
+from rta import closed_loop
+from rta.controllers import ActuatorLimits, OrcaDrive
+from rta.highway import make_env
+from rta.monitor import RuntimeMonitor
+from rta.registry import make
 
 try:
     import numba

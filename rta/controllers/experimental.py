@@ -1,23 +1,28 @@
-"""Greedy advanced controllers that ask for the actuator's full acceleration at every period:
-behind the monitor in filter mode (which keeps the AC's steering and lowers its acceleration
-to the largest one the sound check accepts), they drive as fast as the monitor lets a car
-drive along the lateral path they choose. They measure the ceiling that the monitor's checks
-put on any AC's speed, for that path — not a policy to ship.
+"""Experimental advanced controllers, not policies to ship: greedy ACs that ask for the
+actuator's full acceleration at every period and exact followers that run alone. Behind the
+monitor in filter mode (which keeps the AC's steering and lowers its acceleration to the
+largest one the sound check accepts), the greedy ones drive as fast as the monitor lets a car
+drive along the lateral path they choose: they measure the ceiling that the monitor's checks
+put on any AC's speed, for that path.
 
-    simplex-drive table1 --episodes 20 --no-dummy --workers 2 --out docs/table1_ceiling --rows \\
-        simplex/benchmarks.ceiling_acs:GreedyOrcaSteering+filter,simplex/benchmarks.ceiling_acs:GreedyLaneKeeping+filter
+    M=simplex/rta.controllers.experimental
+    simplex-drive table1 --episodes 20 --no-dummy --workers 2 --out out/table1_ceiling \\
+        --rows $M:GreedyOrcaSteering+filter,$M:GreedyLaneKeeping+filter
 
-(run from the repository root, with it on ``PYTHONPATH``), and the summary against ORCA-Drive alone on
-the same seeds:
+and the summary against ORCA-Drive alone on the same seeds:
 
-    python benchmarks/ceiling_acs.py --baseline docs/table1_v9/episodes.jsonl docs/table1_ceiling/episodes.jsonl ...
+    python -m rta.controllers.experimental --baseline BASELINE/episodes.jsonl out/table1_ceiling/episodes.jsonl ...
 
 * ``GreedyOrcaSteering``: ORCA-Drive's steering (its lane choice, overtaking included, and its
   collision avoidance), full throttle;
 * ``GreedyLaneKeeping``: toward the target lane's centre (the scenario's middle lane), then in
-  it, full throttle.
+  it, full throttle;
+* ``ExactFollower``, ``ExactOrcaSteering``, ``ExactFollowerLeader5``, ``ExactFollowerLeader3``:
+  run alone, the largest acceleration that keeps the clearance under exactly the leader
+  premise (see each class).
 
-Both are black boxes to the monitor: ``command_set`` is the actuator box's throttle row.
+The greedy ones are black boxes to the monitor: ``command_set`` is the actuator box's throttle
+row. (Campaigns before this module named them ``benchmarks.ceiling_acs:<class>``.)
 """
 
 from __future__ import annotations
@@ -30,8 +35,20 @@ import math
 import numpy as np
 
 from reach import Interval
-from rta.controllers import ActuatorLimits, OrcaDrive
+from rta.constants import SIMULATION_FREQUENCY_HZ, SUBSTEPS_PER_PERIOD
+from rta.controllers.base import ActuatorLimits
+from rta.controllers.orca_drive import OrcaDrive
 from rta.world import WorldSet, WorldState
+
+__all__ = [
+    "GreedyOrcaSteering",
+    "GreedyLaneKeeping",
+    "ExactFollower",
+    "ExactOrcaSteering",
+    "ExactFollowerLeader5",
+    "ExactFollowerLeader3",
+    "summary",
+]
 
 
 class _Greedy:
@@ -98,10 +115,10 @@ class ExactFollower(GreedyLaneKeeping):
     backup_brake_mps2 = 5.0
 
     def _ok(self, a: float, v0: float, gap0: float, vl: float) -> bool:
-        dt = 0.1
+        dt = 1.0 / SIMULATION_FREQUENCY_HZ  # the simulator's Euler sub-step
         x, v, t = 0.0, v0, 0.0
         for k in range(200):
-            acc = a if k < 5 else -self.backup_brake_mps2
+            acc = a if k < SUBSTEPS_PER_PERIOD else -self.backup_brake_mps2
             x += v * dt
             v = min(max(v + acc * dt, 0.0), 20.0)
             t += dt
@@ -109,7 +126,7 @@ class ExactFollower(GreedyLaneKeeping):
             xl = gap0 + vl * tl - 0.5 * self.leader_brake_mps2 * tl * tl
             if xl - x < self.clearance_m:
                 return False
-            if k >= 5 and v <= 0.0:
+            if k >= SUBSTEPS_PER_PERIOD and v <= 0.0:
                 return True
         return True
 
@@ -223,7 +240,8 @@ def summary(paths: list[str], baseline: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="Summary of ceiling campaigns against ORCA-Drive alone")
+    ap = argparse.ArgumentParser(prog="python -m rta.controllers.experimental",
+                                 description="Summary of ceiling campaigns against ORCA-Drive alone")
     ap.add_argument("episodes", nargs="+", help="episodes.jsonl files of the campaigns")
     ap.add_argument("--baseline", required=True, help="an episodes.jsonl with ORCA-Drive alone on the same seeds")
     args = ap.parse_args(argv)
