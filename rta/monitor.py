@@ -39,11 +39,12 @@ from typing import Any
 
 from reach import BicycleParams, Flowpipe, Interval
 from reach.errors import GuaranteeVoidError, InvalidInputError
+from rta import ac_check, intervention
 from rta.backup import BrakeInLane
 from rta.certify import Certifier
 from rta.constants import ACCEL_MAX_MPS2, SUBSTEPS_PER_PERIOD
 from rta.decision import Decision, DecisionPass, Evidence, Proposal
-from rta.mode_manager import Mode, Source, Verdicts, mode_of, next_mode, next_source
+from rta.mode_manager import Mode, Source
 from rta.premise_watch import PremiseWatch
 from rta.progress import ProgressRule
 from rta.spec import Assumptions, SafetySpec, Verdict, premises
@@ -122,11 +123,32 @@ class RuntimeMonitor:
         on_flood: str = "report",
         nest_predictions: bool = True,
     ) -> None:
-        for name, val in (("flood_reports", flood_reports), ("flood_window", flood_window)):
-            if isinstance(val, bool) or not isinstance(val, int) or val < 1:
-                raise InvalidInputError(f"RuntimeMonitor: expected {name} an int >= 1, got {val!r}")
+        for name, val, lo in (("flood_reports", flood_reports, 1), ("flood_window", flood_window, 1),
+                              ("substeps", substeps, 1), ("horizon_periods", horizon_periods, 1),
+                              ("progress_periods", progress_periods, 1), ("filter_iterations", filter_iterations, 0)):
+            if (val is not None or name != "progress_periods") and (isinstance(val, bool) or not isinstance(val, int)
+                                                                    or val < lo):
+                extra = " or None" if name == "progress_periods" else ""
+                raise InvalidInputError(f"RuntimeMonitor: expected {name} an int >= {lo}{extra}, got {val!r}")
         if on_flood not in ("report", "raise"):
             raise InvalidInputError(f"RuntimeMonitor: expected on_flood 'report' or 'raise', got {on_flood!r}")
+        if intervention not in INTERVENTIONS:
+            raise InvalidInputError(f"RuntimeMonitor: expected intervention one of {INTERVENTIONS}, got {intervention!r}")
+        for name, val, lo, hi, what in (("period_s", period_s, 0.0, math.inf, "a finite number > 0"),
+                                        ("creep_accel_mps2", creep_accel_mps2, 0.0, ACCEL_MAX_MPS2,
+                                         f"in [0, {ACCEL_MAX_MPS2}]"),
+                                        ("block_lookahead_m", block_lookahead_m, 0.0, math.inf, "a finite number >= 0")):
+            if val is None and name == "period_s":
+                continue
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (
+                    (lo < val < hi) if name == "period_s" else (lo <= val <= hi and math.isfinite(val))):
+                raise InvalidInputError(f"RuntimeMonitor: expected {name} {what}, got {val!r}")
+        if backup is not None and period_s is not None and abs(float(backup.period_s) - float(period_s)) > 1e-12:
+            raise InvalidInputError(f"RuntimeMonitor: expected the backup's period_s to be period_s = "
+                                    f"{float(period_s)!r} s, got {backup.period_s!r} s")
+        if not (0.0 <= stall_speed_mps < resume_speed_mps):
+            raise InvalidInputError("RuntimeMonitor: expected 0 <= stall_speed_mps < resume_speed_mps, got "
+                                    f"{stall_speed_mps!r} and {resume_speed_mps!r}")
         #: the guarantee is void (``Decision.guarantee``; with ``on_flood="raise"`` a
         #: GuaranteeVoidError) while the premise check reported more than ``flood_reports``
         #: violations over the last ``flood_window`` decisions: the model is plainly wrong here
@@ -134,44 +156,6 @@ class RuntimeMonitor:
         #: each decision's prediction of the others is intersected with the certificate in force
         #: where its premises held (premises.Prior): the induction step's nesting
         self.nest_predictions = bool(nest_predictions)
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise InvalidInputError(f"RuntimeMonitor: expected substeps an int >= 1, got {substeps!r}")
-        if period_s is not None and (isinstance(period_s, bool) or not isinstance(period_s, (int, float))
-                                     or not 0.0 < period_s < math.inf):
-            raise InvalidInputError(f"RuntimeMonitor: expected period_s a finite number > 0, got {period_s!r}")
-        if backup is not None and period_s is not None and abs(float(backup.period_s) - float(period_s)) > 1e-12:
-            raise InvalidInputError(
-                f"RuntimeMonitor: expected the backup's period_s to be period_s = {float(period_s)!r} s, got "
-                f"{backup.period_s!r} s"
-            )
-        if isinstance(horizon_periods, bool) or not isinstance(horizon_periods, int) or horizon_periods < 1:
-            raise InvalidInputError(f"RuntimeMonitor: expected horizon_periods an int >= 1, got {horizon_periods!r}")
-        if intervention not in INTERVENTIONS:
-            raise InvalidInputError(
-                f"RuntimeMonitor: expected intervention one of {INTERVENTIONS}, got {intervention!r}"
-            )
-        if progress_periods is not None and (isinstance(progress_periods, bool) or not isinstance(progress_periods, int)
-                                             or progress_periods < 1):
-            raise InvalidInputError(
-                f"RuntimeMonitor: expected progress_periods an int >= 1 or None, got {progress_periods!r}"
-            )
-        if not (0.0 <= stall_speed_mps < resume_speed_mps):
-            raise InvalidInputError("RuntimeMonitor: expected 0 <= stall_speed_mps < resume_speed_mps, got "
-                                    f"{stall_speed_mps!r} and {resume_speed_mps!r}")
-        if isinstance(creep_accel_mps2, bool) or not isinstance(creep_accel_mps2, (int, float)) \
-                or not 0.0 <= creep_accel_mps2 <= ACCEL_MAX_MPS2:
-            raise InvalidInputError(
-                f"RuntimeMonitor: expected creep_accel_mps2 in [0, {ACCEL_MAX_MPS2}], got {creep_accel_mps2!r}"
-            )
-        if isinstance(block_lookahead_m, bool) or not isinstance(block_lookahead_m, (int, float)) \
-                or not 0.0 <= block_lookahead_m < math.inf:
-            raise InvalidInputError(
-                f"RuntimeMonitor: expected block_lookahead_m a finite number >= 0, got {block_lookahead_m!r}"
-            )
-        if isinstance(filter_iterations, bool) or not isinstance(filter_iterations, int) or filter_iterations < 0:
-            raise InvalidInputError(
-                f"RuntimeMonitor: expected filter_iterations an int >= 0, got {filter_iterations!r}"
-            )
         self.advanced = advanced
         self.baseline = baseline
         backup = backup if backup is not None else (
@@ -197,7 +181,7 @@ class RuntimeMonitor:
         self.progress_gain_mps = 0.25
         self.mode = Mode.BC
         self.history: list[Decision] = []
-        self._certified = False  # R(s_t, BK, ∞) ⊆ phi_safe established by the last decision
+        self.certified = False  # R(s_t, BK, ∞) ⊆ phi_safe established by the last decision
         self.premises = PremiseWatch(self.flood_window)  # the premises' episode state
         self.progress = ProgressRule()  # the progress rule's episode state
 
@@ -221,7 +205,7 @@ class RuntimeMonitor:
     def reset(self) -> None:
         self.mode = Mode.BC
         self.history = []
-        self._certified = False
+        self.certified = False
         self.premises.reset()
         self.progress.reset()
         if hasattr(self.baseline, "reset"):
@@ -308,82 +292,20 @@ class RuntimeMonitor:
                 return proposal.command, proposal.fault
             if proposal.command is None:
                 return None, "proposal: expected a command or a fault, got neither"
-            return self._validate(proposal.command, 0.0)
+            return ac_check.validate(proposal.command, 0.0, self.limits, self.ac_time_budget_s)
         t0 = time.perf_counter()
         try:
             out = self.advanced.command(world)
         except Exception as exc:  # a faulty AC is a verdict, not a crash
             return None, f"AC raised {type(exc).__name__}: {exc}"
-        return self._validate(out, time.perf_counter() - t0)
+        return ac_check.validate(out, time.perf_counter() - t0, self.limits, self.ac_time_budget_s)
 
-    def _validate(self, out: Any, dt: float) -> tuple[tuple[float, float] | None, str | None]:
-        try:
-            a, s = float(out[0]), float(out[1])
-            if len(out) != 2:
-                raise ValueError
-        except Exception:
-            return None, f"AC returned {out!r}, expected (accel_mps2, steering_rad)"
-        if not (math.isfinite(a) and math.isfinite(s)):
-            return (a, s), f"AC returned a non-finite command ({a}, {s})"
-        if not self.limits.contains(a, s):
-            return (a, s), f"AC command ({a:.3f}, {s:.3f}) outside the actuator box"
-        if dt > self.ac_time_budget_s:
-            return (a, s), f"AC answered late ({1e3 * dt:.1f} ms > {1e3 * self.ac_time_budget_s:.1f} ms)"
-        return (a, s), None
-
-    def _backup_certified_now(self, p: DecisionPass) -> bool:
+    def backup_certified_now(self, p: DecisionPass) -> bool:
         if "backup_from_state_verdict" in p.sets:
             return bool(p.sets["backup_from_state_verdict"].ok)
         ok_b, vb, fp_b = self.recoverable(p.ws, None, context=p.context)
         p.add("backup_from_state", fp_b, vb)
         return ok_b
-
-    def _check_ac_horizon(self, p: DecisionPass, proposal: tuple[float, float]) -> tuple[bool, str, str | None]:
-        """Eq. (1)'s ``R(s, AC, kΔt) ⊆ phi_safe`` and Definition 1 (3) for the proposal:
-        ``(ok, reason, fault)``, ``fault`` set when the AC's ``command_set`` failed."""
-        try:
-            fp_h = self.ac_horizon_flowpipe(p.ws, proposal, context=p.context)
-        except Exception as exc:  # the AC's command_set failed: a fault of the AC
-            msg = f"AC command_set failed: {type(exc).__name__}: {exc}"
-            return False, msg, msg
-        vh = self.spec.check(fp_h, p.ws, self.assumptions, context=p.context)
-        p.add("ac_horizon", fp_h, vh)
-        if not vh.ok:
-            return False, f"R(s, AC, {self.k}Δt) leaves phi_safe: {vh.describe()}", None
-        ok_r, vr, fp_r = self.recoverable(p.ws, proposal, context=p.context)
-        p.add("ac_recovery", fp_r, vr)
-        return ok_r, self._recovery_reason(ok_r, vr), None
-
-    def _check_ac_one_period(self, p: DecisionPass, proposal: tuple[float, float]) -> tuple[bool, str]:
-        """The same two checks for k = 1 from one flowpipe: ``R(s, AC, Δt)`` is the first
-        period of ``R(R(s, AC, Δt), BK, ∞)`` (same initial set, same first command), and
-        :meth:`SafetySpec.check` returns the earliest violation, so the horizon check fails
-        iff the recovery check's violation lies in the first period."""
-        ok_r, vr, fp_r = self.recoverable(p.ws, proposal, context=p.context)
-        m = fp_r.substeps
-        fp_h = Flowpipe(
-            step_sets=fp_r.step_sets[: m + 1],
-            times_s=fp_r.times_s[: m + 1],
-            policy_period_s=fp_r.policy_period_s,
-            substeps=m,
-            integration=fp_r.integration,
-            params=fp_r.params,
-            pieces=fp_r.pieces,
-            _interval_builder=lambda: fp_r.interval_sets[:m],
-        )
-        if vr.violation is not None and vr.violation.step <= m:
-            p.add("ac_horizon", fp_h, vr)
-            return False, f"R(s, AC, 1Δt) leaves phi_safe: {vr.describe()}"
-        p.add("ac_horizon", fp_h, Verdict(True, None, vr.checked_vehicles))
-        p.add("ac_recovery", fp_r, vr)
-        return ok_r, self._recovery_reason(ok_r, vr)
-
-    @staticmethod
-    def _recovery_reason(ok: bool, vr: Verdict) -> str:
-        if ok:
-            return "AC reach safe and recoverable"
-        why = vr.describe() if vr.violation else "backup does not stop within its horizon"
-        return f"AC proposal not recoverable: {why}"
 
     def bc_command(self, p: DecisionPass) -> tuple[bool | str, tuple[float, float], str | None]:
         """ORCA-Drive's command (limited to a stop), whether it is recoverable — ``"filtered"``
@@ -447,13 +369,11 @@ class RuntimeMonitor:
         if fault is None and cmd_ac is not None:
             cmd_ac = self.certifier.no_reverse(p.ws, cmd_ac)  # what is checked is what is applied
             if self.k == 1:
-                ac_ok, reason_ac = self._check_ac_one_period(p, cmd_ac)
+                ac_ok, reason_ac = ac_check.check_one_period(self, p, cmd_ac)
             else:
-                ac_ok, reason_ac, fault = self._check_ac_horizon(p, cmd_ac)
-        if self.intervention == "filter":
-            mode, source, cmd, reason, verdicts = self._decide_filter(p, cmd_ac, ac_ok, reason_ac, fault)
-        else:
-            mode, source, cmd, reason, verdicts = self._decide_switch(p, cmd_ac, ac_ok, reason_ac, fault)
+                ac_ok, reason_ac, fault = ac_check.check_horizon(self, p, cmd_ac)
+        policy = intervention.decide_filter if self.intervention == "filter" else intervention.decide_switch
+        mode, source, cmd, reason, verdicts = policy(self, p, cmd_ac, ac_ok, reason_ac, fault)
         progress = False
         if self.progress_periods is not None:
             mode, source, cmd, reason, progress = self.progress.apply(self, p, mode, source, cmd, reason)
@@ -462,8 +382,8 @@ class RuntimeMonitor:
         # (whose certificate is then this decision's; else the previous one stays in force)
         certified_now = source in (Source.AC, Source.FILTERED, Source.ORCA, Source.ORCA_FILTERED, Source.CREEP)
         if not certified_now:
-            certified_now = self._backup_certified_now(p)
-        self._certified = self._certified or certified_now
+            certified_now = self.backup_certified_now(p)
+        self.certified = self.certified or certified_now
         self.mode = mode
         # what the model predicts of the others over the certificate's horizon (reach_bicycle's
         # sub-steps): every later observation is compared with the prediction of the certificate
@@ -479,83 +399,3 @@ class RuntimeMonitor:
                        progress_rule=progress, guarantee=guarantee, prior=p.ws.prior)
         self.history.append(dec)
         return dec
-
-    def _decide_switch(self, p: DecisionPass, cmd_ac: tuple[float, float] | None, ac_ok: bool, reason_ac: str,
-                       fault: str | None) -> tuple[Mode, Source, tuple[float, float], str, Verdicts]:
-        """The paper's switching: Eq. (1)'s mode (:func:`next_mode`), then the source in that
-        mode (:func:`next_source`)."""
-        in_rec = False
-        if self.mode is Mode.BC and ac_ok:
-            if self._certified:
-                # Definition 1 (2) holds by the invariant: the previous applied command was
-                # certified recoverable, and its flowpipe contains BK from this state
-                in_rec = True
-            else:
-                in_rec = self._backup_certified_now(p)
-                if not in_rec:
-                    vb = p.sets["backup_from_state_verdict"]
-                    reason_ac = ("AC check passed but s not in phi_rec: R(s, BK, inf) leaves phi_safe: "
-                                 + (vb.describe() if vb.violation else "backup does not stop within its horizon"))
-        elif self.mode is Mode.AC:
-            in_rec = ac_ok
-        verdicts = Verdicts(ac_reach_safe=ac_ok, in_phi_rec=in_rec, ac_fault=fault is not None)
-        mode = next_mode(self.mode, verdicts)
-        if mode is Mode.AC:
-            assert cmd_ac is not None  # AC mode needs a certified proposal (TRANSITIONS)
-            return mode, next_source(mode, None), cmd_ac, reason_ac, verdicts
-        bc_ok, bc_cmd, bc_fault = self.bc_command(p)
-        source = next_source(mode, bc_ok)
-        cmd, reason = self._bc_outcome(p, source, bc_cmd, bc_fault, reason_ac, "ORCA-Drive's command not recoverable",
-                                       "in BC, s not in phi_rec")
-        return mode, source, cmd, reason, verdicts
-
-    def _bc_outcome(self, p: DecisionPass, source: Source, bc_cmd: tuple[float, float], bc_fault: str | None, reason_ac: str,
-                    backup_why: str, default: str) -> tuple[tuple[float, float], str]:
-        """The command and the reason when the BC drives (``source`` ORCA-Drive's, filtered or
-        not, or the backup's)."""
-        if bc_fault is not None:
-            reason_ac = bc_fault + "; " + reason_ac
-        elif source is Source.BACKUP:
-            reason_ac = (reason_ac + "; " if reason_ac else "") + backup_why
-        elif source is Source.ORCA_FILTERED:
-            reason_ac = (
-                reason_ac + "; " if reason_ac else ""
-            ) + f"ORCA-Drive's acceleration lowered to {bc_cmd[0]:.2f} m/s²"
-        cmd = bc_cmd if source in (Source.ORCA, Source.ORCA_FILTERED) else self.backup.command(p.world)
-        return cmd, f"BC ({source.value}): " + (reason_ac or default)
-
-    def _decide_filter(self, p: DecisionPass, cmd_ac: tuple[float, float] | None, ac_ok: bool, reason_ac: str,
-                       fault: str | None) -> tuple[Mode, Source, tuple[float, float], str, Verdicts]:
-        """Minimal intervention: the AC's proposal when it is certified; else the recoverable
-        command closest to it (:meth:`filtered`); else ORCA-Drive's command when it is
-        recoverable; else the backup. Every applied command is recoverable (or the backup's
-        from a certified state), as in the switching mode (``proofs/theorem1.md``)."""
-        filtered = None
-        if not ac_ok and fault is None and cmd_ac is not None:
-            filtered = self.filtered(p, cmd_ac)
-        bc_ok, bc_cmd, bc_fault = (False, (0.0, 0.0), None)
-        if not ac_ok and filtered is None:
-            bc_ok, bc_cmd, bc_fault = self.bc_command(p)
-        source = next_source(Mode.AC if (ac_ok or filtered is not None) else Mode.BC, bc_ok,
-                             ac_certified=ac_ok, filtered=filtered is not None)
-        mode = mode_of(source)
-        # filter mode does not consult next_mode: in_phi_rec records whether a recoverable
-        # command was found for this state (every source but the backup's)
-        verdicts = Verdicts(ac_reach_safe=ac_ok, in_phi_rec=source is not Source.BACKUP, ac_fault=fault is not None)
-        if source is Source.AC:
-            assert cmd_ac is not None
-            return mode, source, cmd_ac, reason_ac, verdicts
-        if source is Source.FILTERED:
-            assert cmd_ac is not None and filtered is not None
-            return mode, source, filtered, (f"filtered: acceleration {cmd_ac[0]:.2f} -> {filtered[0]:.2f} m/s² "
-                                            f"(steering kept); {reason_ac}"), verdicts
-        cmd, reason = self._bc_outcome(
-            p,
-            source,
-            bc_cmd,
-            bc_fault,
-            reason_ac,
-            "no filtered command and ORCA-Drive's command not recoverable",
-            "no recoverable AC command",
-        )
-        return mode, source, cmd, reason, verdicts

@@ -406,9 +406,9 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ),
     (
         "modes: filter mode applies the AC's proposal unlowered (its filtered command discarded)",
-        "rta/monitor.py",
-        "            filtered = self.filtered(p, cmd_ac)\n",
-        "            filtered = cmd_ac if self.filtered(p, cmd_ac) is not None else None\n",
+        "rta/intervention.py",
+        "        filtered = mon.filtered(p, cmd_ac)\n",
+        "        filtered = cmd_ac if mon.filtered(p, cmd_ac) is not None else None\n",
         ["tests/rta/test_simplex_properties.py::test_invariant_in_every_monitor_configuration"],
     ),
     (
@@ -420,9 +420,9 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ),
     (
         "modes: k >= 2, the AC's k-period horizon verdict ignored",
-        "rta/monitor.py",
-        "        if not vh.ok:\n            return False, f\"R(s, AC, {self.k}\u0394t) leaves phi_safe",
-        "        if False:\n            return False, f\"R(s, AC, {self.k}\u0394t) leaves phi_safe",
+        "rta/ac_check.py",
+        "    if not vh.ok:\n        return False, f\"R(s, AC, {mon.k}\u0394t) leaves phi_safe",
+        "    if False:\n        return False, f\"R(s, AC, {mon.k}\u0394t) leaves phi_safe",
         ["tests/rta/test_simplex_properties.py::test_invariant_in_every_monitor_configuration"],
     ),
     (

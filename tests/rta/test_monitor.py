@@ -11,6 +11,7 @@ import pytest
 from reach.errors import InvalidInputError
 from rta.controllers import DUMMY_AGGRESSIVE, DUMMY_SLOW, ConstantController, OrcaDrive
 from rta.mode_manager import Mode
+from rta import ac_check
 from rta.decision import DecisionPass
 from rta.monitor import BrakeInLane, RuntimeMonitor
 from rta.world import VehicleState, WorldSet, WorldState
@@ -201,8 +202,8 @@ def test_one_period_shortcut_agrees_with_the_general_horizon_check(ac: object) -
             ws = m.world_set(w)
             prop, fault = m.propose(w)
             assert fault is None and prop is not None
-            ok1, why1 = m._check_ac_one_period(DecisionPass(w, ws, m.certifier.context(ws)), prop)
-            ok2, why2, f2 = m._check_ac_horizon(DecisionPass(w, ws, m.certifier.context(ws)), prop)
+            ok1, why1 = ac_check.check_one_period(m, DecisionPass(w, ws, m.certifier.context(ws)), prop)
+            ok2, why2, f2 = ac_check.check_horizon(m, DecisionPass(w, ws, m.certifier.context(ws)), prop)
             assert f2 is None
             assert ok1 == ok2, (gap, others, why1, why2)
             assert why1.split(":")[0] == why2.split(":")[0], (why1, why2)
