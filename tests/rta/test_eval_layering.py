@@ -5,13 +5,11 @@ and each file of rta/eval/ within the size the architecture allows."""
 from __future__ import annotations
 
 import ast
-import re
 import subprocess
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent.parent
-IMPORT = re.compile(r"^\s*(?:from|import)\s+(rta[\w.]*)", re.M)
 #: the modules of this layer (the registry, the monitor as a controller, the evaluation)
 MINE = ("rta.registry", "rta.simplex", "rta.controllers.simple", "rta.controllers.base", "rta.highway.scenarios",
         "rta.parallel", "rta.render", "rta.snapshot", "rta.evaluation", "rta.campaign")
@@ -27,12 +25,21 @@ def _module(path: Path) -> str:
 
 
 def _graph() -> dict[str, set[str]]:
-    """Each rta module's imports of rta modules (a package's name resolved to its __init__)."""
+    """Each rta module's imports of rta modules, those inside functions and under TYPE_CHECKING
+    too: ``from pkg import name`` is an edge to ``pkg.name`` where that is a module, else to
+    ``pkg`` (a package's name resolved to its __init__)."""
     mods = {_module(f): f for f in (ROOT / "rta").rglob("*.py")}
     out: dict[str, set[str]] = {}
     for m, f in mods.items():
-        names = set(IMPORT.findall(f.read_text()))
-        out[m] = {n for n in names if n in mods and n != m}
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Import):
+                deps |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                for a in node.names:
+                    sub = f"{node.module}.{a.name}"
+                    deps.add(sub if sub in mods else node.module)
+        out[m] = {n for n in deps if n in mods and n != m}
     return out
 
 
