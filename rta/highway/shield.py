@@ -346,13 +346,13 @@ class SimplexShield(gym.Wrapper):
 
 def _collision(before: Any, after: Any) -> int | None:
     """The index of the other vehicle the ego collided with during the step — the one the
-    responsibility rule judges (``rta.evaluation._vehicle_hit``: the crashed vehicle touching
+    responsibility rule judges (``rta.eval.responsibility.vehicle_hit``: the crashed vehicle touching
     the ego, a newly crashed one first) — or ``None`` when the ego was not newly crashed."""
-    from rta.evaluation import _vehicle_hit  # the evaluation imports this package: at call time
+    from rta.eval.responsibility import vehicle_hit
 
     if not after.ego.crashed or before.ego.crashed or not after.others:
         return None
-    hit = _vehicle_hit(before, after)
+    hit = vehicle_hit(before, after)
     if hit is None:  # no other vehicle flagged crashed: the nearest footprint, never nothing
         gaps = [after.ego.gap_m(o) for o in after.others]
         hit = min(range(len(gaps)), key=gaps.__getitem__)

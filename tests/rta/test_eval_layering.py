@@ -85,10 +85,7 @@ def test_the_circle_detector_sees_a_circle() -> None:
 def test_nothing_of_the_package_imports_the_old_shims() -> None:
     g = _graph()
     users = sorted(m for m, deps in g.items() if deps & set(SHIMS) and m not in SHIMS)
-    # rta.trace and rta.highway.shield (owned elsewhere) still read the responsibility rule
-    # through rta.evaluation: rta.eval.responsibility is where it lives now
-    assert set(users) <= {"rta.trace", "rta.highway.shield"}, users
-    assert not [m for m in users if _mine(m)]
+    assert users == [], users
 
 
 def test_files_and_classes_of_the_layer_within_the_limits() -> None:
