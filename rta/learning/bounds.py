@@ -83,3 +83,13 @@ def command_bounds(ppo: Any, ws: WorldSet, method: str = "ibp") -> Interval:
     st = np.array([a_lo[1], a_hi[1]]) * lim.steering_max_rad
     return Interval([acc[0], st[0]], [acc[1], st[1]])
 
+
+
+def __getattr__(name: str) -> Any:
+    """The tiers' other names (before the split they lived here): looked up in the tier modules."""
+    from rta.learning import bounds_deept, bounds_deepz, bounds_ibp
+
+    for mod in (bounds_ibp, bounds_deepz, bounds_deept):
+        if name in vars(mod):
+            return vars(mod)[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
