@@ -1,6 +1,6 @@
 """Re-run the verification runs recorded in ``docs/verification/commands.json`` (each run's
 command, its wall time on this machine and a note), then regenerate nothing: run
-``python benchmarks/docs_from_runs.py`` afterwards for ``docs/verification.md``.
+``simplex-drive report --verification docs/verification`` afterwards for ``docs/verification.md``.
 
     python benchmarks/verification_runs.py [--only orca-drive,recoverable] [--note TEXT]
 

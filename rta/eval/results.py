@@ -155,6 +155,36 @@ def write_results(campaigns: list[str | Path], out: str | Path, root: str | Path
     return written
 
 
+#: what verify does with every proven cell (proofs/cell_samples.py), as docs/verification.md says it
+_PROVEN_SAMPLES = (
+    '**Proven cells are also simulated** (`proofs/cell_samples.py`, `rta/highway/cell_sim.py`). `simplex-'
+    'drive verify` runs every cell PO3 or PO4 proves in highway-env at its corners, its centre and `prove'
+    'n_samples` random points (default 1; `verify(..., proven_samples=N)`, or `SIMPLEX_DRIVE_PROVEN_SAMPL'
+    'ES=N` / `off` for the command line; a negative number switches it off), each point under every behav'
+    'iour of the other vehicle from the declared model (docs/assumptions.md): `brake-now` (−6 m/s² from t'
+    ' = 0 to a stop), `brake-delayed` (the same from a seeded step in 1–6), `accelerate-to-cap` (+6 m/s² '
+    "to highway-env's 40 m/s), `queue-stop` (a leader: standing vehicles across every lane ahead, IDM's o"
+    'wn braking to a stop) and `lane-change` (a standing vehicle ahead in its lane: MOBIL changes it — a '
+    "leader out of the ego's lane, a follower into it behind the ego). The ego is driven as the proof clo"
+    'ses the loop: PO3 the controller guarded by the certified backup (20 steps), PO4 the AC alone for k '
+    'periods, then the backup `BrakeInLane` to a stop (trace controller `proofs.cell_samples:ac_then_back'
+    "up__…`, the AC's spec encoded in the name). A sample fails where the true state leaves phi_safe or t"
+    "he ego collides and is responsible (`run_trace`'s checks on the same run). The queue and lane-change"
+    " worlds add standing vehicles to the cell's state, so they are run only where that world is itself c"
+    "overed (PO3: certified at the point; PO4: the monitor's check of the AC's first command passes there"
+    '), placed far enough ahead and moved farther until it is, else skipped and counted. The report gives'
+    ' per proven cell its `samples` (`points`, `samples`, `passed`, `skipped`, per behaviour `run` / `pas'
+    'sed` / `realised` — whether the lane change, stop or acceleration really happened — and `other_cause'
+    'd_collisions`, runs that ended in a collision the other vehicle was responsible for, outside what th'
+    'e obligations promise) and per obligation `proven_samples` (totals, passed/run per cell by region); '
+    '`report.md` prints the same. **A failed sample is an error, never a quiet "proven"**: the cell\'s sta'
+    'tus becomes `error`, its trace is written to `traces/<PO>_<region>_<i>_<j>_sample.json` (`simplex-dr'
+    'ive replay` reproduces it), the report is written and `verify` raises `proofs.cell_samples.ProvenCel'
+    'lFalsifiedError` (a `SimplexDriveError`) naming each cell, its behaviour, the violation and the trac'
+    'e; `simplex-drive verify` prints that and exits 2.'
+)
+
+
 def verification_md(v: Path, docs: Path) -> str:
     """``docs/verification.md`` from the verification runs under ``v`` (each sub-folder's
     ``report.json`` / ``report.md``, ``commands.json``, ``recoverable/``, ``timing.json``)."""
@@ -201,6 +231,8 @@ def verification_md(v: Path, docs: Path) -> str:
         "then exits 3 (1: falsified; 0: nothing falsified). A black-box controller (unguarded BC, or an AC whose bound "
         "is vacuous) can only be falsified or "
         "left open.",
+        "",
+        _PROVEN_SAMPLES,
         "",
     ]
     for sub in sorted(p for p in v.iterdir() if p.is_dir() and (p / "report.md").exists()):
