@@ -401,7 +401,7 @@ class SafetySpec:
         """The standing ego's last set against every front vehicle for all times after the stop
         (see :meth:`check`): ``pred`` is the check's own prediction (its last time is the
         stop), the far values those at ``STANDING_TAIL_S`` of the decision's shared prediction,
-        or of a prediction at ``[0, STANDING_TAIL_S]`` (:meth:`_far_prediction`; the premises of
+        or of a prediction at ``[0, STANDING_TAIL_S]`` (:meth:`far_prediction`; the premises of
         both forms: ``proofs.po_stopped``)."""
         ego = world_set.nominal.ego
         far = self.far_prediction(pred, world_set, A, blind, front, context)
