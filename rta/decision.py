@@ -13,7 +13,10 @@ from rta.spec import Verdict, premises
 from rta.spec.prediction import PredictionContext
 from rta.world import WorldSet, WorldState
 
-__all__ = ["Proposal", "Evidence", "DecisionPass", "Decision", "EVIDENCE_KEYS"]
+__all__ = ["Proposal", "Evidence", "DecisionPass", "Decision", "Reason", "REASON_CHECKS", "reason_of", "EVIDENCE_KEYS"]
+
+#: what decided a decision (:attr:`Reason.check`)
+REASON_CHECKS = ("ac", "ac-fault", "ac-horizon", "ac-recovery", "phi-rec", "progress")
 
 
 @dataclass(frozen=True)
@@ -88,6 +91,57 @@ class DecisionPass:
         return Evidence(**self.sets)
 
 
+@dataclass(frozen=True)
+class Reason:
+    """Why a decision went as it did, as data (``Decision.reason`` is its English, with the
+    figures).
+
+    Attributes:
+        check: what decided (:data:`REASON_CHECKS`): ``"ac"`` the AC's proposal passed its
+            checks (and, in BC, s is in phi_rec); ``"ac-fault"`` the AC faulted (raised, a bad
+            value, late, its ``command_set`` failed); ``"ac-horizon"`` ``R(s, AC, kΔt)`` leaves
+            phi_safe; ``"ac-recovery"`` the proposal is not recoverable; ``"phi-rec"`` the AC's
+            checks passed in BC but ``R(s, BK, ∞)`` leaves phi_safe; ``"progress"`` the progress
+            rule made the BC drive.
+        kind: the failed check's violation (``"clearance"``, ``"cut-in"``, ``"off-road"``,
+            ``"standing"``), ``"no-stop"`` (the backup did not stop within its horizon) or ``None``.
+        vehicle: the vehicle of the violation (index into ``world.others``; -1 the road).
+        time_s: its time after the decision.
+    """
+
+    check: str
+    kind: str | None = None
+    vehicle: int | None = None
+    time_s: float | None = None
+
+    @property
+    def label(self) -> str:
+        """``check`` and ``kind`` without figures (``"ac-recovery: clearance"``), for counting."""
+        return self.check if self.kind is None else f"{self.check}: {self.kind}"
+
+
+def _failed(check: str, v: Verdict | None) -> Reason:
+    if v is None or v.violation is None:
+        return Reason(check, "no-stop")
+    return Reason(check, v.violation.kind, v.violation.vehicle, float(v.violation.time_s))
+
+
+def reason_of(verdicts: Verdicts, fault: str | None, evidence: Evidence, progress_rule: bool) -> Reason:
+    """The :class:`Reason` of a decision from its verdicts, the AC's fault, its evidence and
+    whether the progress rule drove."""
+    if progress_rule:
+        return Reason("progress")
+    if fault is not None:
+        return Reason("ac-fault")
+    for name in ("ac_horizon", "ac_recovery"):
+        v = getattr(evidence, name + "_verdict")
+        if v is not None and not v.ok:
+            return _failed(name.replace("_", "-"), v)
+    if verdicts.ac_reach_safe and not verdicts.in_phi_rec:
+        return _failed("phi-rec", evidence.backup_from_state_verdict)
+    return Reason("ac")
+
+
 @dataclass
 class Decision:
     """One decision of the monitor.
@@ -114,6 +168,8 @@ class Decision:
             this environment: :meth:`RuntimeMonitor._guarantee`).
         prior: what the certificate in force bounded of the others in this decision's checks
             (:class:`rta.spec.premises.Prior`; ``None``: nothing nested).
+        why: ``reason`` as data (:class:`Reason`: the check that decided, the violation's kind,
+            vehicle and time).
     """
 
     mode: Mode
@@ -130,6 +186,7 @@ class Decision:
     progress_rule: bool = False
     guarantee: str = "holds"
     prior: premises.Prior | None = field(default=None, repr=False)
+    why: Reason = field(default_factory=lambda: Reason("ac"))
 
     @property
     def flowpipes(self) -> dict[str, Flowpipe]:

@@ -43,7 +43,7 @@ from rta import ac_check, intervention
 from rta.backup import BrakeInLane
 from rta.certify import Certifier
 from rta.constants import ACCEL_MAX_MPS2, SUBSTEPS_PER_PERIOD
-from rta.decision import Decision, DecisionPass, Evidence, Proposal
+from rta.decision import Decision, DecisionPass, Evidence, Proposal, reason_of
 from rta.mode_manager import Mode, Source
 from rta.premise_watch import PremiseWatch
 from rta.progress import ProgressRule
@@ -393,9 +393,11 @@ class RuntimeMonitor:
                                    context=p.context, horizon_s=self.certificate_horizon_s)
         self.premises.record(expected, certified_now, len(violations))
         guarantee = self._guarantee(violations)
+        evidence = p.evidence()
         dec = Decision(mode=mode, command=(float(cmd[0]), float(cmd[1])), source=source.value, reason=reason,
-                       verdicts=verdicts, ac_proposal=raw_proposal, ac_fault=fault, evidence=p.evidence(),
+                       verdicts=verdicts, ac_proposal=raw_proposal, ac_fault=fault, evidence=evidence,
                        decision_ms=1e3 * (time.perf_counter() - t0), world=world, assumption_violations=violations,
-                       progress_rule=progress, guarantee=guarantee, prior=p.ws.prior)
+                       progress_rule=progress, guarantee=guarantee, prior=p.ws.prior,
+                       why=reason_of(verdicts, fault, evidence, progress))
         self.history.append(dec)
         return dec

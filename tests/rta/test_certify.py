@@ -114,3 +114,34 @@ def test_the_spec_checks_a_taylor_flowpipe() -> None:
     with pytest.raises(InvalidInputError, match="flowpipe"):
         spec.check([1, 2, 3], ws, A)  # type: ignore[arg-type]
     assert math.isfinite(tm.times_s[-1])
+
+
+def test_the_reason_as_data_says_what_its_english_says() -> None:
+    """``Decision.why`` names the check that decided, the violation's kind, vehicle and time:
+    the same as the English ``reason`` (over a short Table II episode of the headline AC, and
+    an AC that raises)."""
+    from rta.decision import REASON_CHECKS
+    from rta.evaluation import make_controller, run_episode
+
+    words = {"ac": "AC reach safe and recoverable", "ac-recovery": "AC proposal not recoverable",
+             "ac-horizon": "leaves phi_safe", "phi-rec": "s not in phi_rec", "progress": "progress rule",
+             "ac-fault": "AC raised"}
+    ctrl = make_controller("simplex/ppo-shield", 1)
+    run_episode(ctrl, 2.0, 0, max_steps=40)
+
+    class Raising:
+        def command(self, world: WorldState) -> tuple[float, float]:
+            raise RuntimeError("boom")
+
+    mon = RuntimeMonitor(Raising(), OrcaDrive(), horizon_periods=1)
+    history = [*ctrl.monitor.history, mon.decide(_world())]
+    seen = set()
+    for d in history:
+        w = d.why
+        seen.add(w.check)
+        assert w.check in REASON_CHECKS and words[w.check] in d.reason, (w, d.reason)
+        if w.kind not in (None, "no-stop"):
+            assert f"{w.kind} at sub-step" in d.reason and f"(t+{w.time_s:.2f} s)" in d.reason, (w, d.reason)
+            assert (f"vehicle {w.vehicle}" if w.vehicle >= 0 else "road edge") in d.reason, (w, d.reason)
+        assert w.label.startswith(w.check)
+    assert {"ac", "ac-recovery", "ac-fault"} <= seen, seen
