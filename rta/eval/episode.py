@@ -116,7 +116,7 @@ def run_episode(
             speed_at_decision.append(world.ego.speed_mps)
             if isinstance(dec, Decision):
                 sources.append(str(dec.source))
-                reasons.append(str(dec.reason))
+                reasons.append(dec.why.label)
             elif dec is not None:  # ORCA-Drive's decision (OrcaDecision) says when it fell back
                 rec.fallback_steps += int(bool(getattr(dec, "used_fallback", False)))
             dec_ms.append(st.decision_ms)
@@ -153,7 +153,7 @@ def run_episode(
         rec.avg_speed_mps = float(np.mean(speeds)) if speeds else float("nan")
         rec.speed_first20_mps = float(np.mean(speeds[:40])) if speeds else float("nan")
         if sources:
-            rec.extra.update(speed_accounting(sources, reasons, speed_at_decision, speeds))
+            rec.extra.update(speed_accounting(sources, reasons, speed_at_decision, speeds, labels=True))
         rec.traffic_speed_mps = float(np.mean(traffic)) if traffic else float("nan")
         fin = [x for x in dists if math.isfinite(x)]
         fing = [x for x in gaps if math.isfinite(x)]

@@ -3,10 +3,11 @@
 means over episodes of the per-episode figures (the paper averages its 50 runs). No episode
 is dropped: one that raised is recorded with its error and counted as failed in every rate.
 
-The switch reasons are counted by :func:`reason_class`, which still reads the decision's
-English ``reason`` (its check and the kind of violation): the decision carries no structured
-reason yet (``Reason(check, kind, vehicle, time)`` is planned in ``rta.monitor``); the sources,
-the progress rule and the premise reports are read from the decision's fields.
+The switch reasons are counted by the decision's reason as data (``Decision.why.label``:
+the check that decided and the violation's kind, :class:`rta.decision.Reason`);
+:func:`reason_class` reads an English ``reason`` into a class of its own, for records that
+have only the text. The sources, the progress rule and the premise reports are read from the
+decision's fields.
 """
 
 from __future__ import annotations
@@ -34,10 +35,12 @@ def reason_class(reason: str) -> str:
 
 
 def speed_accounting(sources: list[str], reasons: list[str], speed_at_decision: list[float],
-                     speed_after: list[float], lookahead: int = 4) -> dict[str, Any]:
+                     speed_after: list[float], lookahead: int = 4, *, labels: bool = False) -> dict[str, Any]:
     """Where the speed goes in one episode of the monitor: steps and mean speed (over the
     period each decision started) per source, the reasons of the switches away from the AC by
-    count, and the speed lost in the ``lookahead`` periods (2 s) after each such switch."""
+    count, and the speed lost in the ``lookahead`` periods (2 s) after each such switch.
+    ``labels``: ``reasons`` are already classes (``Decision.why.label``), else English reasons
+    (:func:`reason_class`)."""
     by: dict[str, dict[str, float]] = {}
     for src, v in zip(sources, speed_at_decision, strict=False):
         e = by.setdefault(src, {"steps": 0, "speed_sum": 0.0})
@@ -49,7 +52,7 @@ def speed_accounting(sources: list[str], reasons: list[str], speed_at_decision: 
     ac = ("ac", "ac-filtered")
     for i in range(1, len(sources)):
         if sources[i - 1] in ac and sources[i] not in ac:
-            c = reason_class(reasons[i])
+            c = reasons[i] if labels else reason_class(reasons[i])
             counts[c] = counts.get(c, 0) + 1
             j = i + lookahead - 1  # speed_after[j]: the speed lookahead periods after decision i
             if j < len(speed_after):

@@ -127,7 +127,10 @@ def test_the_reason_as_data_says_what_its_english_says() -> None:
              "ac-horizon": "leaves phi_safe", "phi-rec": "s not in phi_rec", "progress": "progress rule",
              "ac-fault": "AC raised"}
     ctrl = make_controller("simplex/ppo-shield", 1)
-    run_episode(ctrl, 2.0, 0, max_steps=40)
+    rec = run_episode(ctrl, 2.0, 0, max_steps=40)
+    # the campaign's switch reasons are counted by these labels
+    sw = rec.extra["switch_reasons"]
+    assert sw and all(k.split(": ")[0] in REASON_CHECKS for k in sw), sw
 
     class Raising:
         def command(self, world: WorldState) -> tuple[float, float]:
