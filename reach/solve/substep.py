@@ -21,6 +21,7 @@ import numpy as np
 from reach.bicycle.params import BicycleParams
 from reach.interval_arith import iabs_max, iadd, icos, imul, iscale, isin
 from reach.sets.zonotope import Zonotope
+from reach.solve import kernels as _kernels
 
 X, Y, PSI, V, A, B = range(6)
 _BETA_DD_MAX = 2.2  # max |d^2/d delta^2 arctan(tan(delta)/2)| on (-pi/2, pi/2) is 2.131
@@ -264,7 +265,35 @@ def _euler_substep(
     c: np.ndarray, G: np.ndarray, dt: float, params: BicycleParams
 ) -> tuple[np.ndarray, np.ndarray, tuple[Any, ...]]:
     """One ``Vehicle.step(dt)`` on the zonotope (c, G); returns ``(c', G', chord)``, where
-    ``_chord_set(chord)`` encloses the segments between every state and its successor."""
+    ``_chord_set(chord)`` encloses the segments between every state and its successor.
+
+    Runs the compiled kernel (:mod:`reach.solve.kernels`, equal to the last bit to
+    :func:`_euler_substep_reference`) while it is on and the arrays are C-contiguous float64,
+    else the reference (``SIMPLEX_DRIVE_COMPILED=0`` forces it)."""
+    k = _kernels.euler_substep
+    if (
+        k is not None
+        and type(c) is np.ndarray
+        and type(G) is np.ndarray
+        and c.dtype == np.float64
+        and G.dtype == np.float64
+        and c.shape == (6,)
+        and G.ndim == 2
+        and G.shape[0] == 6
+        and c.flags.c_contiguous
+        and G.flags.c_contiguous
+    ):
+        ok, cn, Gfull, Gn = k(c, G, float(dt), float(params.lr_m), float(params.min_speed_mps),
+                              float(params.max_speed_mps), _REL_MARGIN, _ABS_MARGIN, float(_REMAINDER_SCALE))
+        if ok:
+            return cn, Gn, (c, G, cn, Gfull, None)
+    return _euler_substep_reference(c, G, dt, params)
+
+
+def _euler_substep_reference(
+    c: np.ndarray, G: np.ndarray, dt: float, params: BicycleParams
+) -> tuple[np.ndarray, np.ndarray, tuple[Any, ...]]:
+    """The Python reference of :func:`_euler_substep` (the compiled kernel is tested equal to it)."""
     lr = params.lr_m
     x, y, psi, v, a, b = c
     th = psi + b

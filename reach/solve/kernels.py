@@ -1,0 +1,672 @@
+"""Compiled kernels (numba) of the reach's hot loops, equal to the last bit to their Python
+references.
+
+Each kernel is the same operations in the same order as the Python function it replaces
+(``fastmath`` off, numba's ``error_model="numpy"``): IEEE rounding as in the reference, so the
+soundness arguments of the reference carry over unchanged. Two details of numpy are reproduced
+rather than approximated:
+
+* a sum over a contiguous float64 axis (``np.abs(G).sum(axis=1)``, ``np.abs(g).sum()``) is
+  numpy's *pairwise* summation (blocks of 8 accumulators up to 128 elements, halves above;
+  the reduction starts from the identity 0.0): :func:`_pairwise`;
+* a 1-D ``g @ e`` is BLAS ``ddot`` in numpy and in numba (``np.dot``) alike.
+
+Python's ``min(a, b)`` / ``max(a, b)`` keep the first argument unless the second is strictly
+smaller / larger (:func:`_pmin`, :func:`_pmax`): the same choice for signed zeros and NaN.
+
+Which path runs: the compiled one when numba imports, the kernels compile and
+:func:`self_check` agrees with the reference; ``SIMPLEX_DRIVE_COMPILED=0`` in the environment
+(read at import) forces the Python reference, as does :func:`set_enabled(False) <set_enabled>`.
+:data:`euler_substep` is the dispatch point (``None``: the reference runs). Compilation is
+lazy and once per process (numba's ``cache=True`` keeps it across processes):
+:func:`warm_up` pays it up front (the :class:`rta.certify.Certifier` calls it at construction)
+and records the seconds it took in :data:`COMPILE_S`.
+
+Kernels here: the Euler sub-step of ``reach.solve.substep._euler_substep`` (the linearisation,
+its Lagrange remainders, the speed clip in all its branches — inside, beyond one limit, the
+straddle of one limit with its exact one-constraint LP, both limits — and the rounding margins).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+__all__ = ["AVAILABLE", "COMPILE_S", "enabled", "set_enabled", "warm_up", "self_check", "euler_substep"]
+
+#: whether numba is installed (it is imported, and the kernels compiled, on :func:`warm_up`)
+AVAILABLE = importlib.util.find_spec("numba") is not None
+numba: Any = None
+
+#: seconds the first :func:`warm_up` of this process took (compile or cache load), or None
+COMPILE_S: float | None = None
+#: the Euler sub-step kernel while the compiled path is on, else None (the reference runs)
+euler_substep: Any = None
+
+_WANTED = os.environ.get("SIMPLEX_DRIVE_COMPILED", "1").strip().lower() not in ("0", "false", "no", "off")
+_STATE: dict[str, Any] = {"ok": None}
+_TWO_PI = 2.0 * math.pi
+_TO_JIT: list[str] = []
+
+
+def _jit(f: Any) -> Any:
+    """Mark ``f`` for compilation: :func:`_compile_all` replaces it by its numba dispatcher
+    (importing numba then, not at this module's import)."""
+    _TO_JIT.append(f.__name__)
+    return f
+
+
+def _compile_all() -> None:
+    """Import numba and bind every marked function to its dispatcher (compiled lazily on its
+    first call, or loaded from numba's cache); the kernels call each other through these
+    module globals, resolved when the caller compiles."""
+    global numba
+    import numba as nb
+
+    numba = nb
+    g = globals()
+    for name in _TO_JIT:
+        f = g[name]
+        if not isinstance(f, nb.core.dispatcher.Dispatcher):
+            g[name] = nb.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(f)
+
+
+# ----------------------------------------------------------------------------- primitives
+
+
+@_jit
+def _pairwise_block(a: Any, lo: int, n: int) -> float:
+    """numpy's ``pairwise_sum_DOUBLE`` of ``a[lo:lo+n]`` for ``n <= 128``."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0 = a[lo]
+    r1 = a[lo + 1]
+    r2 = a[lo + 2]
+    r3 = a[lo + 3]
+    r4 = a[lo + 4]
+    r5 = a[lo + 5]
+    r6 = a[lo + 6]
+    r7 = a[lo + 7]
+    i = 8
+    m = n - (n % 8)
+    while i < m:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@_jit
+def _pairwise(a: Any, lo: int, n: int) -> float:
+    """numpy's pairwise sum of ``a[lo:lo+n]`` (``pairwise_sum_DOUBLE``, without the identity):
+    blocks of at most 128 summed by :func:`_pairwise_block`; above, the two halves (the first
+    a multiple of 8) summed left + right. Written without recursion (an explicit stack), which
+    numba's cache does not load reliably."""
+    if n <= 128:
+        return _pairwise_block(a, lo, n)
+    s_lo = np.empty(128, dtype=np.int64)
+    s_n = np.empty(128, dtype=np.int64)
+    s_st = np.empty(128, dtype=np.int64)
+    vals = np.empty(128)
+    sp = 0
+    vp = 0
+    s_lo[0], s_n[0], s_st[0] = lo, n, 0
+    sp = 1
+    while sp > 0:
+        t = sp - 1
+        ll, m, st = s_lo[t], s_n[t], s_st[t]
+        if m <= 128:
+            vals[vp] = _pairwise_block(a, ll, m)
+            vp += 1
+            sp -= 1
+            continue
+        n2 = m // 2
+        n2 -= n2 % 8
+        if st == 0:
+            s_st[t] = 1
+            s_lo[sp], s_n[sp], s_st[sp] = ll, n2, 0
+            sp += 1
+        elif st == 1:
+            s_st[t] = 2
+            s_lo[sp], s_n[sp], s_st[sp] = ll + n2, m - n2, 0
+            sp += 1
+        else:
+            vals[vp - 2] = vals[vp - 2] + vals[vp - 1]
+            vp -= 1
+            sp -= 1
+    return vals[0]
+
+
+@_jit
+def _sum(a: Any) -> float:
+    """``float(a.sum())`` of a contiguous 1-D float64 array (plus the identity, as numpy)."""
+    return 0.0 + _pairwise(a, 0, a.shape[0])
+
+
+@_jit
+def _abs_sum(a: Any) -> float:
+    """``float(np.abs(a).sum())``."""
+    t = np.empty(a.shape[0])
+    for j in range(a.shape[0]):
+        t[j] = abs(a[j])
+    return 0.0 + _pairwise(t, 0, t.shape[0])
+
+
+@_jit
+def _pmin(a: float, b: float) -> float:
+    return b if b < a else a
+
+
+@_jit
+def _pmax(a: float, b: float) -> float:
+    return b if b > a else a
+
+
+@_jit
+def _sign(x: float) -> float:
+    """``np.sign`` of a float64 (0.0 for both zeros, NaN for NaN)."""
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    if x == 0.0:
+        return 0.0
+    return x
+
+
+@_jit
+def _icos(lo: float, hi: float) -> tuple[float, float, bool]:
+    """``reach.interval_arith.icos``; the flag is False where the reference would raise."""
+    if hi - lo >= _TWO_PI:
+        return -1.0, 1.0, True
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return 0.0, 0.0, False
+    c1, c2 = math.cos(lo), math.cos(hi)
+    out_lo, out_hi = _pmin(c1, c2), _pmax(c1, c2)
+    k = math.ceil(lo / math.pi)
+    while k * math.pi <= hi:
+        if k % 2 == 0:
+            out_hi = 1.0
+        else:
+            out_lo = -1.0
+        k += 1
+    return out_lo, out_hi, True
+
+
+@_jit
+def _isin(lo: float, hi: float) -> tuple[float, float, bool]:
+    """``reach.interval_arith.isin``; the flag is False where the reference would raise."""
+    if hi - lo >= _TWO_PI:
+        return -1.0, 1.0, True
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return 0.0, 0.0, False
+    s1, s2 = math.sin(lo), math.sin(hi)
+    out_lo, out_hi = _pmin(s1, s2), _pmax(s1, s2)
+    k = math.ceil((lo - math.pi / 2) / math.pi)
+    while math.pi / 2 + k * math.pi <= hi:
+        if k % 2 == 0:
+            out_hi = 1.0
+        else:
+            out_lo = -1.0
+        k += 1
+    return out_lo, out_hi, True
+
+
+@_jit
+def _imul(a0: float, a1: float, b0: float, b1: float) -> tuple[float, float]:
+    """``reach.interval_arith.imul``: Python's ``min``/``max`` over the four products."""
+    p0, p1, p2, p3 = a0 * b0, a0 * b1, a1 * b0, a1 * b1
+    lo = p0
+    if p1 < lo:
+        lo = p1
+    if p2 < lo:
+        lo = p2
+    if p3 < lo:
+        lo = p3
+    hi = p0
+    if p1 > hi:
+        hi = p1
+    if p2 > hi:
+        hi = p2
+    if p3 > hi:
+        hi = p3
+    return lo, hi
+
+
+@_jit
+def _iabs_max(lo: float, hi: float) -> float:
+    return _pmax(abs(lo), abs(hi))
+
+
+@_jit
+def _nhq(lo: float, hi: float, q: float) -> tuple[float, float]:
+    """``reach.solve.substep._neg_half_q``."""
+    return -0.5 * q * _pmax(hi, 0.0), -0.5 * q * _pmin(lo, 0.0)
+
+
+# ----------------------------------------------------------------------------- the speed clip
+
+
+@_jit
+def _max_linear_given(fc: float, f: Any, g: Any, h: float) -> float:
+    """``reach.solve.substep._max_linear_given``."""
+    p = f.shape[0]
+    e = np.empty(p)
+    for j in range(p):
+        if f[j] > 0:
+            e[j] = 1.0
+        elif f[j] < 0:
+            e[j] = -1.0
+        else:
+            e[j] = -_sign(g[j])
+    excess = np.dot(g, e) - h
+    fabs = _abs_sum(f)
+    val = fc + fabs
+    if excess <= 0.0:
+        return val + 1e-12 * (1.0 + abs(val))
+    avail_all = np.empty(p)
+    for j in range(p):
+        avail_all[j] = abs(g[j]) * abs(e[j] + _sign(g[j]))
+    m = 0
+    for j in range(p):
+        if avail_all[j] > 0:
+            m += 1
+    idx = np.empty(m, dtype=np.int64)
+    avail = np.empty(m)
+    m = 0
+    for j in range(p):
+        if avail_all[j] > 0:
+            idx[m] = j
+            avail[m] = avail_all[j]
+            m += 1
+    if _sum(avail) < excess * (1.0 - 1e-12):
+        return -math.inf
+    cost = np.empty(m)
+    for q in range(m):
+        cost[q] = abs(f[idx[q]]) / abs(g[idx[q]])
+    # np.argsort(cost, kind="stable"): insertion sort (stable)
+    order = np.empty(m, dtype=np.int64)
+    for q in range(m):
+        order[q] = q
+    for q in range(1, m):
+        cur = order[q]
+        s = q - 1
+        while s >= 0 and cost[order[s]] > cost[cur]:
+            order[s + 1] = order[s]
+            s -= 1
+        order[s + 1] = cur
+    for q in range(m):
+        jj = order[q]
+        take = _pmin(avail[jj], excess)
+        val -= take * cost[jj]
+        excess -= take
+        if excess <= 0.0:
+            break
+    return val + 1e-9 * (1.0 + abs(val) + fabs)
+
+
+@_jit
+def _straddle(cn: Any, Gn: Any, p0: int, zc: float, zg: Any, zb: float, sign: float, dt: float) -> tuple[float, float]:
+    """``reach.solve.substep._straddle`` (rows 4 = A and 3 = V of ``(cn, Gn)`` in place)."""
+    zr = _abs_sum(zg)
+    zl, zu = zc - zr, zc + zr
+    if zu <= 0.0 or zb <= 0.0:
+        return 0.0, 0.0
+    if zl >= 0.0:
+        uc = zc
+        ug = zg
+    else:
+        lam = zu / (zu - zl)
+        uc = lam * (zc - zl)
+        ug = np.empty(p0)
+        for j in range(p0):
+            ug[j] = lam * zg[j]
+    umax = uc + _abs_sum(ug)
+    w = _pmin(umax, zb)
+    ga = Gn[4, :p0].copy()
+    gvd = np.empty(p0)
+    for j in range(p0):
+        gvd[j] = Gn[3, j] / dt
+    cands = np.empty(2 + 2 * p0)
+    cands[0] = 0.0
+    cands[1] = 1.0
+    nc = 2
+    for j in range(p0):
+        if ug[j] != 0.0:
+            x = -sign * ga[j] / ug[j]
+            if 0.0 < x < 1.0:
+                cands[nc] = x
+                nc += 1
+    for j in range(p0):
+        if ug[j] != 0.0:
+            x = -sign * gvd[j] / ug[j]
+            if 0.0 < x < 1.0:
+                cands[nc] = x
+                nc += 1
+    ks = np.sort(cands[:nc])
+    t = np.empty(p0)
+    have = False
+    best_cost = 0.0
+    best_k = 0.0
+    best_rho = 0.0
+    prev = 0.0
+    for q in range(nc):
+        k = ks[q]
+        if q > 0 and k == prev:
+            continue  # a set: each value once
+        prev = k
+        rho = 0.5 * ((1.0 - k) * w + k * umax)
+        sk = sign * k
+        for j in range(p0):
+            t[j] = abs(ga[j] + sk * ug[j])
+        cost_a = 0.0 + _pairwise(t, 0, p0)
+        for j in range(p0):
+            t[j] = abs(gvd[j] + sk * ug[j])
+        cost = cost_a + (0.0 + _pairwise(t, 0, p0)) + 2.0 * rho
+        if not have or cost < best_cost - 1e-15:
+            have = True
+            best_cost, best_k, best_rho = cost, k, rho
+    k = best_k
+    m = 0.5 * ((1.0 - k) * w - k * umax)
+    rho = best_rho + 1e-12 * (1.0 + abs(m) + umax)
+    for row, f in ((4, 1.0), (3, dt)):
+        cn[row] += sign * f * (k * uc + m)
+        sfk = sign * f * k
+        for j in range(p0):
+            Gn[row, j] += sfk * ug[j]
+    return 0.0, rho
+
+
+@_jit
+def _saturation(c: Any, G: Any, cn: Any, Gn: Any, r: Any, dt: float, vmin: float, vmax: float) -> tuple[float, float]:
+    """``reach.solve.substep._saturation`` (``clip_actions`` on rows A and V, in place)."""
+    A, V = 4, 3
+    v_lo, v_hi = c[V] - r[V], c[V] + r[V]
+    a_lo, a_hi = c[A] - r[A], c[A] + r[A]
+    if v_lo >= vmin and v_hi <= vmax:
+        return 0.0, 0.0
+    p0 = G.shape[1]
+    gsum = np.empty(p0)
+    for j in range(p0):
+        gsum[j] = G[A, j] + G[V, j]
+    gneg = np.empty(p0)
+    for j in range(p0):
+        gneg[j] = -gsum[j]
+    if v_lo > vmax or v_hi < vmin:
+        if v_lo > vmax:
+            zc, zg, sign = c[A] + c[V] - vmax, gsum, -1.0
+        else:
+            zc, zg, sign = vmin - c[V] - c[A], gneg, 1.0
+        zr = _abs_sum(zg)
+        zl, zu = zc - zr, zc + zr
+        if zu <= 0.0:
+            return 0.0, 0.0
+        if zl >= 0.0:
+            lam, mu = 1.0, 0.0
+        else:
+            lam = zu / (zu - zl)
+            mu = -lam * zl / 2.0
+        for row, k in ((A, 1.0), (V, dt)):
+            cn[row] += sign * k * (lam * zc + mu)
+            skl = sign * k * lam
+            for j in range(p0):
+                Gn[row, j] += skl * zg[j]
+        return 0.0, mu
+    gv = G[V].copy()
+    gvn = np.empty(p0)
+    for j in range(p0):
+        gvn[j] = -G[V, j]
+    if v_hi > vmax and v_lo >= vmin:
+        zc = c[A] + c[V] - vmax
+        zb = _max_linear_given(zc, gsum, gvn, c[V] - vmax)
+        return _straddle(cn, Gn, p0, zc, gsum, _pmin(zb, a_hi + v_hi - vmax), -1.0, dt)
+    if v_lo < vmin and v_hi <= vmax:
+        zc = vmin - c[V] - c[A]
+        zb = _max_linear_given(zc, gneg, gv, vmin - c[V])
+        return _straddle(cn, Gn, p0, zc, gneg, _pmin(zb, vmin - v_lo - a_lo), 1.0, dt)
+    lo = 0.0
+    hi = 0.0
+    if v_hi > vmax:
+        zmax = _max_linear_given(c[A] + c[V] - vmax, gsum, gvn, c[V] - vmax)
+        lo = -_pmax(0.0, _pmin(zmax, a_hi + v_hi - vmax))
+    if v_lo < vmin:
+        zmax = _max_linear_given(vmin - c[V] - c[A], gneg, gv, vmin - c[V])
+        hi = _pmax(0.0, _pmin(zmax, vmin - v_lo - a_lo))
+    return 0.5 * (lo + hi), 0.5 * (hi - lo)
+
+
+# ----------------------------------------------------------------------------- the Euler sub-step
+
+
+@_jit
+def _euler_substep_kernel(c: Any, G: Any, dt: float, lr: float, vmin: float, vmax: float, rel: float,
+                          absm: float, rem_scale: float) -> tuple[bool, Any, Any, Any]:
+    """``reach.solve.substep._euler_substep`` on C-contiguous float64 ``(c, G)``: returns
+    ``(ok, c', G' before the zero columns are dropped (the chord's), G')``; ``ok`` False where
+    the reference would raise (a non-finite interval argument): the caller runs the reference."""
+    X, Y, PSI, V, A, B = 0, 1, 2, 3, 4, 5
+    p0 = G.shape[1]
+    x, y, psi, v, a, b = c[0], c[1], c[2], c[3], c[4], c[5]
+    th = psi + b
+    cth, sth = math.cos(th), math.sin(th)
+    sb, cb = math.sin(b), math.cos(b)
+    t = np.empty(p0)
+    r = np.empty(6)
+    for i in range(6):
+        for j in range(p0):
+            t[j] = abs(G[i, j])
+        r[i] = 0.0 + _pairwise(t, 0, p0)
+    gth = np.empty(p0)
+    for j in range(p0):
+        gth[j] = G[PSI, j] + G[B, j]
+    rth = _abs_sum(gth)
+    rv, rb = r[V], r[B]
+
+    cn = c.copy()
+    cn[X] = x + dt * v * cth
+    cn[Y] = y + dt * v * sth
+    cn[PSI] = psi + dt * v * sb / lr
+    cn[V] = v + dt * a
+    Gn = np.zeros((6, p0 + 5))
+    for i in range(6):
+        for j in range(p0):
+            Gn[i, j] = G[i, j]
+    mvs = -v * sth
+    vc = v * cth
+    dtl = dt / lr
+    vcb = v * cb
+    for j in range(p0):
+        Gn[X, j] += dt * (mvs * gth[j] + cth * G[V, j])
+        Gn[Y, j] += dt * (vc * gth[j] + sth * G[V, j])
+        Gn[PSI, j] += dtl * (sb * G[V, j] + vcb * G[B, j])
+        Gn[V, j] += dt * G[A, j]
+
+    s_lo, s_hi, ok1 = _isin(th - rth, th + rth)
+    c_lo, c_hi, ok2 = _icos(th - rth, th + rth)
+    if not (ok1 and ok2):
+        return False, cn, Gn, Gn
+    v_lo, v_hi = v - rv, v + rv
+    P, Q = rv * rth, rth * rth
+    t1 = _iabs_max(s_lo, s_hi) * P
+    m_lo, m_hi = _imul(v_lo, v_hi, c_lo, c_hi)
+    t2a, t2b = _nhq(m_lo, m_hi, Q)
+    rx0, rx1 = dt * (t2a - t1), dt * (t2b + t1)
+    t1 = _iabs_max(c_lo, c_hi) * P
+    n_lo, n_hi = _imul(v_lo, v_hi, s_lo, s_hi)
+    t2a, t2b = _nhq(n_lo, n_hi, Q)
+    ry0, ry1 = dt * (t2a - t1), dt * (t2b + t1)
+    R3 = rth * Q
+    cub_x = 0.5 * _iabs_max(c_lo, c_hi) * rv * Q + _iabs_max(n_lo, n_hi) * R3 / 6.0
+    qx0, qx1 = _nhq(v * cth, v * cth, Q)
+    rx20 = dt * (qx0 - abs(sth) * P - cub_x)
+    rx21 = dt * (qx1 + abs(sth) * P + cub_x)
+    cub_y = 0.5 * _iabs_max(s_lo, s_hi) * rv * Q + _iabs_max(m_lo, m_hi) * R3 / 6.0
+    qy0, qy1 = _nhq(v * sth, v * sth, Q)
+    ry20 = dt * (qy0 - abs(cth) * P - cub_y)
+    ry21 = dt * (qy1 + abs(cth) * P + cub_y)
+    rx0, rx1 = _pmax(rx0, rx20), _pmin(rx1, rx21)
+    ry0, ry1 = _pmax(ry0, ry20), _pmin(ry1, ry21)
+    cb_lo, cb_hi, ok3 = _icos(b - rb, b + rb)
+    sb_lo, sb_hi, ok4 = _isin(b - rb, b + rb)
+    if not (ok3 and ok4):
+        return False, cn, Gn, Gn
+    t1 = _iabs_max(cb_lo, cb_hi) * rv * rb
+    w_lo, w_hi = _imul(v_lo, v_hi, sb_lo, sb_hi)
+    t2a, t2b = _nhq(w_lo, w_hi, rb * rb)
+    k = dt / lr
+    rp0, rp1 = k * (t2a - t1), k * (t2b + t1)
+    sat_mid, sat_rad = _saturation(c, G, cn, Gn, r, dt, vmin, vmax)
+    if sat_mid != 0.0 or sat_rad != 0.0:
+        cn[A] += sat_mid
+        cn[V] += dt * sat_mid
+        Gn[A, p0 + 4] = sat_rad
+        Gn[V, p0 + 4] = dt * sat_rad
+    # _add_remainders
+    if rem_scale != 1.0:
+        rx0, rx1 = rem_scale * rx0, rem_scale * rx1
+        ry0, ry1 = rem_scale * ry0, rem_scale * ry1
+        rp0, rp1 = rem_scale * rp0, rem_scale * rp1
+    cn[X] += 0.5 * (rx0 + rx1)
+    Gn[X, p0 + X] = 0.5 * (rx1 - rx0)
+    cn[Y] += 0.5 * (ry0 + ry1)
+    Gn[Y, p0 + Y] = 0.5 * (ry1 - ry0)
+    cn[PSI] += 0.5 * (rp0 + rp1)
+    Gn[PSI, p0 + PSI] = 0.5 * (rp1 - rp0)
+    q = p0 + 5
+    tn = np.empty(q)
+    rn = np.empty(4)
+    for i in range(4):
+        for j in range(q):
+            tn[j] = abs(Gn[i, j])
+        rn[i] = 0.0 + _pairwise(tn, 0, q)
+    for row in range(4):
+        Gn[row, p0 + row] += absm + rel * 1e-3 * (abs(cn[row]) + rn[row])
+    # Gn[:, np.any(Gn != 0.0, axis=0)]
+    keep = np.zeros(q, dtype=np.bool_)
+    nk = 0
+    for j in range(q):
+        for i in range(6):
+            if Gn[i, j] != 0.0:
+                keep[j] = True
+                nk += 1
+                break
+    out = np.empty((6, nk))
+    s = 0
+    for j in range(q):
+        if keep[j]:
+            for i in range(6):
+                out[i, s] = Gn[i, j]
+            s += 1
+    return True, cn, Gn, out
+
+
+# ----------------------------------------------------------------------------- switch
+
+
+def enabled() -> bool:
+    """Whether the compiled kernels run (the reference otherwise)."""
+    return euler_substep is not None
+
+
+def set_enabled(on: bool) -> bool:
+    """Turn the compiled path on (compiling it if needed; it stays off when numba is missing,
+    a kernel fails to compile or :func:`self_check` disagrees) or off; returns whether it is on."""
+    global euler_substep
+    if not on:
+        euler_substep = None
+        return False
+    if not warm_up():
+        euler_substep = None
+        return False
+    euler_substep = globals()["_euler_substep_kernel"]
+    return True
+
+
+def _sample_substeps() -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """A few sub-steps covering the kernel's branches (inside, beyond each limit, straddling
+    each and both limits), for :func:`self_check`."""
+    rng = np.random.default_rng(20240530)
+    out = []
+    for v, rv, a in ((10.0, 0.5, 1.0), (21.0, 0.3, 2.0), (-0.5, 0.2, -3.0), (19.8, 0.5, 3.0),
+                     (0.2, 0.5, -4.0), (10.0, 15.0, 0.5), (0.0, 0.0, -5.0)):
+        for p in (3, 9, 17):
+            G = rng.normal(0.0, 0.05, (6, p))
+            G[3] = rng.normal(0.0, rv / p, p)
+            c = np.array([rng.normal(0, 10), rng.normal(4, 1), rng.normal(0, 0.05), v, a, rng.normal(0, 0.02)])
+            out.append((c, G, 0.1))
+    return out
+
+
+def self_check() -> bool:
+    """Whether the compiled Euler sub-step equals the reference bit for bit on
+    :func:`_sample_substeps` (BLAS's ``ddot`` and the math library included)."""
+    from reach.bicycle.params import BicycleParams
+    from reach.solve import substep
+
+    prm = BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
+    for c, G, dt in _sample_substeps():
+        cn, Gn, ch = substep._euler_substep_reference(c, G, dt, prm)
+        ok, kc, kfull, kG = globals()["_euler_substep_kernel"](c, G, dt, prm.lr_m, prm.min_speed_mps, prm.max_speed_mps,
+                                                  substep._REL_MARGIN, substep._ABS_MARGIN, 1.0)
+        if not ok or kG.shape != Gn.shape or kfull.shape != ch[3].shape:
+            return False
+        if not (np.array_equal(kc, cn) and np.array_equal(kG, Gn) and np.array_equal(kfull, ch[3])):
+            return False
+    return True
+
+
+def warm_up() -> bool:
+    """Compile (or load from numba's cache) every kernel once per process and check them
+    (:func:`self_check`); returns whether the compiled path can run. Records the seconds of the
+    first call in :data:`COMPILE_S`."""
+    global COMPILE_S
+    if _STATE["ok"] is not None:
+        return bool(_STATE["ok"])
+    if not AVAILABLE:
+        _STATE["ok"] = False
+        return False
+    t0 = time.perf_counter()
+    try:
+        _compile_all()
+        ok = self_check()
+    except Exception:  # a kernel that does not compile here: the reference runs
+        ok = False
+    COMPILE_S = time.perf_counter() - t0
+    _STATE["ok"] = ok
+    return ok
+
+
+def activate_default() -> None:
+    """The default path at import: compiled unless ``SIMPLEX_DRIVE_COMPILED=0`` (lazy: the
+    dispatch compiles on its first use through :func:`_lazy_euler`)."""
+    global euler_substep
+    euler_substep = _lazy_euler if (_WANTED and AVAILABLE) else None
+
+
+def _lazy_euler(*args: Any) -> Any:
+    """The first compiled call: warm up, then dispatch to the kernel (or switch off)."""
+    global euler_substep
+    if set_enabled(True):
+        return euler_substep(*args)
+    return (False, None, None, None)
+
+
+activate_default()
