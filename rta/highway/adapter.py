@@ -5,10 +5,13 @@ from __future__ import annotations
 import weakref
 from typing import Any
 
+import numpy as np
+
 from reach.errors import InvalidInputError
+from rta.road import Road
 from rta.world import VehicleState, WorldState
 
-__all__ = ["world_from_env", "vehicle_state", "check_continuous_action"]
+__all__ = ["world_from_env", "vehicle_state", "check_continuous_action", "road_from_env"]
 
 
 #: per road, the identity given to each of its vehicles (in the order first seen; kept while
@@ -95,3 +98,50 @@ def prepare_training_episode(env: Any, *, others_collide: bool = True, ego_speed
                 v.check_collisions = False
     if ego_speed_mps is not None:
         base.vehicle.speed = float(ego_speed_mps)
+
+
+def _lane_ends(lane: Any) -> str:
+    """Where a lane of any type starts and ends (its centre line at 0 and at its length)."""
+    try:
+        a = np.round(np.asarray(lane.position(0.0, 0.0), dtype=float), 2).tolist()
+        b = np.round(np.asarray(lane.position(float(lane.length), 0.0), dtype=float), 2).tolist()
+        return f"from {a} to {b}"
+    except Exception:  # a lane type without the usual interface: its type names it
+        return "(its ends unreadable)"
+
+
+def road_from_env(env: Any, *, where: str = "road_from_env") -> Road:
+    """The environment's road as a :class:`rta.road.Road`, as phi_safe models it: straight lanes
+    along +x of one width, lane ``i``'s centre at ``y = i * width`` (highway-v0's
+    ``straight_road_network``); anything else is refused with a typed error naming the lane
+    (``where`` names the caller in it)."""
+    from highway_env.road.lane import StraightLane
+
+    base = getattr(env, "unwrapped", env)
+    graph = base.road.network.graph
+    counts, widths = set(), set()
+    for _from, tos in graph.items():
+        for _to, lanes in tos.items():
+            counts.add(len(lanes))
+            for i, lane in enumerate(lanes):
+                ok = type(lane) is StraightLane
+                if ok:
+                    w = float(lane.width)
+                    widths.add(w)
+                    ok = (float(lane.end[0]) > float(lane.start[0]) and abs(float(lane.start[1]) - i * w) < 1e-9
+                          and abs(float(lane.end[1]) - i * w) < 1e-9)
+                if not ok:
+                    raise InvalidInputError(
+                        f"{where}: expected a straight road (StraightLane along +x, lane i's centre at y = i * width), "
+                        f"got lane {(_from, _to, i)!r}: {type(lane).__name__} {_lane_ends(lane)}"
+                    )
+    if len(counts) != 1 or len(widths) != 1:
+        raise InvalidInputError(
+            f"{where}: expected every road segment with the same lanes of one width, got lane counts "
+            f"{sorted(counts)} and widths {sorted(widths)}"
+        )
+    n, w = counts.pop(), widths.pop()
+    lanes_count = base.config.get("lanes_count", n)
+    if lanes_count != n:
+        raise InvalidInputError(f"{where}: expected lanes_count {lanes_count!r} lanes on the road, got {n}")
+    return Road(int(n), float(w))

@@ -11,7 +11,7 @@ import numpy as np
 from reach import BicycleParams
 from reach.errors import InvalidInputError, UnknownOptionError
 from rta.controllers.base import ActuatorLimits
-from rta.highway.adapter import check_continuous_action, world_from_env
+from rta.highway.adapter import check_continuous_action, road_from_env, world_from_env
 from rta.monitor import BrakeInLane, Decision, Proposal, RuntimeMonitor
 from rta.spec import Assumptions, SafetySpec
 
@@ -62,42 +62,6 @@ def _plant_frequencies(cfg: dict[str, Any]) -> tuple[float, int]:
             f"the policy period is 1 / policy_frequency), got {sim:g} Hz / {pol:g} Hz = {ratio:g}"
         )
     return 1.0 / pol, n
-
-
-def _road_lanes(base: Any) -> tuple[int, float]:
-    """The road as phi_safe models it: straight lanes along +x of one width, lane ``i``'s centre
-    at ``y = i * width`` (highway-v0's ``straight_road_network``); anything else is refused."""
-    from highway_env.road.lane import StraightLane
-
-    where = "SimplexShield"
-    graph = base.road.network.graph
-    counts, widths = set(), set()
-    for _from, tos in graph.items():
-        for _to, lanes in tos.items():
-            counts.add(len(lanes))
-            for i, lane in enumerate(lanes):
-                ok = type(lane) is StraightLane
-                if ok:
-                    w = float(lane.width)
-                    widths.add(w)
-                    ok = (float(lane.end[0]) > float(lane.start[0]) and abs(float(lane.start[1]) - i * w) < 1e-9
-                          and abs(float(lane.end[1]) - i * w) < 1e-9)
-                if not ok:
-                    raise InvalidInputError(
-                        f"{where}: expected a straight road (StraightLane along +x, lane i's centre at y = i * width), "
-                        f"got lane {(_from, _to, i)!r}: {type(lane).__name__} from {np.asarray(lane.start).tolist()} "
-                        f"to {np.asarray(lane.end).tolist()}"
-                    )
-    if len(counts) != 1 or len(widths) != 1:
-        raise InvalidInputError(
-            f"{where}: expected every road segment with the same lanes of one width, got lane counts "
-            f"{sorted(counts)} and widths {sorted(widths)}"
-        )
-    n, w = counts.pop(), widths.pop()
-    lanes_count = base.config.get("lanes_count", n)
-    if lanes_count != n:
-        raise InvalidInputError(f"SimplexShield: expected lanes_count {lanes_count!r} lanes on the road, got {n}")
-    return n, w
 
 
 def _check_other_vehicles(base: Any) -> None:
@@ -259,7 +223,8 @@ class SimplexShield(gym.Wrapper):
                 "SimplexShield: expected acceleration_range (a_min < 0 < a_max) and a symmetric steering_range, got "
                 f"{list(at.acceleration_range)!r} and {list(at.steering_range)!r}"
             )
-        lanes, lane_width = _road_lanes(base)
+        road = road_from_env(base, where="SimplexShield")
+        lanes, lane_width = road.lanes, road.lane_width_m
         _check_other_vehicles(base)
         # the ego's model as this environment configures it (speed clamp, actuator box, size)
         speed = at.speed_range if at.speed_range else (at.controlled_vehicle.MIN_SPEED, at.controlled_vehicle.MAX_SPEED)

@@ -151,3 +151,31 @@ def test_the_monitor_refuses_a_backup_of_another_period() -> None:
         RuntimeMonitor(None, OrcaDrive(), substeps=0)
     m = RuntimeMonitor(None, OrcaDrive(), period_s=1.0, substeps=15)
     assert (m.period_s, m.substeps, m.backup.period_s) == (1.0, 15, 1.0)
+
+
+def test_the_road_is_read_from_the_environment_or_refused() -> None:
+    """``road_from_env``: the environment's lanes as a Road (Table II's 3, highway-v0's 4), a
+    road of other lanes (a circular track) refused with the lane named."""
+    import gymnasium as gym
+
+    from rta.highway import make_env
+    from rta.highway.adapter import road_from_env
+    from rta.road import Road
+
+    env = make_env(1.0, seed=0)
+    assert road_from_env(env) == Road(3, 4.0)
+    env.close()
+    env = gym.make("highway-v0", config={"action": {"type": "ContinuousAction"}})
+    env.reset(seed=0)
+    assert road_from_env(env) == Road(int(env.unwrapped.config["lanes_count"]), 4.0)
+    env.close()
+    # every other road highway-env ships: a typed one-line error naming the lane, never a
+    # traceback from reading a lane of another type, never a run with a wrong road
+    for name, kind in (("racetrack-v0", "CircularLane"), ("intersection-v0", "StraightLane"),
+                       ("exit-v0", "CircularLane"), ("merge-v0", "StraightLane"), ("roundabout-v0", "CircularLane"),
+                       ("u-turn-v0", "StraightLane"), ("lane-keeping-v0", "SineLane")):
+        env = gym.make(name)
+        env.reset(seed=0)
+        with pytest.raises(InvalidInputError, match=f"expected a straight road .* got lane .*: {kind} from "):
+            road_from_env(env)
+        env.close()
