@@ -25,6 +25,7 @@ import numpy as np
 
 from reach import BicycleParams, Flowpipe, Interval, Zonotope, reach_bicycle
 from reach.errors import InvalidInputError
+from reach.solve import kernels as _kernels
 from rta.backup import BrakeInLane
 from rta.constants import SUBSTEPS_PER_PERIOD
 from rta.controllers.base import ActuatorLimits
@@ -68,6 +69,9 @@ class Certifier:
         bp = self.backup.period_s
         if isinstance(bp, bool) or not isinstance(bp, (int, float)) or not 0.0 < bp < math.inf:
             raise InvalidInputError(f"Certifier: expected the backup's period_s a finite number > 0, got {bp!r}")
+        # the compiled reach kernels (reach.solve.kernels) compile, or load from numba's cache,
+        # here: once per process, never inside a decision (SIMPLEX_DRIVE_COMPILED=0: the reference)
+        _kernels.ensure_compiled()
 
     @property
     def period_s(self) -> float:

@@ -119,6 +119,20 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         ["tests/reach/test_soundness.py::test_straddling_a_speed_limit_contains_highway_env"],
     ),
     (
+        "compiled speed-clip correction across a limit 20 % short",
+        "reach/solve/kernels.py",
+        "    rho = best_rho + 1e-12 * (1.0 + abs(m) + umax)\n",
+        "    rho = 0.8 * best_rho\n",
+        ["tests/reach/test_kernels.py", "tests/reach/test_soundness.py::test_straddling_a_speed_limit_contains_highway_env"],
+    ),
+    (
+        "compiled reach remainder term dropped",
+        "reach/solve/kernels.py",
+        "    if rem_scale != 1.0:\n        rx0, rx1 = rem_scale * rx0, rem_scale * rx1\n",
+        "    if True:\n        rx0, rx1 = 0.0 * rx0, 0.0 * rx1\n",
+        ["tests/reach/test_kernels.py", "tests/reach/test_soundness.py::test_euler_sets_contain_highway_env_trajectories"],
+    ),
+    (
         "progress rule's creep applied unchecked",
         "rta/progress.py",
         '            got = mon.filtered(p, (mon.creep_accel_mps2, steer), name="creep")\n',

@@ -37,7 +37,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["AVAILABLE", "COMPILE_S", "enabled", "set_enabled", "warm_up", "self_check", "euler_substep"]
+__all__ = ["AVAILABLE", "COMPILE_S", "enabled", "set_enabled", "ensure_compiled", "warm_up", "self_check",
+           "euler_substep"]
 
 #: whether numba is installed (it is imported, and the kernels compiled, on :func:`warm_up`)
 AVAILABLE = importlib.util.find_spec("numba") is not None
@@ -659,6 +660,15 @@ def activate_default() -> None:
     dispatch compiles on its first use through :func:`_lazy_euler`)."""
     global euler_substep
     euler_substep = _lazy_euler if (_WANTED and AVAILABLE) else None
+
+
+def ensure_compiled() -> bool:
+    """Pay the compile (or cache load) now if the compiled path is on and not yet compiled
+    (the :class:`rta.certify.Certifier` calls it at construction, so that no decision compiles);
+    returns whether the compiled path is on."""
+    if euler_substep is _lazy_euler:
+        set_enabled(True)
+    return enabled()
 
 
 def _lazy_euler(*args: Any) -> Any:
