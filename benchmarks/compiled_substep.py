@@ -32,7 +32,7 @@ def _record(controller: str, horizon: int, density: float, seeds: list[int], ste
     orig = br._euler_substep
 
     def spy(c, G, dt, params):
-        calls.append((c.copy(), G.copy(), float(dt), params))
+        calls.append((c.copy(), G.copy(order="K"), float(dt), params))  # the layout kept: it decides the sums
         return orig(c, G, dt, params)
 
     was = kernels.enabled()
@@ -79,13 +79,15 @@ def main(argv: list[str] | None = None) -> int:
     calls = _record(args.controller, args.horizon, args.density, [int(s) for s in args.seeds.split(",")], args.steps)
     k = kernels.euler_substep
     branches: dict[str, int] = {}
+    layouts = {"C": sum(G.flags.c_contiguous for _, G, _, _ in calls)}
+    layouts["F"] = len(calls) - layouts["C"]
     differ, worst = 0, 0.0
     t_py, t_nb = [], []
     for c, G, dt, prm in calls:
         branches[_branch(c, G, prm)] = branches.get(_branch(c, G, prm), 0) + 1
         cn, Gn, ch = substep._euler_substep_reference(c, G, dt, prm)
         ok, kc, kfull, kG = k(c, G, dt, prm.lr_m, prm.min_speed_mps, prm.max_speed_mps, substep._REL_MARGIN,
-                              substep._ABS_MARGIN, 1.0)
+                              substep._ABS_MARGIN, 1.0, not G.flags.c_contiguous)
         same = (ok and kG.shape == Gn.shape and kfull.shape == ch[3].shape and kc.tobytes() == cn.tobytes()
                 and kG.tobytes() == Gn.tobytes() and kfull.tobytes() == ch[3].tobytes())
         if not same:
@@ -109,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "compiled_substep", "controller": args.controller, "horizon_periods": args.horizon,
         "density": args.density, "seeds": args.seeds, "steps": args.steps,
         "numba": getattr(kernels.numba, "__version__", None),
-        "substeps_compared": len(calls), "by_branch": branches, "substeps_differing": differ,
+        "substeps_compared": len(calls), "by_branch": branches, "by_layout": layouts, "substeps_differing": differ,
         "largest_difference": worst,
         "python_us_median": round(py_us, 2), "compiled_us_median": round(nb_us, 2),
         "speedup": round(py_us / nb_us, 1), "compile_or_cache_load_s": round(compile_s, 2),

@@ -172,6 +172,30 @@ def _abs_sum(a: Any) -> float:
 
 
 @_jit
+def _dot_strided(x: Any, y: Any) -> float:
+    """``x @ y`` as BLAS ``ddot`` computes it when ``x`` is a strided view (a row of a
+    Fortran-ordered matrix): OpenBLAS's loop for non-unit increments, four products at a time
+    into two sums. (The unit-stride case is ``np.dot``, the same BLAS as numpy's.)"""
+    n = x.shape[0]
+    t1 = 0.0
+    t2 = 0.0
+    n1 = n & -4
+    i = 0
+    while i < n1:
+        m1 = y[i] * x[i]
+        m2 = y[i + 1] * x[i + 1]
+        m3 = y[i + 2] * x[i + 2]
+        m4 = y[i + 3] * x[i + 3]
+        t1 += m1 + m3
+        t2 += m2 + m4
+        i += 4
+    while i < n:
+        t1 += y[i] * x[i]
+        i += 1
+    return t1 + t2
+
+
+@_jit
 def _pmin(a: float, b: float) -> float:
     return b if b < a else a
 
@@ -267,8 +291,9 @@ def _nhq(lo: float, hi: float, q: float) -> tuple[float, float]:
 
 
 @_jit
-def _max_linear_given(fc: float, f: Any, g: Any, h: float) -> float:
-    """``reach.solve.substep._max_linear_given``."""
+def _max_linear_given(fc: float, f: Any, g: Any, h: float, g_strided: bool) -> float:
+    """``reach.solve.substep._max_linear_given``; ``g_strided``: the reference's ``g`` is a
+    strided view (its ``g @ e`` is BLAS's strided loop)."""
     p = f.shape[0]
     e = np.empty(p)
     for j in range(p):
@@ -278,7 +303,7 @@ def _max_linear_given(fc: float, f: Any, g: Any, h: float) -> float:
             e[j] = -1.0
         else:
             e[j] = -_sign(g[j])
-    excess = np.dot(g, e) - h
+    excess = (_dot_strided(g, e) if g_strided else np.dot(g, e)) - h
     fabs = _abs_sum(f)
     val = fc + fabs
     if excess <= 0.0:
@@ -397,8 +422,10 @@ def _straddle(cn: Any, Gn: Any, p0: int, zc: float, zg: Any, zb: float, sign: fl
 
 
 @_jit
-def _saturation(c: Any, G: Any, cn: Any, Gn: Any, r: Any, dt: float, vmin: float, vmax: float) -> tuple[float, float]:
-    """``reach.solve.substep._saturation`` (``clip_actions`` on rows A and V, in place)."""
+def _saturation(c: Any, G: Any, cn: Any, Gn: Any, r: Any, dt: float, vmin: float, vmax: float,
+                f_order: bool) -> tuple[float, float]:
+    """``reach.solve.substep._saturation`` (``clip_actions`` on rows A and V, in place);
+    ``f_order``: ``G`` is Fortran-ordered in the reference (its row ``G[V]`` a strided view)."""
     A, V = 4, 3
     v_lo, v_hi = c[V] - r[V], c[V] + r[V]
     a_lo, a_hi = c[A] - r[A], c[A] + r[A]
@@ -437,19 +464,19 @@ def _saturation(c: Any, G: Any, cn: Any, Gn: Any, r: Any, dt: float, vmin: float
         gvn[j] = -G[V, j]
     if v_hi > vmax and v_lo >= vmin:
         zc = c[A] + c[V] - vmax
-        zb = _max_linear_given(zc, gsum, gvn, c[V] - vmax)
+        zb = _max_linear_given(zc, gsum, gvn, c[V] - vmax, False)
         return _straddle(cn, Gn, p0, zc, gsum, _pmin(zb, a_hi + v_hi - vmax), -1.0, dt)
     if v_lo < vmin and v_hi <= vmax:
         zc = vmin - c[V] - c[A]
-        zb = _max_linear_given(zc, gneg, gv, vmin - c[V])
+        zb = _max_linear_given(zc, gneg, gv, vmin - c[V], f_order)
         return _straddle(cn, Gn, p0, zc, gneg, _pmin(zb, vmin - v_lo - a_lo), 1.0, dt)
     lo = 0.0
     hi = 0.0
     if v_hi > vmax:
-        zmax = _max_linear_given(c[A] + c[V] - vmax, gsum, gvn, c[V] - vmax)
+        zmax = _max_linear_given(c[A] + c[V] - vmax, gsum, gvn, c[V] - vmax, False)
         lo = -_pmax(0.0, _pmin(zmax, a_hi + v_hi - vmax))
     if v_lo < vmin:
-        zmax = _max_linear_given(vmin - c[V] - c[A], gneg, gv, vmin - c[V])
+        zmax = _max_linear_given(vmin - c[V] - c[A], gneg, gv, vmin - c[V], f_order)
         hi = _pmax(0.0, _pmin(zmax, vmin - v_lo - a_lo))
     return 0.5 * (lo + hi), 0.5 * (hi - lo)
 
@@ -459,8 +486,10 @@ def _saturation(c: Any, G: Any, cn: Any, Gn: Any, r: Any, dt: float, vmin: float
 
 @_jit
 def _euler_substep_kernel(c: Any, G: Any, dt: float, lr: float, vmin: float, vmax: float, rel: float,
-                          absm: float, rem_scale: float) -> tuple[bool, Any, Any, Any]:
-    """``reach.solve.substep._euler_substep`` on C-contiguous float64 ``(c, G)``: returns
+                          absm: float, rem_scale: float, f_order: bool) -> tuple[bool, Any, Any, Any]:
+    """``reach.solve.substep._euler_substep`` on float64 ``(c, G)``, ``G`` C-contiguous or
+    (``f_order``) Fortran-ordered — numpy sums the rows of ``|G|`` pairwise in the first case and
+    one column after the other in the second, and the kernel follows it: returns
     ``(ok, c', G' before the zero columns are dropped (the chord's), G')``; ``ok`` False where
     the reference would raise (a non-finite interval argument): the caller runs the reference."""
     X, Y, PSI, V, A, B = 0, 1, 2, 3, 4, 5
@@ -471,10 +500,17 @@ def _euler_substep_kernel(c: Any, G: Any, dt: float, lr: float, vmin: float, vma
     sb, cb = math.sin(b), math.cos(b)
     t = np.empty(p0)
     r = np.empty(6)
-    for i in range(6):
+    if f_order:
+        for i in range(6):
+            r[i] = 0.0
         for j in range(p0):
-            t[j] = abs(G[i, j])
-        r[i] = 0.0 + _pairwise(t, 0, p0)
+            for i in range(6):
+                r[i] += abs(G[i, j])
+    else:
+        for i in range(6):
+            for j in range(p0):
+                t[j] = abs(G[i, j])
+            r[i] = 0.0 + _pairwise(t, 0, p0)
     gth = np.empty(p0)
     for j in range(p0):
         gth[j] = G[PSI, j] + G[B, j]
@@ -503,7 +539,7 @@ def _euler_substep_kernel(c: Any, G: Any, dt: float, lr: float, vmin: float, vma
     s_lo, s_hi, ok1 = _isin(th - rth, th + rth)
     c_lo, c_hi, ok2 = _icos(th - rth, th + rth)
     if not (ok1 and ok2):
-        return False, cn, Gn, Gn
+        return False, cn, Gn, np.empty((0, 6)).T
     v_lo, v_hi = v - rv, v + rv
     P, Q = rv * rth, rth * rth
     t1 = _iabs_max(s_lo, s_hi) * P
@@ -528,13 +564,13 @@ def _euler_substep_kernel(c: Any, G: Any, dt: float, lr: float, vmin: float, vma
     cb_lo, cb_hi, ok3 = _icos(b - rb, b + rb)
     sb_lo, sb_hi, ok4 = _isin(b - rb, b + rb)
     if not (ok3 and ok4):
-        return False, cn, Gn, Gn
+        return False, cn, Gn, np.empty((0, 6)).T
     t1 = _iabs_max(cb_lo, cb_hi) * rv * rb
     w_lo, w_hi = _imul(v_lo, v_hi, sb_lo, sb_hi)
     t2a, t2b = _nhq(w_lo, w_hi, rb * rb)
     k = dt / lr
     rp0, rp1 = k * (t2a - t1), k * (t2b + t1)
-    sat_mid, sat_rad = _saturation(c, G, cn, Gn, r, dt, vmin, vmax)
+    sat_mid, sat_rad = _saturation(c, G, cn, Gn, r, dt, vmin, vmax, f_order)
     if sat_mid != 0.0 or sat_rad != 0.0:
         cn[A] += sat_mid
         cn[V] += dt * sat_mid
@@ -560,7 +596,8 @@ def _euler_substep_kernel(c: Any, G: Any, dt: float, lr: float, vmin: float, vma
         rn[i] = 0.0 + _pairwise(tn, 0, q)
     for row in range(4):
         Gn[row, p0 + row] += absm + rel * 1e-3 * (abs(cn[row]) + rn[row])
-    # Gn[:, np.any(Gn != 0.0, axis=0)]
+    # Gn[:, np.any(Gn != 0.0, axis=0)]: numpy returns it in Fortran order (a boolean index on
+    # the second axis), and the order decides how the next sub-step and the order reduction sum
     keep = np.zeros(q, dtype=np.bool_)
     nk = 0
     for j in range(q):
@@ -569,7 +606,7 @@ def _euler_substep_kernel(c: Any, G: Any, dt: float, lr: float, vmin: float, vma
                 keep[j] = True
                 nk += 1
                 break
-    out = np.empty((6, nk))
+    out = np.empty((nk, 6)).T
     s = 0
     for j in range(q):
         if keep[j]:
@@ -613,6 +650,7 @@ def _sample_substeps() -> list[tuple[np.ndarray, np.ndarray, float]]:
             G[3] = rng.normal(0.0, rv / p, p)
             c = np.array([rng.normal(0, 10), rng.normal(4, 1), rng.normal(0, 0.05), v, a, rng.normal(0, 0.02)])
             out.append((c, G, 0.1))
+            out.append((c, np.asfortranarray(G), 0.1))  # the layout of G[:, mask]
     return out
 
 
@@ -625,8 +663,9 @@ def self_check() -> bool:
     prm = BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
     for c, G, dt in _sample_substeps():
         cn, Gn, ch = substep._euler_substep_reference(c, G, dt, prm)
-        ok, kc, kfull, kG = globals()["_euler_substep_kernel"](c, G, dt, prm.lr_m, prm.min_speed_mps, prm.max_speed_mps,
-                                                  substep._REL_MARGIN, substep._ABS_MARGIN, 1.0)
+        ok, kc, kfull, kG = globals()["_euler_substep_kernel"](
+            c, G, dt, prm.lr_m, prm.min_speed_mps, prm.max_speed_mps, substep._REL_MARGIN, substep._ABS_MARGIN, 1.0,
+            not G.flags.c_contiguous)
         if not ok or kG.shape != Gn.shape or kfull.shape != ch[3].shape:
             return False
         if not (np.array_equal(kc, cn) and np.array_equal(kG, Gn) and np.array_equal(kfull, ch[3])):

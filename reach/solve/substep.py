@@ -268,7 +268,7 @@ def _euler_substep(
     ``_chord_set(chord)`` encloses the segments between every state and its successor.
 
     Runs the compiled kernel (:mod:`reach.solve.kernels`, equal to the last bit to
-    :func:`_euler_substep_reference`) while it is on and the arrays are C-contiguous float64,
+    :func:`_euler_substep_reference`) while it is on and the arrays are contiguous float64 (C or Fortran order),
     else the reference (``SIMPLEX_DRIVE_COMPILED=0`` forces it)."""
     k = _kernels.euler_substep
     if (
@@ -281,10 +281,11 @@ def _euler_substep(
         and G.ndim == 2
         and G.shape[0] == 6
         and c.flags.c_contiguous
-        and G.flags.c_contiguous
+        and (G.flags.c_contiguous or G.flags.f_contiguous)
     ):
         ok, cn, Gfull, Gn = k(c, G, float(dt), float(params.lr_m), float(params.min_speed_mps),
-                              float(params.max_speed_mps), _REL_MARGIN, _ABS_MARGIN, float(_REMAINDER_SCALE))
+                              float(params.max_speed_mps), _REL_MARGIN, _ABS_MARGIN, float(_REMAINDER_SCALE),
+                              not G.flags.c_contiguous)
         if ok:
             return cn, Gn, (c, G, cn, Gfull, None)
     return _euler_substep_reference(c, G, dt, params)

@@ -27,7 +27,7 @@ def _compiled():
 
 def _kernel(c, G, dt, prm=PRM, scale=1.0):
     return kernels.euler_substep(c, G, dt, prm.lr_m, prm.min_speed_mps, prm.max_speed_mps, substep._REL_MARGIN,
-                                 substep._ABS_MARGIN, scale)
+                                 substep._ABS_MARGIN, scale, not G.flags.c_contiguous)
 
 
 def _same(c, G, dt, prm=PRM) -> None:
@@ -35,6 +35,7 @@ def _same(c, G, dt, prm=PRM) -> None:
     ok, kc, kfull, kG = _kernel(c, G, dt, prm)
     assert ok
     assert kG.shape == Gn.shape and kfull.shape == chord[3].shape
+    assert kG.flags.f_contiguous == Gn.flags.f_contiguous and kG.flags.c_contiguous == Gn.flags.c_contiguous
     # bit for bit (the byte images, so that signed zeros count too)
     assert kc.tobytes() == cn.tobytes()
     assert kG.tobytes() == Gn.tobytes()
@@ -69,7 +70,9 @@ def test_random_substeps_bit_identical() -> None:
         key = ("inside" if lo >= 0 and hi <= 20 else "beyond" if lo > 20 or hi < 0
                else "both" if lo < 0 and hi > 20 else "straddle")
         branches[key] += 1
-        _same(c, G, float(rng.choice([0.1, 0.05, 0.5 / 3])))
+        dt = float(rng.choice([0.1, 0.05, 0.5 / 3]))
+        _same(c, G, dt)
+        _same(c, np.asfortranarray(G), dt)  # the layout of G[:, mask] (sequential row sums, strided ddot)
     assert min(branches.values()) > 50, branches
 
 
@@ -94,7 +97,7 @@ def _recording() -> tuple[list, object]:
     orig = substep._euler_substep_reference
 
     def spy(c, G, dt, params):
-        calls.append((c.copy(), G.copy(), dt, params))
+        calls.append((c.copy(), G.copy(order="K"), dt, params))
         return orig(c, G, dt, params)
 
     return calls, spy
@@ -144,11 +147,13 @@ def test_non_finite_sets_run_the_reference() -> None:
 def test_non_contiguous_arrays_run_the_reference(monkeypatch: pytest.MonkeyPatch) -> None:
     rng = np.random.default_rng(5)
     c, G = _random_case(rng)
-    Gf = np.asfortranarray(np.hstack([G, G]))
+    Gs = np.hstack([G, G, np.ones((6, 3))])[:, ::2]  # neither C nor Fortran order
     called = []
     monkeypatch.setattr(kernels, "euler_substep", lambda *a: called.append(1) or (False, None, None, None))
-    substep._euler_substep(c, Gf, 0.1, PRM)
-    assert not called or Gf.flags.c_contiguous
+    got = substep._euler_substep(c, Gs, 0.1, PRM)
+    ref = substep._euler_substep_reference(c, Gs, 0.1, PRM)
+    assert not called
+    assert got[1].tobytes() == ref[1].tobytes()
 
 
 def test_the_switch_forces_the_reference(monkeypatch: pytest.MonkeyPatch) -> None:
