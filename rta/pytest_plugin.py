@@ -18,6 +18,8 @@ from typing import Any
 
 import pytest
 
+from rta.constants import POLICY_PERIOD_S, SUBSTEPS_PER_PERIOD
+
 
 def pytest_addoption(parser: Any) -> None:
     group = parser.getgroup("simplex-drive")
@@ -77,8 +79,8 @@ def simplex_shield() -> Any:
         stall_speed_mps: float = 10.0,
         resume_speed_mps: float = 12.0,
         filter_iterations: int = 4,
-        period_s: float = 0.5,
-        substeps: int = 5,
+        period_s: float = POLICY_PERIOD_S,
+        substeps: int = SUBSTEPS_PER_PERIOD,
         **overrides: Any,
     ) -> Any:
         if isinstance(advanced, str):  # a registry name (rta.registry.parse), e.g. "ppo-shield"

@@ -34,7 +34,7 @@ from typing import Any
 from hypothesis import strategies as st
 
 from reach.errors import InvalidInputError
-from rta.constants import LANE_WIDTH_M
+from rta.constants import LANE_WIDTH_M, POLICY_PERIOD_S, SUBSTEPS_PER_PERIOD
 from rta.controllers.base import ActuatorLimits
 from rta.highway.disturbance import Disturbance
 from rta.registry import NAMES, BangBang, NoisyController, TowardNearest, controller_from_spec, controller_spec
@@ -260,7 +260,7 @@ def monitor_configs(
     block_lookahead_m: tuple[float, ...] = (60.0,),
     stall_resume_mps: tuple[tuple[float, float], ...] = ((10.0, 12.0),),
     filter_iterations: tuple[int, ...] = (4,),
-    plants: tuple[tuple[float, int], ...] = ((0.5, 5),),
+    plants: tuple[tuple[float, int], ...] = ((POLICY_PERIOD_S, SUBSTEPS_PER_PERIOD),),
 ) -> dict[str, Any]:
     """The monitor's configuration, as a dict of :class:`Trace` fields (:data:`MONITOR_FIELDS`,
     the keywords of :class:`rta.monitor.RuntimeMonitor`): ``Trace(ac, ..., **config)``, or

@@ -11,6 +11,7 @@ from typing import Any
 
 from reach.errors import InvalidInputError
 from rta.highway.disturbance import Disturbance
+from rta.constants import POLICY_PERIOD_S, SUBSTEPS_PER_PERIOD
 
 __all__ = ["ROLES", "MONITOR_FIELDS", "MONITOR_DEFAULTS", "Trace", "TraceResult", "plant_config"]
 
@@ -30,8 +31,8 @@ MONITOR_DEFAULTS: dict[str, Any] = {
     "stall_speed_mps": 10.0,
     "resume_speed_mps": 12.0,
     "filter_iterations": 4,
-    "period_s": 0.5,
-    "substeps": 5,
+    "period_s": POLICY_PERIOD_S,
+    "substeps": SUBSTEPS_PER_PERIOD,
 }
 MONITOR_FIELDS = tuple(MONITOR_DEFAULTS)
 _INTERVENTIONS = ("switch", "filter")  # rta.monitor.INTERVENTIONS (not imported: no monitor import here)
@@ -64,8 +65,8 @@ class Trace:
     resume_speed_mps: float = 12.0
     filter_iterations: int = 4
     # the plant: the policy period Δt and highway-env's sub-steps per period
-    period_s: float = 0.5
-    substeps: int = 5
+    period_s: float = POLICY_PERIOD_S
+    substeps: int = SUBSTEPS_PER_PERIOD
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
@@ -218,7 +219,7 @@ class Trace:
             "guarded": f"controller {self.controller} guarded by the backup ({monitor})",
             "alone": f"controller {self.controller} alone",
         }
-        plant = "" if (self.period_s, self.substeps) == (0.5, 5) else \
+        plant = "" if (self.period_s, self.substeps) == (POLICY_PERIOD_S, SUBSTEPS_PER_PERIOD) else \
             f", plant period {self.period_s:g} s in {self.substeps} sub-steps"
         return (f"{self.obligation + ': ' if self.obligation else ''}{start}, {who[self.role]}{plant}, "
                 f"{self.steps} steps, disturbance {self.disturbance.to_dict()}")
@@ -237,7 +238,7 @@ def plant_config(period_s: float, substeps: int) -> dict[str, Any]:
             or not isinstance(period_s, (int, float)) or not 0.0 < period_s < math.inf:
         raise InvalidInputError(f"plant_config: expected period_s > 0 and substeps an int >= 1, got {period_s!r} and "
                                 f"{substeps!r}")
-    if (float(period_s), substeps) == (0.5, 5):
+    if (float(period_s), substeps) == (POLICY_PERIOD_S, SUBSTEPS_PER_PERIOD):
         return {}
     pol, sim = 1.0 / period_s, substeps / period_s
 

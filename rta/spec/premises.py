@@ -40,6 +40,7 @@ import numpy as np
 from rta.spec.assumptions import Assumptions
 from rta.spec.prediction import OthersPrediction, PredictionContext
 from rta.world import WorldSet, WorldState
+from rta.constants import SUBSTEPS_PER_PERIOD
 
 if TYPE_CHECKING:
     from rta.spec.safety import SafetySpec
@@ -186,7 +187,8 @@ def prior(expected: Expectation | None, world: WorldState, spec: SafetySpec,
     return Prior(float(p.times_s[j]), dt, lo, hi, tail_lo, tail_hi)
 
 
-def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, period_s: float, *, substeps: int = 5,
+def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, period_s: float, *,
+           substeps: int = SUBSTEPS_PER_PERIOD,
            context: PredictionContext | None = None, horizon_s: float | None = None) -> Expectation:
     """The declared model's prediction of every other vehicle at the sub-steps
     ``period_s / substeps`` apart from now up to ``horizon_s`` (default: one period) —
