@@ -16,6 +16,8 @@ __all__ = [
     "world_from_env",
     "check_continuous_action",
     "SimplexShield",
+    "MetaActionController",
+    "META_ACTIONS",
 ]
 
 _HOME = {
@@ -26,6 +28,8 @@ _HOME = {
     "world_from_env": "adapter",
     "check_continuous_action": "adapter",
     "SimplexShield": "shield",
+    "MetaActionController": "meta_action",
+    "META_ACTIONS": "meta_action",
 }
 
 

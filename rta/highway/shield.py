@@ -12,6 +12,7 @@ from reach import BicycleParams
 from reach.errors import InvalidInputError, UnknownOptionError
 from rta.controllers.base import ActuatorLimits
 from rta.highway.adapter import check_continuous_action, road_from_env, world_from_env
+from rta.highway.meta_action import META_ACTIONS, MetaActionController
 from rta.monitor import BrakeInLane, Decision, Proposal, RuntimeMonitor
 from rta.spec import Assumptions, SafetySpec
 
@@ -189,12 +190,23 @@ class SimplexShield(gym.Wrapper):
     whether the proposal (or, with
     ``advanced`` and ``proposed_action=None``, the advanced controller's command) is applied,
     or the baseline drives. ``info["rta"]`` holds the mode, the applied action, the reason and
-    the decision time."""
+    the decision time.
+
+    ``action="meta"``: the agent speaks highway-env's meta-actions (``DiscreteMetaAction``'s
+    numbering): ``action_space`` is ``Discrete(5)`` and ``step(i)`` proposes the continuous
+    command highway-env's ``MDPVehicle`` would apply for meta-action ``i`` at this state
+    (:class:`rta.highway.meta_action.MetaActionController`, on the grid ``target_speeds``;
+    default ``MDPVehicle.DEFAULT_TARGET_SPEEDS``), clipped into the actuator box; the monitor
+    certifies it like any agent's proposal. A bad meta-action is a fault naming what came. The
+    target lane and target speed are the agent's: kept across steps whoever drove, restarted
+    from the ego's lane and speed on ``reset``; ``info["rta"]["meta_action"]`` shows them."""
 
     def __init__(self, env: gym.Env, baseline: Any, advanced: Any | None = None, spec: SafetySpec | None = None,
                  assumptions: Assumptions | None = None, horizon_periods: int = 1, *, intervention: str = "switch",
-                 progress_periods: int | None = 4) -> None:
+                 progress_periods: int | None = 4, action: str = "continuous", target_speeds: Any = None) -> None:
         super().__init__(env)
+        if action not in ("continuous", "meta"):
+            raise UnknownOptionError(f"SimplexShield: expected action 'continuous' or 'meta', got {action!r}")
         # the plant read from the environment: what is modelled is passed on, the rest refused
         # (docs/monitor.md, "The shield")
         check_continuous_action(env)
@@ -239,6 +251,14 @@ class SimplexShield(gym.Wrapper):
         _check_orca_drive(baseline, self.period_s, self.substeps, lanes, lane_width, float(ego.LENGTH),
                           float(ego.WIDTH), self.limits)
         self.proposal = ExternalProposal(self.limits, advanced)
+        #: the meta-action agent's conversion (``action="meta"``), else ``None``
+        self.meta: MetaActionController | None = None
+        if action == "meta":
+            self.meta = MetaActionController(self.limits, target_speeds)
+            self.action_space = gym.spaces.Discrete(len(META_ACTIONS))
+        elif target_speeds is not None:
+            raise InvalidInputError("SimplexShield: expected target_speeds only with action='meta', got "
+                                    f"{target_speeds!r} with action='continuous'")
         brake = min(5.0, -self.limits.accel_min_mps2)
         if spec is None:
             # one policy period of reaction; the ego's guaranteed braking within the actuator box
@@ -259,6 +279,8 @@ class SimplexShield(gym.Wrapper):
     def reset(self, **kwargs: Any) -> tuple[Any, dict]:
         obs, info = self.env.reset(**kwargs)
         self.monitor.reset()
+        if self.meta is not None:
+            self.meta.reset()
         info = dict(info)
         info["rta_initial"] = self._initial_report()
         return obs, info
@@ -275,11 +297,16 @@ class SimplexShield(gym.Wrapper):
 
     def step(self, proposed_action: Any = None) -> tuple[Any, Any, bool, bool, dict]:
         if proposed_action is None and self.proposal.inner is None:
+            want = "a proposed action in [-1, 1]^2" if self.meta is None else "a proposed meta-action 0-4"
             raise InvalidInputError(
-                "SimplexShield.step: expected a proposed action in [-1, 1]^2 (no advanced controller "
+                f"SimplexShield.step: expected {want} (no advanced controller "
                 "was given to drive on step(None))"
             )
-        proposal = None if proposed_action is None else self.proposal.proposal(proposed_action)
+        if self.meta is not None and proposed_action is not None:
+            base = self.env.unwrapped
+            proposal = self.meta.proposal(base.vehicle, base.road.network, proposed_action)  # type: ignore[attr-defined]
+        else:
+            proposal = None if proposed_action is None else self.proposal.proposal(proposed_action)
         initial = self._initial_report() if self._initial_pending else None
         world = world_from_env(self.env)
         dec = self.monitor.decide(world, proposal)
@@ -304,6 +331,8 @@ class SimplexShield(gym.Wrapper):
                                         "premise_reported": rep}
             if not rep:
                 info["rta"]["guarantee"] = "failed"
+        if self.meta is not None:
+            info["rta"]["meta_action"] = self.meta.state()
         if initial is not None:
             info["rta_initial"] = initial
         return obs, reward, terminated, truncated, info
