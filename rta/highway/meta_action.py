@@ -103,7 +103,8 @@ def _target_speeds(target_speeds: Any) -> np.ndarray:
         ) from None
     if ts.size < 2 or not np.all(np.isfinite(ts)) or not np.all(np.diff(ts) > 0):
         raise InvalidInputError(
-            f"MetaActionController: expected target_speeds 2 or more increasing finite speeds (m/s), got {ts.tolist()!r}"
+            "MetaActionController: expected target_speeds 2 or more increasing finite speeds (m/s), got "
+            f"{ts.tolist()!r}"
         )
     return ts
 

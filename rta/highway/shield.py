@@ -303,8 +303,8 @@ class SimplexShield(gym.Wrapper):
                 "was given to drive on step(None))"
             )
         if self.meta is not None and proposed_action is not None:
-            base = self.env.unwrapped
-            proposal = self.meta.proposal(base.vehicle, base.road.network, proposed_action)  # type: ignore[attr-defined]
+            base: Any = self.env.unwrapped
+            proposal = self.meta.proposal(base.vehicle, base.road.network, proposed_action)
         else:
             proposal = None if proposed_action is None else self.proposal.proposal(proposed_action)
         initial = self._initial_report() if self._initial_pending else None

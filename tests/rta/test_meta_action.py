@@ -131,8 +131,27 @@ def test_the_conversion_is_highway_envs_mdp_vehicle_on_highway_v0_states() -> No
     assert n >= 250
 
 
+@pytest.fixture
+def vehicle_classes_restored():
+    """highway-env's intersection env sets IDMVehicle's class parameters (``DISTANCE_WANTED``,
+    ``COMFORT_ACC_MAX``, ``COMFORT_ACC_MIN``) for the whole process: put them back after."""
+    from highway_env.vehicle.behavior import IDMVehicle
+    from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
+    from highway_env.vehicle.kinematics import Vehicle
+
+    classes = (IDMVehicle, ControlledVehicle, MDPVehicle, Vehicle)
+    saved = [dict(vars(c)) for c in classes]
+    yield
+    for c, before in zip(classes, saved):
+        for k in [k for k in vars(c) if k not in before]:
+            delattr(c, k)
+        for k, v in before.items():
+            if k not in ("__dict__", "__weakref__", "__doc__") and vars(c).get(k, object()) is not v:
+                setattr(c, k, v)
+
+
 @pytest.mark.parametrize("name", ["racetrack-v1", "roundabout-v1", "merge-v1", "exit-v1", "intersection-v1"])
-def test_the_conversion_is_highway_envs_on_curved_roads(name) -> None:
+def test_the_conversion_is_highway_envs_on_curved_roads(name, vehicle_classes_restored) -> None:
     """The conversion reads the road's lanes, so it is highway-env's on curved, sine and merging
     lanes too (where the lane's heading ``TAU_PURSUIT`` ahead differs from here, and lanes end
     into their successors): states drawn on every lane of the road (any offset up to a lane
@@ -225,7 +244,7 @@ def _idm_mobil_meta_action(shield: SimplexShield) -> int:
 
 def _episodes(agent: str, seeds, steps: int, target_speeds=None, density: float = 1.5) -> dict:
     """Shielded episodes of a meta-action agent; the figures and the checks of every decision."""
-    sources, collisions, n = Counter(), 0, 0
+    sources, collisions, n, speeds = Counter(), 0, 0, []
     for seed in seeds:
         sh = SimplexShield(make_env(density, seed=seed), OrcaDrive(), action="meta", target_speeds=target_speeds)
         assert sh.action_space == gym.spaces.Discrete(5)
@@ -240,6 +259,7 @@ def _episodes(agent: str, seeds, steps: int, target_speeds=None, density: float 
             assert sh.last_decision.ac_fault is None, sh.last_decision.ac_fault  # a good meta-action is no fault
             assert r["meta_action"]["target_lane_index"] is not None
             sources[r["source"]] += 1
+            speeds.append(float(sh.env.unwrapped.vehicle.speed))
             n += 1
             if "collision" in r:
                 collisions += 1
@@ -248,7 +268,7 @@ def _episodes(agent: str, seeds, steps: int, target_speeds=None, density: float 
         sh.close()
     share = sources["ac"] / max(n, 1)
     print(f"{agent} meta-action agent, seeds {list(seeds)}, target_speeds {target_speeds}: {n} decisions, "
-          f"{collisions} collisions, AC share {share:.0%} {dict(sources)}")
+          f"{collisions} collisions, mean speed {np.mean(speeds):.1f} m/s, AC share {share:.0%} {dict(sources)}")
     return {"n": n, "collisions": collisions, "share": share, "sources": sources}
 
 
