@@ -6,7 +6,7 @@ import math
 import sys
 import time
 
-import rta.evaluation as ev
+import rta.eval.episode as ev  # run_episode calls its ego_caused (rta.eval.responsibility)
 from rta.evaluation import make_controller, run_episode
 
 
@@ -27,7 +27,7 @@ def _ego_caused_v1(before, after, threshold_rad=0.03):
     return (not behind and not cutting_in), i
 
 
-NEW = ev._ego_caused
+NEW = ev.ego_caused
 ROWS = [(r, 4) for r in sys.argv[5].split(",")]
 DENS = [float(x) for x in sys.argv[2].split(",")]
 SEEDS = range(int(sys.argv[3]), int(sys.argv[4]))
@@ -52,12 +52,12 @@ for name, k in ROWS:
                              "ego_after_speed": after.ego.speed_mps}
             return r
 
-        ev._ego_caused = wrapped
+        ev.ego_caused = wrapped
         t0 = time.time()
         try:
             rec = run_episode(make_controller(name, k), dens, seed, step_hook=hook)
         finally:
-            ev._ego_caused = NEW
+            ev.ego_caused = NEW
         d = {"row": name, "density": dens, "seed": seed, "collided": rec.collided, "ego_caused_recorded": rec.ego_caused,
              "collision_step": rec.collision_step, "error": rec.error, "seconds": round(time.time() - t0, 1),
              **{kk: (list(v) if isinstance(v, tuple) else v) for kk, v in judged.items()}}
