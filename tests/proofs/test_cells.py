@@ -127,7 +127,7 @@ def test_verify_writes_the_report_and_replayable_traces(tmp_path) -> None:
     assert cli.returncode == 1 and "VIOLATION" in cli.stdout and "collision" in cli.stdout
     with pytest.raises(InvalidInputError, match="obligations"):
         verify("orca-drive", ("PO9",), [region], tmp_path)
-    with pytest.raises(InvalidInputError, match="--controller"):
+    with pytest.raises(InvalidInputError, match=r"verify: expected one of .*ppo-shield.*got 'no-such-controller'"):
         verify("no-such-controller", ("PO3",), [region], tmp_path)
 
 
