@@ -1,4 +1,4 @@
-"""Shared test configuration: hypothesis profiles.
+"""Shared test configuration: hypothesis profiles, and a fixture that restores highway-env's vehicle classes.
 
 * ``ci`` (default): derandomized, a small example budget, no deadline (CI machines are slow
   and shared).
@@ -6,6 +6,8 @@
 """
 
 import os
+
+import pytest
 
 from hypothesis import HealthCheck, settings
 
@@ -25,3 +27,22 @@ settings.register_profile(
     print_blob=True,
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+@pytest.fixture
+def vehicle_classes_restored():
+    """highway-env's intersection env sets IDMVehicle's class parameters (``DISTANCE_WANTED``,
+    ``COMFORT_ACC_MAX``, ``COMFORT_ACC_MIN``) for the whole process: put them back after."""
+    from highway_env.vehicle.behavior import IDMVehicle
+    from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
+    from highway_env.vehicle.kinematics import Vehicle
+
+    classes = (IDMVehicle, ControlledVehicle, MDPVehicle, Vehicle)
+    saved = [dict(vars(c)) for c in classes]
+    yield
+    for c, before in zip(classes, saved):
+        for k in [k for k in vars(c) if k not in before]:
+            delattr(c, k)
+        for k, v in before.items():
+            if k not in ("__dict__", "__weakref__", "__doc__") and vars(c).get(k, object()) is not v:
+                setattr(c, k, v)

@@ -131,25 +131,6 @@ def test_the_conversion_is_highway_envs_mdp_vehicle_on_highway_v0_states() -> No
     assert n >= 250
 
 
-@pytest.fixture
-def vehicle_classes_restored():
-    """highway-env's intersection env sets IDMVehicle's class parameters (``DISTANCE_WANTED``,
-    ``COMFORT_ACC_MAX``, ``COMFORT_ACC_MIN``) for the whole process: put them back after."""
-    from highway_env.vehicle.behavior import IDMVehicle
-    from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
-    from highway_env.vehicle.kinematics import Vehicle
-
-    classes = (IDMVehicle, ControlledVehicle, MDPVehicle, Vehicle)
-    saved = [dict(vars(c)) for c in classes]
-    yield
-    for c, before in zip(classes, saved):
-        for k in [k for k in vars(c) if k not in before]:
-            delattr(c, k)
-        for k, v in before.items():
-            if k not in ("__dict__", "__weakref__", "__doc__") and vars(c).get(k, object()) is not v:
-                setattr(c, k, v)
-
-
 @pytest.mark.parametrize("name", ["racetrack-v1", "roundabout-v1", "merge-v1", "exit-v1", "intersection-v1"])
 def test_the_conversion_is_highway_envs_on_curved_roads(name, vehicle_classes_restored) -> None:
     """The conversion reads the road's lanes, so it is highway-env's on curved, sine and merging

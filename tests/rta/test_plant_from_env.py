@@ -153,7 +153,7 @@ def test_the_monitor_refuses_a_backup_of_another_period() -> None:
     assert (m.period_s, m.substeps, m.backup.period_s) == (1.0, 15, 1.0)
 
 
-def test_the_road_is_read_from_the_environment_or_refused() -> None:
+def test_the_road_is_read_from_the_environment_or_refused(vehicle_classes_restored) -> None:
     """``road_from_env``: the environment's lanes as a Road (Table II's 3, highway-v0's 4), a
     road of other lanes (a circular track) refused with the lane named."""
     import gymnasium as gym
