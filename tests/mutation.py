@@ -232,26 +232,14 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         '    if r.status != "unsat":\n        return Result(yes, True, r.detail, "sat")',
         ["tests/proofs/test_theorem1.py"],
     ),
+    # (the law is written once, in rta.certify; the property tests' trace checker shares it with the
+    # monitor, so it no longer catches this mutant: the unit tests of the law do)
     (
         "k periods: the AC's first command held for every period (its command set discarded)",
         "rta/certify.py",
         '            return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)\n',
         '            ac.command_set(wsk)\n            return Interval([first[0], first[1]], [first[0], first[1]]) if first is not None else ac.command_set(wsk)\n',
-        ["tests/rta/test_monitor.py"],
-    ),
-    (
-        "k periods (property test): the AC's first command held for every period",
-        "rta/certify.py",
-        '            return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)\n',
-        '            ac.command_set(wsk)\n            return Interval([first[0], first[1]], [first[0], first[1]]) if first is not None else ac.command_set(wsk)\n',
-        ["tests/rta/test_simplex_properties.py::test_invariant_holds_at_every_decision"],
-    ),
-    (
-        "k periods (PPO property test): the AC's first command held for every period",
-        "rta/certify.py",
-        '            return ac.input_set(S, wsk) if hasattr(ac, "input_set") else ac.command_set(wsk)\n',
-        '            ac.command_set(wsk)\n            return Interval([first[0], first[1]], [first[0], first[1]]) if first is not None else ac.command_set(wsk)\n',
-        ["tests/rta/test_simplex_properties.py::test_invariant_with_the_ppo_and_the_noisy_ppo"],
+        ["tests/rta/test_monitor.py", "tests/rta/test_certify.py::test_the_ac_horizon_input_law"],
     ),
     (
         "next_mode never leaves AC (disturbance property test)",

@@ -148,3 +148,49 @@ def test_the_reason_as_data_says_what_its_english_says() -> None:
             assert (f"vehicle {w.vehicle}" if w.vehicle >= 0 else "road edge") in d.reason, (w, d.reason)
         assert w.label.startswith(w.check)
     assert {"ac", "ac-recovery", "ac-fault"} <= seen, seen
+
+
+def test_the_ac_horizon_input_law() -> None:
+    """``Certifier.ac_inputs``, the one place the AC's horizon law is written: period 0 the
+    proposal; every later period the AC's bound over the ego's box and the others' predicted
+    boxes at that time (the measured boxes for an AC that ignores the world); from
+    ``backup_after`` on the backup's commands. The monitor, PO4 and the trace checker all use it."""
+    from reach import Zonotope
+
+    cert = Certifier()
+    w = _world()
+    ws = cert.world_set(w)
+    seen: list[WorldSet] = []
+
+    class Recording:
+        def command(self, world: WorldState) -> tuple[float, float]:
+            return (0.0, 0.0)
+
+        def command_set(self, world_set: WorldSet) -> Interval:
+            seen.append(world_set)
+            return Interval([-1.0, -0.01], [1.0, 0.01])
+
+    law = cert.ac_inputs(ws, Recording(), first=(0.7, 0.002))
+    S = Zonotope(ws.ego_set.center + np.array([5.0, 0.0, 0.0, 0.5]), ws.ego_set.generators)
+    U0 = law(0, S)
+    assert np.array_equal(U0.lower, [0.7, 0.002]) and np.array_equal(U0.upper, [0.7, 0.002]) and not seen
+    for period in (1, 2):
+        U = law(period, S)
+        assert np.array_equal(U.lower, [-1.0, -0.01]) and np.array_equal(U.upper, [1.0, 0.01])
+        got = seen[-1]
+        h = S.interval_hull()
+        assert np.array_equal(got.ego_set.lower, h.lower) and np.array_equal(got.ego_set.upper, h.upper)
+        want = cert.predicted_other_sets(ws, period * cert.period_s)
+        assert all(np.array_equal(a.lower, b.lower) and np.array_equal(a.upper, b.upper)
+                   for a, b in zip(got.other_sets, want, strict=True))
+    # an AC that declares its bound ignores the world gets the measured boxes
+    Recording.command_set_ignores_world = True  # type: ignore[attr-defined]
+    cert.ac_inputs(ws, Recording(), first=(0.7, 0.002))(2, S)
+    assert seen[-1].other_sets is ws.other_sets
+    # PO4's law: the AC's bound from period 0, the backup's from period k
+    po4 = cert.ac_inputs(ws, Recording(), backup_after=2)
+    po4(0, S)
+    assert seen[-1].other_sets is ws.other_sets
+    B = po4(2, S)
+    ref = cert.backup.input_set(S)
+    assert np.array_equal(B.set.center, ref.set.center) and np.array_equal(B.set.generators, ref.set.generators)
