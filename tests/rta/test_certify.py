@@ -39,8 +39,12 @@ def test_the_road_is_the_one_lane_computation() -> None:
     for _ in range(500):
         lo = float(rng.uniform(-8.0, 14.0))
         hi = lo + float(rng.uniform(0.0, 9.0))
-        want = {k for k in range(3) if lo < (k + 0.5) * 4.0 and hi >= (k - 0.5) * 4.0}
+        want = {k for k in range(3) if lo < (k + 0.5) * 4.0 and hi > (k - 0.5) * 4.0}
         assert road.lanes_covered(lo, hi) == want, (lo, hi)
+    # at the edges: a lane's band is [c - w/2, c + w/2); a range ending exactly on a lane's lower
+    # edge does not cover it (measure zero: every range the checks build has a width)
+    assert road.lanes_covered(0.0, 2.0) == {0} and road.lanes_covered(2.0, 2.5) == {1}
+    assert road.lanes_covered(-2.0, 6.0) == {0, 1}
     assert road.lanes_covered(-1e12, 1e12) == {0, 1, 2}
     assert SafetySpec().road == Road(3, 4.0)
     with pytest.raises(InvalidInputError, match="lanes"):
