@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -78,7 +79,7 @@ class Certifier:
         """The policy period Δt (the backup's)."""
         return float(self.backup.period_s)
 
-    @property
+    @cached_property
     def limits(self) -> ActuatorLimits:
         p = self.params
         return ActuatorLimits(p.accel_min_mps2, p.accel_max_mps2, p.steering_max_rad)
