@@ -18,6 +18,8 @@ __all__ = [
     "SimplexShield",
     "MetaActionController",
     "META_ACTIONS",
+    "make",
+    "support",
 ]
 
 _HOME = {
@@ -30,6 +32,8 @@ _HOME = {
     "SimplexShield": "shield",
     "MetaActionController": "meta_action",
     "META_ACTIONS": "meta_action",
+    "make": "factory",
+    "support": "factory",
 }
 
 
