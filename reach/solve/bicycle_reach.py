@@ -55,6 +55,9 @@ from reach.errors import InvalidInputError, ShapeError
 from reach.sets.zonotope import Zonotope
 from reach.solve.merge import _merge_template, _reduce_raw, _split_box
 from reach.solve.substep import _augment, _chord_set, _continuous_substep, _euler_substep
+from reach.solve import kernels as _kernels
+from reach.solve import substep as _substep
+from reach.solve.substep import _ABS_MARGIN, _BETA_DD_MAX, _REL_MARGIN
 
 __all__ = ["reach_bicycle", "Flowpipe", "CorrelatedInputSet", "INTEGRATIONS"]
 
@@ -309,6 +312,22 @@ def reach_bicycle(
                     shared = 0
             else:
                 u, shared = run[k], 0
+            fast = _kernels.period_kernel() if integration == "euler" else None
+            if fast is not None:
+                # the period compiled (reach.solve.kernels._period_kernel: the same floats)
+                res = fast(c4, np.ascontiguousarray(G4), np.ascontiguousarray(u.center, dtype=float),
+                           np.ascontiguousarray(u.generators, dtype=float), shared, n_sub, dt, prm.lr_m,
+                           prm.min_speed_mps, prm.max_speed_mps, prm.steering_max_rad, _REL_MARGIN, _ABS_MARGIN,
+                           float(_substep._REMAINDER_SCALE), _BETA_DD_MAX, float(order), 8)
+                if res[0]:
+                    _, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, _ = res
+                    for j in range(n_sub):
+                        p0 = int(pin[j])
+                        ints.append((cin[j], Gin[j, :, :p0], cns[j], Gfull[j, :, : p0 + 5], None))
+                        steps.append((cns[j, :4].copy(), np.ascontiguousarray(Gout[j, :4, : int(pout[j])])))
+                    c4, G4 = c[:4].copy(), G[:4].copy()
+                    G4 = G4[:, np.any(G4 != 0.0, axis=0)]
+                    continue
             c, G = _augment(c4, G4, u, shared, prm)
             for _ in range(n_sub):
                 cn, Gn, chord = step(c, G, dt, prm)

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["AVAILABLE", "COMPILE_S", "enabled", "set_enabled", "ensure_compiled", "warm_up", "self_check",
-           "euler_substep"]
+           "euler_substep", "period_kernel"]
 
 #: whether numba is installed (it is imported, and the kernels compiled, on :func:`warm_up`)
 AVAILABLE = importlib.util.find_spec("numba") is not None
@@ -616,6 +616,208 @@ def _euler_substep_kernel(c: Any, G: Any, dt: float, lr: float, vmin: float, vma
     return True, cn, Gn, out
 
 
+# ----------------------------------------------------------------------------- a period of the reach
+
+
+@_jit
+def _beta_k(d: float) -> float:
+    return math.atan(0.5 * math.tan(d))
+
+
+@_jit
+def _beta_affine_kernel(lo: float, hi: float, smax: float, rel: float, absm: float,
+                        dd_max: float) -> tuple[float, float, float]:
+    """``reach.solve.substep._beta_affine``, the same operations in the same order."""
+    if lo < -smax or hi > smax:
+        b_lo = _beta_k(_pmin(_pmax(lo, -smax), smax))
+        b_hi = _beta_k(_pmin(_pmax(hi, -smax), smax))
+        pad = absm + rel * _pmax(abs(b_lo), abs(b_hi))
+        return 0.0, b_lo - pad, b_hi + pad
+    width = hi - lo
+    if width <= 1e-7:
+        mid = 0.5 * (lo + hi)
+        m = 2.0 / (1.0 + 3.0 * math.cos(mid) ** 2.0)
+        e0 = _beta_k(mid) - m * mid
+        pad = dd_max * width * width / 8.0 + absm + rel * abs(e0)
+        return m, e0 - pad, e0 + pad
+    m = (_beta_k(hi) - _beta_k(lo)) / width
+    e_lo = _beta_k(lo) - m * lo
+    e_hi = _beta_k(hi) - m * hi
+    e_min = _pmin(e_lo, e_hi)
+    e_max = _pmax(e_lo, e_hi)
+    a_max = _pmax(abs(e_lo), abs(e_hi))
+    q = (2.0 / m - 1.0) / 3.0
+    if 0.0 <= q <= 1.0:
+        d0 = math.acos(math.sqrt(q))
+        for d in (d0, -d0):
+            if lo < d < hi:
+                e = _beta_k(d) - m * d
+                e_min = _pmin(e_min, e)
+                e_max = _pmax(e_max, e)
+                a_max = _pmax(a_max, abs(e))
+    pad = absm + rel * a_max
+    return m, e_min - pad, e_max + pad
+
+
+@_jit
+def _drop_zero_columns_f(Gn: Any) -> Any:
+    """``Gn[:, np.any(Gn != 0.0, axis=0)]`` in numpy's (Fortran) order."""
+    n, q = Gn.shape
+    keep = np.zeros(q, dtype=np.bool_)
+    nk = 0
+    for j in range(q):
+        for i in range(n):
+            if Gn[i, j] != 0.0:
+                keep[j] = True
+                nk += 1
+                break
+    out = np.empty((nk, n)).T
+    s = 0
+    for j in range(q):
+        if keep[j]:
+            for i in range(n):
+                out[i, s] = Gn[i, j]
+            s += 1
+    return out
+
+
+@_jit
+def _augment_kernel(c4: Any, G4: Any, uc: Any, uG: Any, shared: int, smax: float, rel: float, absm: float,
+                    dd_max: float) -> tuple[Any, Any]:
+    """``reach.solve.substep._augment``: the 6-D set at a period start (``G`` in Fortran order,
+    numpy's order for the boolean column index it ends with)."""
+    p = G4.shape[1]
+    q = uG.shape[1] - shared
+    c = np.empty(6)
+    for i in range(4):
+        c[i] = c4[i]
+    G = np.zeros((6, p + q + 1))
+    for i in range(4):
+        for j in range(p):
+            G[i, j] = G4[i, j]
+    c[4] = uc[0]
+    c[5] = uc[1]
+    if shared:
+        for j in range(shared):
+            G[4, j] = uG[0, j]
+            G[5, j] = uG[1, j]
+    for j in range(q):
+        G[4, p + j] = uG[0, shared + j]
+        G[5, p + j] = uG[1, shared + j]
+    row = np.empty(p + q + 1)
+    for j in range(p + q + 1):
+        row[j] = abs(G[5, j])
+    rd = 0.0 + _pairwise(row, 0, p + q + 1)
+    m, e_lo, e_hi = _beta_affine_kernel(c[5] - rd, c[5] + rd, smax, rel, absm, dd_max)
+    c[5] = m * c[5] + 0.5 * (e_lo + e_hi)
+    for j in range(p + q + 1):
+        G[5, j] *= m
+    G[5, p + q] = 0.5 * (e_hi - e_lo)
+    return c, _drop_zero_columns_f(G)
+
+
+@_jit
+def _reduce_f_kernel(G: Any, order: float, slack: int) -> Any:
+    """``reach.solve.merge._reduce_raw`` of a Fortran-ordered ``G`` (the layout of a sub-step's
+    result): the column sums of ``|G|`` over its contiguous columns, the box of the rest summed
+    one column after the other (numpy's order for a Fortran-ordered ``sum(axis=1)``), the kept
+    columns chosen by a stable sort of the scores (ties by index) in their original order."""
+    n, p = G.shape
+    target = int(order * n)
+    if p <= target:
+        return G
+    keep = max(target - n - slack, 0)
+    score = np.empty(p)
+    for j in range(p):
+        s = 0.0
+        mx = abs(G[0, j])
+        for i in range(n):
+            a = abs(G[i, j])
+            s += a
+            if a > mx:
+                mx = a
+        score[j] = s - mx
+    neg = np.empty(p)
+    for j in range(p):
+        neg[j] = -score[j]
+    order_idx = np.argsort(neg, kind="mergesort")
+    chosen = np.sort(order_idx[:keep])
+    mask = np.ones(p, dtype=np.bool_)
+    for k in range(keep):
+        mask[chosen[k]] = False
+    box = np.zeros(n)
+    first = True
+    for j in range(p):
+        if mask[j]:
+            if first:
+                for i in range(n):
+                    box[i] = abs(G[i, j])
+                first = False
+            else:
+                for i in range(n):
+                    box[i] += abs(G[i, j])
+    out = np.zeros((n, keep + n))
+    for k in range(keep):
+        for i in range(n):
+            out[i, k] = G[i, chosen[k]]
+    for i in range(n):
+        out[i, keep + i] = box[i]
+    return _drop_zero_columns_f(out)
+
+
+@_jit
+def _period_kernel(c4: Any, G4: Any, uc: Any, uG: Any, shared: int, n_sub: int, dt: float, lr: float, vmin: float,
+                   vmax: float, smax: float, rel: float, absm: float, rem_scale: float, dd_max: float,
+                   order: float, slack: int) -> tuple[bool, Any, Any, Any, Any, Any, Any, Any, Any, Any, Any]:
+    """One policy period of ``reach.solve.bicycle_reach.reach_bicycle`` (Euler): the input's
+    augmentation, then ``n_sub`` sub-steps, each reduced to ``order`` with ``slack``. Returns
+    ``(ok, c, G)`` of the last sub-step (6-D; ``G`` Fortran-ordered), the sub-steps' inputs
+    ``(cin, Gin, pin)``, their un-dropped results ``(cn, Gfull)`` (the chord data) and the
+    reduced sets ``(Gout, pout)``, padded to the widest: ``Gin[k, :, :pin[k]]`` and
+    ``Gout[k, :, :pout[k]]``; ``Gfull[k]`` has ``pin[k] + 5`` columns. ``ok`` False where a
+    sub-step's kernel declines (the caller runs the period in Python) or a set is not finite."""
+    c, G = _augment_kernel(c4, G4, uc, uG, shared, smax, rel, absm, dd_max)
+    width = G.shape[1] + 5 * n_sub + 6
+    cin = np.zeros((n_sub, 6))
+    Gin = np.zeros((n_sub, 6, width))
+    pin = np.zeros(n_sub, dtype=np.int64)
+    cns = np.zeros((n_sub, 6))
+    Gfull = np.zeros((n_sub, 6, width + 5))
+    Gout = np.zeros((n_sub, 6, width))
+    pout = np.zeros(n_sub, dtype=np.int64)
+    for k in range(n_sub):
+        p0 = G.shape[1]
+        for i in range(6):
+            if not math.isfinite(c[i]):
+                return False, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
+            for j in range(p0):
+                if not math.isfinite(G[i, j]):
+                    return False, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
+        ok, cn, Gf, Gn = _euler_substep_kernel(c, G, dt, lr, vmin, vmax, rel, absm, rem_scale, True)
+        if not ok:
+            return False, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
+        for i in range(6):
+            for j in range(Gn.shape[1]):
+                if not math.isfinite(Gn[i, j]):
+                    return False, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
+        Gr = _reduce_f_kernel(Gn, order, slack)
+        pin[k] = p0
+        for i in range(6):
+            cin[k, i] = c[i]
+            cns[k, i] = cn[i]
+            for j in range(p0):
+                Gin[k, i, j] = G[i, j]
+            for j in range(p0 + 5):
+                Gfull[k, i, j] = Gf[i, j]
+        pr = Gr.shape[1]
+        pout[k] = pr
+        for i in range(6):
+            for j in range(pr):
+                Gout[k, i, j] = Gr[i, j]
+        c, G = cn, Gr
+    return True, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
+
+
 # ----------------------------------------------------------------------------- switch
 
 
@@ -670,7 +872,7 @@ def self_check() -> bool:
             return False
         if not (np.array_equal(kc, cn) and np.array_equal(kG, Gn) and np.array_equal(kfull, ch[3])):
             return False
-    return True
+    return _self_check_period()
 
 
 def warm_up() -> bool:
@@ -689,6 +891,10 @@ def warm_up() -> bool:
         ok = self_check()
     except Exception:  # a kernel that does not compile here: the reference runs
         ok = False
+    if ok:  # the others' prediction's kernels, behind the same switch (their own check)
+        from reach.solve import predict_kernels
+
+        predict_kernels.warm_up()
     COMPILE_S = time.perf_counter() - t0
     _STATE["ok"] = ok
     return ok
@@ -708,6 +914,60 @@ def ensure_compiled() -> bool:
     if euler_substep is _lazy_euler:
         set_enabled(True)
     return enabled()
+
+
+def period_kernel() -> Any:
+    """The compiled policy period of the reach (:func:`_period_kernel`) while the compiled path
+    is on (compiling it on first use), else None: the caller runs the period in Python."""
+    if euler_substep is None:
+        return None
+    if euler_substep is _lazy_euler and not set_enabled(True):
+        return None
+    return globals()["_period_kernel"]
+
+
+def _period_reference(c4: np.ndarray, G4: np.ndarray, u: Any, shared: int, n_sub: int, dt: float, prm: Any,
+                      order: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """One period as ``reach_bicycle`` runs it in Python: ``(c, G)`` after each sub-step."""
+    from reach.solve import substep
+    from reach.solve.merge import _reduce_raw
+
+    c, G = substep._augment(c4, G4, u, shared, prm)
+    out = []
+    for _ in range(n_sub):
+        c, G, _ch = substep._euler_substep_reference(c, G, dt, prm)
+        G = _reduce_raw(c, G, order, slack=8)
+        out.append((c, G))
+    return out
+
+
+def _self_check_period() -> bool:
+    """Whether the compiled period equals the Python one on a few periods (inputs inside, at
+    and beyond the steering limit; sets that need the order reduction)."""
+    from reach.bicycle.params import BicycleParams
+    from reach.sets.zonotope import Zonotope
+    from reach.solve import substep
+
+    prm = BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
+    rng = np.random.default_rng(20261220)
+    k = globals()["_period_kernel"]
+    for p, d, sd in ((4, 0.0, 0.01), (14, 0.1, 0.05), (30, 0.5, 0.2), (9, -0.7, 0.3), (40, 0.0, 1e-9)):
+        G4 = rng.normal(0.0, 0.05, (4, p))
+        c4 = np.array([rng.normal(0, 10), rng.normal(4, 1), rng.normal(0, 0.05), 12.0])
+        for shared in (0, p):
+            Gu = np.zeros((2, shared + 2))
+            Gu[:, :shared] = rng.normal(0.0, 0.02, (2, shared))
+            Gu[:, shared:] = np.diag([0.5, sd])
+            u = Zonotope(np.array([-2.0, d]), Gu)
+            ref = _period_reference(c4, G4, u, shared, 5, 0.1, prm, 6.0)
+            got = k(c4, G4, u.center, u.generators, shared, 5, 0.1, prm.lr_m, prm.min_speed_mps, prm.max_speed_mps,
+                    prm.steering_max_rad, substep._REL_MARGIN, substep._ABS_MARGIN, 1.0, substep._BETA_DD_MAX, 6.0, 8)
+            if not got[0]:
+                return False
+            for j, (rc, rG) in enumerate(ref):
+                if not (np.array_equal(got[6][j], rc) and np.array_equal(got[8][j, :, :got[9][j]], rG)):
+                    return False
+    return True
 
 
 def _lazy_euler(*args: Any) -> Any:

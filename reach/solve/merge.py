@@ -29,7 +29,10 @@ def _reduce_raw(c: np.ndarray, G: np.ndarray, order: float, slack: int = 0) -> n
     keep = max(target - n - slack, 0)
     absG = np.abs(G)
     score = absG.sum(axis=0) - absG.max(axis=0)
-    idx = np.argpartition(-score, keep)[:keep] if keep < p else np.arange(p)
+    # the kept generators: the ``keep`` highest scores, ties by index (a stable sort), in their
+    # original order — one choice whatever the sort's implementation (numpy's or the
+    # compiled kernel's, ``reach.solve.kernels._reduce_f_kernel``)
+    idx = np.sort(np.argsort(-score, kind="stable")[:keep]) if keep < p else np.arange(p)
     mask = np.ones(p, dtype=bool)
     mask[idx] = False
     box = absG[:, mask].sum(axis=1)
