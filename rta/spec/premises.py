@@ -120,10 +120,35 @@ class Prior:
     tail_lo: np.ndarray = dataclasses.field(repr=False)
     tail_hi: np.ndarray = dataclasses.field(repr=False)
 
+    _memo: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
+
     def _index(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        k = np.rint(np.asarray(times_s, dtype=float) / self.dt_s).astype(int)
-        ok = (np.abs(k * self.dt_s - times_s) <= 1e-6) & (k >= 0) & (k < self.lo.shape[1])
-        return np.where(ok, k, 0), ok
+        return self._lookup(times_s)[:2]
+
+    def _lookup(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, int, int] | None]:
+        """``(k, ok, cols, run)`` of ``times_s``: each time's column and whether it is one, the
+        columns of those that are, and ``run = (r0, r1, c0)`` when those are the times
+        ``r0:r1`` and their columns run on from ``c0`` (slices: the same elements as the masks,
+        read faster); memoised per grid (a decision asks for the same few)."""
+        t = np.asarray(times_s, dtype=float)
+        key = (t.shape, t.tobytes())
+        got = self._memo.get(key)
+        if got is None:
+            k = np.rint(t / self.dt_s).astype(int)
+            ok = (np.abs(k * self.dt_s - times_s) <= 1e-6) & (k >= 0) & (k < self.lo.shape[1])
+            k = np.where(ok, k, 0)
+            cols = k[ok]
+            run = None
+            if ok.ndim == 1 and cols.shape[0]:
+                rows = np.flatnonzero(ok)
+                n = rows.shape[0]
+                if rows[-1] - rows[0] + 1 == n and np.array_equal(cols, cols[0] + np.arange(n)):
+                    run = (int(rows[0]), int(rows[-1]) + 1, int(cols[0]))
+            for arr in (k, ok, cols):
+                arr.flags.writeable = False
+            got = (k, ok, cols, run)
+            self._memo[key] = got
+        return got
 
     def clip(self, i: int, times_s: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Vehicle ``i``'s occupancy boxes ``lo``/``hi`` (shape (T, 2) at ``times_s`` after this
@@ -132,11 +157,22 @@ class Prior:
         there)."""
         if i >= self.lo.shape[0]:
             return lo, hi
-        k, ok = self._index(times_s)
+        k, ok, cols, run = self._lookup(times_s)
+        if run is not None:
+            r0, r1, c0 = run
+            a_lo, a_hi = self.lo[i, c0:c0 + r1 - r0], self.hi[i, c0:c0 + r1 - r0]
+            if r0 == 0 and r1 == ok.shape[0] and lo.dtype == hi.dtype == a_lo.dtype == np.float64 \
+                    and lo.shape == a_lo.shape and hi.shape == a_hi.shape:
+                return np.maximum(lo, a_lo), np.minimum(hi, a_hi)  # (new arrays, the same values)
+            lo = lo.copy()
+            hi = hi.copy()
+            lo[r0:r1] = np.maximum(lo[r0:r1], a_lo)
+            hi[r0:r1] = np.minimum(hi[r0:r1], a_hi)
+            return lo, hi
         lo = lo.copy()
         hi = hi.copy()
-        lo[ok] = np.maximum(lo[ok], self.lo[i, k[ok]])
-        hi[ok] = np.minimum(hi[ok], self.hi[i, k[ok]])
+        lo[ok] = np.maximum(lo[ok], self.lo[i, cols])
+        hi[ok] = np.minimum(hi[ok], self.hi[i, cols])
         return lo, hi
 
     def tail(self, i: int, t_stop_s: float) -> tuple[np.ndarray, np.ndarray] | None:
@@ -145,7 +181,7 @@ class Prior:
         not cover the time."""
         if i >= self.lo.shape[0]:
             return None
-        k, ok = self._index(np.array([t_stop_s]))
+        k, ok = self._index(np.array([t_stop_s]))[:2]
         if not ok[0]:
             return None
         return self.tail_lo[i, int(k[0])], self.tail_hi[i, int(k[0])]
@@ -172,17 +208,21 @@ def prior(expected: Expectation | None, world: WorldState, spec: SafetySpec,
     hi = np.full((n, T, 2), np.inf)
     tail_lo = np.full((n, T, 2), -np.inf)
     tail_hi = np.full((n, T, 2), np.inf)
-    for i, k in pairs:
-        o = world.others[i]
-        if i in reported or (o.vehicle_id >= 0 and o.vehicle_id in excluded):
-            continue
-        lo[i], hi[i] = p.occ_lo[k, j:], p.occ_hi[k, j:]
-        tail_lo[i], tail_hi[i] = expected.tail_lo[k, j:], expected.tail_hi[k, j:]
-        # x is bounded on both sides; y except toward a lane the vehicle may enter
-        if _may_enter(world, i, k, spec, expected, -1, j):
-            lo[i, :, 1] = tail_lo[i, :, 1] = -np.inf
-        if _may_enter(world, i, k, spec, expected, +1, j):
-            hi[i, :, 1] = tail_hi[i, :, 1] = np.inf
+    others = world.others
+    keep = [(i, k) for i, k in pairs
+            if not (i in reported or (others[i].vehicle_id >= 0 and others[i].vehicle_id in excluded))]
+    if keep:
+        rows = np.fromiter((i for i, _ in keep), dtype=np.intp, count=len(keep))
+        cols = np.fromiter((k for _, k in keep), dtype=np.intp, count=len(keep))
+        lo[rows], hi[rows] = p.occ_lo[cols, j:], p.occ_hi[cols, j:]
+        tail_lo[rows], tail_hi[rows] = expected.tail_lo[cols, j:], expected.tail_hi[cols, j:]
+        scene = _scene(world, spec)
+        for i, k in keep:
+            # x is bounded on both sides; y except toward a lane the vehicle may enter
+            if _may_enter(world, i, k, spec, expected, -1, j, scene):
+                lo[i, :, 1] = tail_lo[i, :, 1] = -np.inf
+            if _may_enter(world, i, k, spec, expected, +1, j, scene):
+                hi[i, :, 1] = tail_hi[i, :, 1] = np.inf
     dt = float(p.times_s[1] - p.times_s[0]) if p.times_s.shape[0] > 1 else expected.period_s
     return Prior(float(p.times_s[j]), dt, lo, hi, tail_lo, tail_hi)
 
@@ -207,20 +247,32 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
     far_lo, far_hi = far_lo[:, None, :], far_hi[:, None, :]
     # the standing-tail region for a stop at each time (SafetySpec.check's claim: x above the
     # lower of its lower bounds then and at the far time, y in the hull of the ranges then)
-    tail_lo = np.minimum(pred.occ_lo, far_lo)
-    tail_hi = np.maximum(pred.occ_hi, far_hi)
+    # (far_lo, far_hi repeated along the times: the same minima and maxima, numpy's loops long)
+    tail_lo = np.minimum(pred.occ_lo, np.repeat(far_lo, pred.occ_lo.shape[1], axis=1))
+    tail_hi = np.maximum(pred.occ_hi, np.repeat(far_hi, pred.occ_hi.shape[1], axis=1))
     tail_hi[:, :, 0] = np.inf
     ws_prior = getattr(world_set, "prior", None)
     if ws_prior is not None and len(world.others):
         # nested in the certificate the decision rests on (Prior.clip), each claim in the
-        # earlier one where it covers the time: an intersection of valid bounds
-        clipped = [ws_prior.clip(i, pred.times_s, pred.occ_lo[i], pred.occ_hi[i]) for i in range(len(world.others))]
-        pred = dataclasses.replace(pred, occ_lo=np.stack([c[0] for c in clipped]),
-                                   occ_hi=np.stack([c[1] for c in clipped]))
-        k, ok = ws_prior._index(pred.times_s)
+        # earlier one where it covers the time: an intersection of valid bounds (Prior.clip of
+        # every vehicle at once: the same maxima and minima)
+        k, ok, cols, run = ws_prior._lookup(pred.times_s)
+        mo = min(len(world.others), ws_prior.lo.shape[0])
         m = min(len(world.others), ws_prior.tail_lo.shape[0])
-        tail_lo[:m, ok] = np.maximum(tail_lo[:m, ok], ws_prior.tail_lo[:m, k[ok]])
-        tail_hi[:m, ok] = np.minimum(tail_hi[:m, ok], ws_prior.tail_hi[:m, k[ok]])
+        occ_lo, occ_hi = pred.occ_lo.copy(), pred.occ_hi.copy()
+        if run is not None:
+            r0, r1, c0 = run
+            c1 = c0 + r1 - r0
+            occ_lo[:mo, r0:r1] = np.maximum(occ_lo[:mo, r0:r1], ws_prior.lo[:mo, c0:c1])
+            occ_hi[:mo, r0:r1] = np.minimum(occ_hi[:mo, r0:r1], ws_prior.hi[:mo, c0:c1])
+            tail_lo[:m, r0:r1] = np.maximum(tail_lo[:m, r0:r1], ws_prior.tail_lo[:m, c0:c1])
+            tail_hi[:m, r0:r1] = np.minimum(tail_hi[:m, r0:r1], ws_prior.tail_hi[:m, c0:c1])
+        else:
+            occ_lo[:mo, ok] = np.maximum(occ_lo[:mo, ok], ws_prior.lo[:mo, cols])
+            occ_hi[:mo, ok] = np.minimum(occ_hi[:mo, ok], ws_prior.hi[:mo, cols])
+            tail_lo[:m, ok] = np.maximum(tail_lo[:m, ok], ws_prior.tail_lo[:m, cols])
+            tail_hi[:m, ok] = np.minimum(tail_hi[:m, ok], ws_prior.tail_hi[:m, cols])
+        pred = dataclasses.replace(pred, occ_lo=occ_lo, occ_hi=occ_hi)
     # the lanes the ego occupies and is seen in by a deciding vehicle (its centre within half a
     # lane width plus the visibility margin: highway-env's neighbour_vehicles); into the others
     # (blind lanes) a lane-keeping vehicle may change (SafetySpec.blind_lanes)
@@ -228,18 +280,25 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
     ego_lanes = _seen_lanes(world, spec, seen)
     tol = A.lane_tolerance_m + A.position_error_m
     allowed = []
+    beside: dict[tuple[float, float], list[tuple[float, float]]] = {}  # per band (vehicles share a few)
     for i, o in enumerate(world.others):
-        ivals = [pred.bands[i]]
-        if not o.crashed:
-            # MOBIL may start a change at any time (a changing vehicle, once in its target lane,
-            # may decide again at once): it leaves its band toward a lane next to one of its
-            # band's lanes (into a lane the ego occupies only under MOBIL's criterion: "cut-in")
-            own = spec.lanes_covered(pred.bands[i][0], pred.bands[i][1])
+        band = pred.bands[i]
+        if o.crashed:
+            allowed.append((band,))
+            continue
+        # MOBIL may start a change at any time (a changing vehicle, once in its target lane,
+        # may decide again at once): it leaves its band toward a lane next to one of its
+        # band's lanes (into a lane the ego occupies only under MOBIL's criterion: "cut-in")
+        key = (band[0], band[1])
+        extra = beside.get(key)
+        if extra is None:
+            extra = []
+            own = spec.lanes_covered(band[0], band[1])
             for ln in sorted({m for k in own for m in (k - 1, k + 1)} - own):
                 if 0 <= ln < spec.lanes:
-                    ivals.append((min(pred.bands[i][0], spec.lane_center(ln) - tol),
-                                  max(pred.bands[i][1], spec.lane_center(ln) + tol)))
-        allowed.append(tuple(ivals))
+                    extra.append((min(band[0], spec.lane_center(ln) - tol), max(band[1], spec.lane_center(ln) + tol)))
+            beside[key] = extra
+        allowed.append((band, *extra))
     return Expectation(pred, tuple(allowed), ego_lanes, len(world.others), seen,
                        tuple(o.vehicle_id for o in world.others), float(world.time_s), float(period_s),
                        tail_lo, tail_hi)
@@ -298,89 +357,156 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec, *,
         return (*out, PremiseViolation(-1, "untracked", float(e),
                                        f"observed {e:.2f} s after the prediction, which covers "
                                        f"{float(expected.prediction.times_s[-1]):.2f} s: nothing is checked"))
+    if not pairs:
+        return tuple(out)
+    scene = _scene(world, spec)
+    for (i, k), flagged in zip(pairs, _screen(expected, world, spec, pairs, j), strict=True):
+        if flagged:
+            _check_vehicle(expected, world, spec, i, k, j, scene, out)
+    return tuple(out)
+
+
+# A bound on how far the screen's corners (a closed form) may lie from VehicleState.corners()
+# (a product of matrices), relative to the magnitudes involved: rounding is some 1e-16 of them
+_SCREEN_MARGIN = 1e-9
+
+
+def _screen(expected: Expectation, world: WorldState, spec: SafetySpec, pairs: list[tuple[int, int]],
+            j: int) -> list[bool]:
+    """For each pair, whether :func:`_check_vehicle` may report the vehicle: every premise's
+    test at once over the vehicles (numpy), exact where it is the check's own arithmetic (the
+    centre's x, the speed, the band, the cut-in lane's skip) and a superset where the check
+    reads the footprint's corners (their extent in closed form, widened by a margin far above
+    rounding). A vehicle not flagged has no violation; a flagged one is checked as before."""
+    p = expected.prediction
+    others = world.others
+    m = len(pairs)
+    rows = np.fromiter((i for i, _ in pairs), dtype=np.intp, count=m)
+    cols = np.fromiter((k for _, k in pairs), dtype=np.intp, count=m)
+    st = np.array([(others[i].x_m, others[i].y_m, others[i].heading_rad, others[i].speed_mps, others[i].length_m,
+                    others[i].width_m) for i in rows.tolist()], dtype=float).reshape(m, 6)
+    x, y, h, v, ln, wd = st.T
+    clo, chi = p.centre_lo[cols, j], p.centre_hi[cols, j]
+    flag = (x < clo[:, 0] - _TOL) | (x > chi[:, 0] + _TOL)  # "longitudinal"
+    flag |= (v < p.speed_lo[cols, j] - _TOL) | (v > p.speed_hi[cols, j] + _TOL)  # "speed"
+    # "footprint": any side over (the check takes the maximum of a subset of them)
+    c, s = np.abs(np.cos(h)), np.abs(np.sin(h))
+    ex, ey = ln / 2 * c + wd / 2 * s, ln / 2 * s + wd / 2 * c
+    olo, ohi = p.occ_lo[cols, j], p.occ_hi[cols, j]
+    margin = _SCREEN_MARGIN * (1.0 + np.abs(x) + np.abs(y) + ln + wd + np.abs(olo).sum(axis=1) + np.abs(ohi).sum(axis=1))
+    lim = _TOL - margin
+    with np.errstate(invalid="ignore", over="ignore"):
+        flag |= ~((olo[:, 0] - (x - ex) <= lim) & ((x + ex) - ohi[:, 0] <= lim)
+                  & (olo[:, 1] - (y - ey) <= lim) & ((y + ey) - ohi[:, 1] <= lim))
+    # "band" (then the check goes on to the next vehicle)
+    if float(p.times_s[j]) <= expected.period_s + 1e-6:
+        yl = y.tolist()
+        out_band = [not any(a - _TOL <= yl[r] <= b + _TOL for a, b in expected.y_allowed[k]) for r, (_, k) in
+                    enumerate(pairs)]
+        flag |= np.array(out_band, dtype=bool)
+    # "cut-in": a lane the ego occupied and is seen in, not in the vehicle's band and occupancy,
+    # that its footprint may reach, with its front past the ego's rear
+    lanes = sorted(expected.ego_lanes & _scene(world, spec).seen(expected.seen_m))
+    if lanes:
+        ego = world.ego
+        band = np.array([p.bands[k] for k in cols.tolist()], dtype=float).reshape(m, 2)
+        w2 = spec.lane_width_m / 2
+        past = ~(x + ln / 2 <= ego.x_m - ego.length_m / 2)
+        for lane in lanes:
+            lc = spec.lane_center(lane)
+            skip = ((band[:, 0] - _TOL <= lc) & (lc <= band[:, 1] + _TOL)
+                    & (olo[:, 1] - _TOL <= lc) & (lc <= ohi[:, 1] + _TOL))
+            reach = ((y + ey) > lc - w2 + _TOL - margin) & ((y - ey) < lc + w2 - _TOL + margin)
+            flag |= ~skip & reach & past
+    return flag.tolist()
+
+
+def _check_vehicle(expected: Expectation, world: WorldState, spec: SafetySpec, i: int, k: int, j: int,
+                   scene: _Scene, out: list[PremiseViolation]) -> None:
+    """The premises of vehicle ``i`` (``k`` in the expectation) at column ``j``: its violations
+    appended to ``out``, in the check's order."""
     p = expected.prediction
     ego = world.ego
-    for i, k in pairs:
-        o = world.others[i]
-        lo, hi = p.centre_lo[k, j], p.centre_hi[k, j]
-        x_out = o.x_m < lo[0] - _TOL or o.x_m > hi[0] + _TOL
-        if x_out:
-            by = lo[0] - o.x_m if o.x_m < lo[0] else o.x_m - hi[0]
+    o = world.others[i]
+    lo, hi = p.centre_lo[k, j], p.centre_hi[k, j]
+    x_out = o.x_m < lo[0] - _TOL or o.x_m > hi[0] + _TOL
+    if x_out:
+        by = lo[0] - o.x_m if o.x_m < lo[0] else o.x_m - hi[0]
+        out.append(
+            PremiseViolation(
+                i,
+                "longitudinal",
+                by,
+                f"x {o.x_m:.2f} m outside [{lo[0]:.2f}, {hi[0]:.2f}] m (speed {o.speed_mps:.2f} m/s)",
+            )
+        )
+    vl, vh = p.speed_lo[k, j], p.speed_hi[k, j]
+    if o.speed_mps < vl - _TOL or o.speed_mps > vh + _TOL:
+        by = vl - o.speed_mps if o.speed_mps < vl else o.speed_mps - vh
+        out.append(
+            PremiseViolation(i, "speed", by, f"speed {o.speed_mps:.2f} m/s outside [{vl:.2f}, {vh:.2f}] m/s")
+        )
+    # the footprint inside the predicted occupancy, in every class and wherever the centre
+    # is. A lane-keeping vehicle that starts a change turns past the heading bound: the
+    # corners on the side it turns toward (or comes back from) enter the adjacent lane,
+    # which the band premise allows when that lane is not one the ego occupies with the
+    # vehicle directly ahead of it (y_allowed, _may_enter); every other side is bounded (the
+    # rear axle moves along the heading, so the trailing corners never swing out beyond the
+    # pad at the heading bound; a reversing vehicle's front does, and is reported)
+    ivals = expected.y_allowed[k]
+    corners = o.corners()
+    cx, cy = corners[:, 0], corners[:, 1]
+    olo, ohi = p.occ_lo[k, j], p.occ_hi[k, j]
+    sides = [olo[0] - cx.min(), cx.max() - ohi[0]]
+    if not _may_enter(world, i, k, spec, expected, -1, j, scene):
+        sides.append(olo[1] - cy.min())
+    if not _may_enter(world, i, k, spec, expected, +1, j, scene):
+        sides.append(cy.max() - ohi[1])
+    over = max(sides)
+    if over > _TOL and not x_out:
+        out.append(
+            PremiseViolation(
+                i,
+                "footprint",
+                over,
+                f"a corner {over:.2f} m outside the predicted occupancy (heading {o.heading_rad:.3f} rad, "
+                f"speed {o.speed_mps:.2f} m/s)",
+            )
+        )
+    # the band premise allows one change (MOBIL's) within a period: checked against one
+    # period's prediction only; past it a vehicle that left through a side it may leave may
+    # have decided again (an older certificate's check keeps the footprint and the cut-in
+    # premises, and the monitor checks the last decision's prediction beside it)
+    if float(p.times_s[j]) <= expected.period_s + 1e-6 and not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):
+        by = min(min(abs(o.y_m - a), abs(o.y_m - b)) for a, b in ivals)
+        out.append(
+            PremiseViolation(
+                i, "band", by, f"y {o.y_m:.2f} m outside {[(round(a, 2), round(b, 2)) for a, b in ivals]}"
+            )
+        )
+        return
+    band = p.bands[k]
+    # a vehicle that started a change toward a lane the ego occupied and was seen in (at the
+    # previous decision and now), directly ahead of the ego: MOBIL's criterion refuses it
+    # while the ego moves; reported from the first observation on which its footprint
+    # crosses into that lane (its centre may still be in its own lane)
+    for lane in sorted(expected.ego_lanes & scene.seen(expected.seen_m)):
+        lc = spec.lane_center(lane)
+        if band[0] - _TOL <= lc <= band[1] + _TOL and olo[1] - _TOL <= lc <= ohi[1] + _TOL:
+            continue  # a lane of its band (and of its occupancy, nested or not): no entry
+        w2 = spec.lane_width_m / 2
+        enters = cy.max() > lc - w2 + _TOL and cy.min() < lc + w2 - _TOL  # its footprint is in the lane
+        if enters and scene.directly_ahead(i, lane):
             out.append(
                 PremiseViolation(
                     i,
-                    "longitudinal",
-                    by,
-                    f"x {o.x_m:.2f} m outside [{lo[0]:.2f}, {hi[0]:.2f}] m (speed {o.speed_mps:.2f} m/s)",
+                    "cut-in",
+                    o.x_m - ego.x_m,
+                    f"entering the ego's lane {lane} directly ahead of it ({o.x_m - ego.x_m:.1f} m, "
+                    f"ego at {ego.speed_mps:.2f} m/s): not in the model",
                 )
             )
-        vl, vh = p.speed_lo[k, j], p.speed_hi[k, j]
-        if o.speed_mps < vl - _TOL or o.speed_mps > vh + _TOL:
-            by = vl - o.speed_mps if o.speed_mps < vl else o.speed_mps - vh
-            out.append(
-                PremiseViolation(i, "speed", by, f"speed {o.speed_mps:.2f} m/s outside [{vl:.2f}, {vh:.2f}] m/s")
-            )
-        # the footprint inside the predicted occupancy, in every class and wherever the centre
-        # is. A lane-keeping vehicle that starts a change turns past the heading bound: the
-        # corners on the side it turns toward (or comes back from) enter the adjacent lane,
-        # which the band premise allows when that lane is not one the ego occupies with the
-        # vehicle directly ahead of it (y_allowed, _may_enter); every other side is bounded (the
-        # rear axle moves along the heading, so the trailing corners never swing out beyond the
-        # pad at the heading bound; a reversing vehicle's front does, and is reported)
-        ivals = expected.y_allowed[k]
-        cx, cy = o.corners()[:, 0], o.corners()[:, 1]
-        olo, ohi = p.occ_lo[k, j], p.occ_hi[k, j]
-        sides = [olo[0] - cx.min(), cx.max() - ohi[0]]
-        if not _may_enter(world, i, k, spec, expected, -1, j):
-            sides.append(olo[1] - cy.min())
-        if not _may_enter(world, i, k, spec, expected, +1, j):
-            sides.append(cy.max() - ohi[1])
-        over = max(sides)
-        if over > _TOL and not x_out:
-            out.append(
-                PremiseViolation(
-                    i,
-                    "footprint",
-                    over,
-                    f"a corner {over:.2f} m outside the predicted occupancy (heading {o.heading_rad:.3f} rad, "
-                    f"speed {o.speed_mps:.2f} m/s)",
-                )
-            )
-        # the band premise allows one change (MOBIL's) within a period: checked against one
-        # period's prediction only; past it a vehicle that left through a side it may leave may
-        # have decided again (an older certificate's check keeps the footprint and the cut-in
-        # premises, and the monitor checks the last decision's prediction beside it)
-        if float(p.times_s[j]) <= expected.period_s + 1e-6 and not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):
-            by = min(min(abs(o.y_m - a), abs(o.y_m - b)) for a, b in ivals)
-            out.append(
-                PremiseViolation(
-                    i, "band", by, f"y {o.y_m:.2f} m outside {[(round(a, 2), round(b, 2)) for a, b in ivals]}"
-                )
-            )
-            continue
-        band = p.bands[k]
-        # a vehicle that started a change toward a lane the ego occupied and was seen in (at the
-        # previous decision and now), directly ahead of the ego: MOBIL's criterion refuses it
-        # while the ego moves; reported from the first observation on which its footprint
-        # crosses into that lane (its centre may still be in its own lane)
-        for lane in sorted(expected.ego_lanes & _seen_lanes(world, spec, expected.seen_m)):
-            lc = spec.lane_center(lane)
-            if band[0] - _TOL <= lc <= band[1] + _TOL and olo[1] - _TOL <= lc <= ohi[1] + _TOL:
-                continue  # a lane of its band (and of its occupancy, nested or not): no entry
-            w2 = spec.lane_width_m / 2
-            enters = cy.max() > lc - w2 + _TOL and cy.min() < lc + w2 - _TOL  # its footprint is in the lane
-            if enters and _directly_ahead(world, i, spec, lane):
-                out.append(
-                    PremiseViolation(
-                        i,
-                        "cut-in",
-                        o.x_m - ego.x_m,
-                        f"entering the ego's lane {lane} directly ahead of it ({o.x_m - ego.x_m:.1f} m, "
-                        f"ego at {ego.speed_mps:.2f} m/s): not in the model",
-                    )
-                )
-                break
-    return tuple(out)
+            break
 
 
 def _seen_lanes(world: WorldState, spec: SafetySpec, seen_m: float) -> frozenset[int]:
@@ -396,15 +522,63 @@ def _directly_ahead(world: WorldState, i: int, spec: SafetySpec, lane: int) -> b
     """Whether vehicle ``i`` entering ``lane`` would be directly ahead of the ego there (its
     front past the ego's rear, no other vehicle between): the position MOBIL refuses while the
     ego moves."""
-    o, ego = world.others[i], world.ego
-    if o.x_m + o.length_m / 2 <= ego.x_m - ego.length_m / 2:
-        return False
-    return not any(j != i and spec.lane_of(q.y_m) == lane and ego.x_m < q.x_m < o.x_m
-                   for j, q in enumerate(world.others))
+    return _scene(world, spec).directly_ahead(i, lane)
+
+
+class _Scene:
+    """What the premise functions read of one observed world, memoised: each other vehicle's
+    lane (``spec.lane_of``), the directly-ahead verdicts, the lanes the ego is seen in. A
+    world is immutable: the last one's scene serves every call on it (the check against each
+    prediction, the prior)."""
+
+    __slots__ = ("world", "spec", "_ahead_x", "_seen")
+
+    def __init__(self, world: WorldState, spec: SafetySpec) -> None:
+        self.world, self.spec = world, spec
+        self._ahead_x: dict[int, float] | None = None
+        self._seen: dict[float, frozenset[int]] = {}
+
+    def seen(self, seen_m: float) -> frozenset[int]:
+        got = self._seen.get(seen_m)
+        if got is None:
+            got = self._seen[seen_m] = _seen_lanes(self.world, self.spec, seen_m)
+        return got
+
+    def directly_ahead(self, i: int, lane: int) -> bool:
+        """:func:`_directly_ahead`: no vehicle ``q`` in ``lane`` with ``ego.x < q.x < o.x`` is
+        the nearest vehicle ahead of the ego in that lane not being before ``o`` (``q = o``
+        never is: the inequality is strict)."""
+        world = self.world
+        o, ego = world.others[i], world.ego
+        if o.x_m + o.length_m / 2 <= ego.x_m - ego.length_m / 2:
+            return False
+        if self._ahead_x is None:
+            nearest: dict[int, float] = {}
+            lane_of = self.spec.lane_of
+            ex = ego.x_m
+            for q in world.others:
+                if ex < q.x_m:
+                    ln = lane_of(q.y_m)
+                    if q.x_m < nearest.get(ln, math.inf):
+                        nearest[ln] = q.x_m
+            self._ahead_x = nearest
+        return not self._ahead_x.get(lane, math.inf) < o.x_m
+
+
+_last_scene: list[_Scene] = []
+
+
+def _scene(world: WorldState, spec: SafetySpec) -> _Scene:
+    """The scene of ``world`` under ``spec``: the last one made when it is the same world."""
+    if _last_scene and _last_scene[0].world is world and _last_scene[0].spec is spec:
+        return _last_scene[0]
+    sc = _Scene(world, spec)
+    _last_scene[:] = [sc]
+    return sc
 
 
 def _may_enter(world: WorldState, i: int, k: int, spec: SafetySpec, expected: Expectation, side: int,
-               j: int | None = None) -> bool:
+               j: int | None = None, scene: _Scene | None = None) -> bool:
     """Whether the declared model lets vehicle ``i`` (``k`` in the expectation) start a change
     toward ``side`` (-1: lower y, +1: higher y) beyond its band: an allowed interval reaches past
     the band there, and the lane there is not one the ego occupies with ``i`` directly ahead of
@@ -419,10 +593,15 @@ def _may_enter(world: WorldState, i: int, k: int, spec: SafetySpec, expected: Ex
     edge = band[0] if side < 0 else band[1]
     if not any((a < edge - _TOL) if side < 0 else (b > edge + _TOL) for a, b in expected.y_allowed[k][1:]):
         return False
+    ego_lanes = expected.ego_lanes
+    sc = _scene(world, spec) if scene is None else scene
+    ahead = [lane for lane in ego_lanes if sc.directly_ahead(i, lane)]
+    if not ahead:
+        return True  # (no lane there can be one: the lanes need not be looked up)
     lanes = {spec.lane_of(edge + side * spec.lane_width_m / 2)}
     if j is not None:
         lanes.add(spec.lane_of(float(p.occ_lo[k, j, 1] if side < 0 else p.occ_hi[k, j, 1])))
-    return not any(lane in expected.ego_lanes and _directly_ahead(world, i, spec, lane) for lane in lanes)
+    return lanes.isdisjoint(ahead)
 
 
 def check_start(world: WorldState) -> tuple[PremiseViolation, ...]:
