@@ -16,6 +16,7 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,7 @@ import numpy as np
 from reach._validate import as_vector, check_positive_float
 from reach.errors import InvalidInputError, ShapeError
 from reach.sets.zonotope import Interval, Zonotope
+from reach.solve import predict_kernels as _pk
 
 __all__ = [
     "ego_occupancy_hulls",
@@ -95,7 +97,18 @@ def ego_occupancy_hulls(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The interval hulls over (x, y) of :func:`ego_occupancy` of each set, as arrays
     ``(lower, upper)`` of shape ``(n, 2)``: the same boxes as
-    ``ego_occupancy(S).interval_hull()``, without building the zonotopes."""
+    ``ego_occupancy(S).interval_hull()``, without building the zonotopes. Compiled
+    (:mod:`reach.solve.predict_kernels`, equal to the last bit to the Python reference) while
+    ``reach.solve.kernels`` is enabled."""
+    if _pk.active():
+        return _ego_occupancy_hulls_compiled(state_sets, length_m, width_m)
+    return _ego_occupancy_hulls_reference(state_sets, length_m, width_m)
+
+
+def _ego_occupancy_hulls_reference(
+    state_sets: Sequence[Zonotope], length_m: float = 5.0, width_m: float = 2.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ego_occupancy_hulls` in Python: the reference of the compiled kernel."""
     L = check_positive_float(length_m, where="ego_occupancy_hulls", name="length_m")
     W = check_positive_float(width_m, where="ego_occupancy_hulls", name="width_m")
     n = len(state_sets)
@@ -112,6 +125,39 @@ def ego_occupancy_hulls(
         ry = float(absG[1].sum()) + spsi * hx + cpsi * hy
         lo[j, 0], hi[j, 0] = c[0] - rx, c[0] + rx
         lo[j, 1], hi[j, 1] = c[1] - ry, c[1] + ry
+    return lo, hi
+
+
+def _ego_occupancy_hulls_compiled(
+    state_sets: Sequence[Zonotope], length_m: float = 5.0, width_m: float = 2.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ego_occupancy_hulls` by the kernel ``predict_kernels.hulls`` (the same checks and
+    errors as the reference; the generators' first three rows gathered into one array)."""
+    L = check_positive_float(length_m, where="ego_occupancy_hulls", name="length_m")
+    W = check_positive_float(width_m, where="ego_occupancy_hulls", name="width_m")
+    n = len(state_sets)
+    lo = np.empty((n, 2))
+    hi = np.empty((n, 2))
+    if n == 0:
+        return lo, hi
+    if all(type(S) is Zonotope for S in state_sets):
+        # one concatenation of the centres and one of the generators (all of one dimension)
+        gs = [S._G for S in state_sets]
+        d = gs[0].shape[0]
+        if d >= 3 and all(G.shape[0] == d for G in gs):
+            C = np.concatenate([S._c for S in state_sets]).reshape(n, d)
+            widths = np.array([G.shape[1] for G in gs], dtype=np.int64)
+            _pk.hulls(C, np.concatenate(gs, axis=1), widths, L, W, 0.5 * math.hypot(L, W), lo, hi)
+            return lo, hi
+    cs = []
+    blocks = []
+    for j, S in enumerate(state_sets):
+        if not isinstance(S, Zonotope) or S.dim < 3:
+            raise InvalidInputError(f"ego_occupancy_hulls: expected 4-D reach.Zonotope state sets, got {S!r} at {j}")
+        cs.append(S.center[:3])
+        blocks.append(S.generators[:3])
+    widths = np.array([G.shape[1] for G in blocks], dtype=np.int64)
+    _pk.hulls(np.array(cs), np.concatenate(blocks, axis=1), widths, L, W, 0.5 * math.hypot(L, W), lo, hi)
     return lo, hi
 
 
@@ -192,6 +238,17 @@ class OtherVehicleBounds:
                      "impact_push_max_m"):
             if not getattr(self, name) >= 0.0:
                 raise InvalidInputError(f"{w}: expected {name} >= 0, got {getattr(self, name)}")
+
+    @cached_property
+    def _kernel_row(self) -> tuple[float, ...]:
+        """The parameters ``predict_kernels.reach_live`` reads (its columns ``P_*``), once per
+        instance (the fields are frozen)."""
+        has_y = self.y_min_m is not None and self.y_max_m is not None
+        return (float(self.accel_min_mps2), float(self.accel_max_mps2), float(self.speed_min_mps),
+                float(self.speed_max_mps), float(self.heading_max_rad), float(self.lateral_speed_max_mps),
+                float(self.impact_push_max_m), float(self.y_min_m) if has_y else math.nan,  # type: ignore[arg-type]
+                float(self.y_max_m) if has_y else math.nan, 1.0 if has_y else 0.0,  # type: ignore[arg-type]
+                1.0 if self.slip_max_rad > 0.0 else 0.0)
 
 
 _SPEED_GRID = np.linspace(0.0, 60.0, 1201)  # 0.05 m/s
@@ -404,7 +461,16 @@ def other_vehicles_reach_bounds(
     """:func:`other_vehicle_reach_bounds` for many vehicles at once: arrays ``(lower, upper)`` of
     shape ``(n, T, 2)`` for ``states`` of shape ``(n, 4)``, one :class:`OtherVehicleBounds` per
     vehicle. The same bounds, vectorised over the vehicles (a test checks them equal); crashed
-    vehicles go through the one-vehicle function."""
+    vehicles go through the one-vehicle function. Compiled (:mod:`reach.solve.predict_kernels`,
+    equal to the last bit to the vectorised Python reference) while ``reach.solve.kernels`` is
+    enabled."""
+    f = _other_vehicles_reach_bounds_compiled if _pk.active() else _other_vehicles_reach_bounds_reference
+    return f(states, bounds, times_s, position_error_m=position_error_m, speed_error_mps=speed_error_mps)
+
+
+def _many_inputs(states: Any, bounds: Sequence[OtherVehicleBounds], times_s: Any, position_error_m: float,
+                 speed_error_mps: float) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The checked inputs of :func:`other_vehicles_reach_bounds`: ``(S, t, pe, ve)``."""
     where = "other_vehicles_reach_bounds"
     S = np.asarray(states, dtype=float).reshape(-1, 4)
     n = S.shape[0]
@@ -415,6 +481,100 @@ def other_vehicles_reach_bounds(
         raise InvalidInputError(f"{where}: expected increasing times >= 0, got {t.tolist()}")
     pe = check_positive_float(position_error_m, where=where, name="position_error_m", allow_zero=True)
     ve = check_positive_float(speed_error_mps, where=where, name="speed_error_mps", allow_zero=True)
+    return S, t, pe, ve
+
+
+def _np_h(heading_max: float, psi: float) -> float:
+    """``np.minimum(np.maximum(heading_max, psi), pi / 2)`` of two floats (NaN propagates, a tie
+    takes the second operand): the reference's ``h`` of one vehicle."""
+    a = heading_max if (heading_max != heading_max or (psi == psi and heading_max > psi)) else psi
+    b = math.pi / 2
+    return a if (a != a or a < b) else b
+
+
+class _TableBank:
+    """The direction tables the kernel reads, one row per :func:`_direction_key` seen: ``cos``
+    holds ``np.cos(_direction_table(*key))`` and ``theta0`` its value at speed 0 (rows assigned
+    once per key; cleared when full, never during a call)."""
+
+    MAX_ROWS = 1024
+
+    def __init__(self) -> None:
+        self.rows: dict[tuple[Any, ...], int] = {}
+        self.cos = np.zeros((64, _SPEED_GRID.shape[0]))
+        self.theta0 = np.zeros(64)
+
+    def reserve(self, k: int) -> None:
+        """Room for ``k`` new keys (growing, or starting over when past :attr:`MAX_ROWS`)."""
+        need = len(self.rows) + k
+        if need <= self.cos.shape[0]:
+            return
+        if need > self.MAX_ROWS:
+            self.rows.clear()
+            need = k
+        cap = max(64, 1 << (need - 1).bit_length())
+        cos, th = np.zeros((cap, self.cos.shape[1])), np.zeros(cap)
+        m = min(self.cos.shape[0], cap)
+        cos[:m], th[:m] = self.cos[:m], self.theta0[:m]
+        self.cos, self.theta0 = cos, th
+
+    def row(self, key: tuple[Any, ...]) -> int:
+        r = self.rows.get(key)
+        if r is None:
+            tab = _direction_table(*key)
+            r = self.rows[key] = len(self.rows)
+            self.cos[r] = np.cos(tab)
+            self.theta0[r] = tab[0]
+        return r
+
+
+_TABLES = _TableBank()
+
+
+def _other_vehicles_reach_bounds_compiled(
+    states: Any, bounds: Sequence[OtherVehicleBounds], times_s: Any, *, position_error_m: float = 0.0,
+    speed_error_mps: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`other_vehicles_reach_bounds` by the kernel ``predict_kernels.reach_live`` (crashed
+    vehicles by the one-vehicle reference, as in the reference; the direction tables by
+    :func:`_direction_table`, shared by equal keys)."""
+    S, t, pe, ve = _many_inputs(states, bounds, times_s, position_error_m, speed_error_mps)
+    S = np.array(S, dtype=np.float64, order="C")
+    t = np.array(t, dtype=np.float64)
+    n, T = S.shape[0], t.shape[0]
+    lower = np.empty((n, T, 2))
+    upper = np.empty((n, T, 2))
+    live: list[int] = []
+    rows: list[tuple[float, ...]] = []
+    gidx: list[int] = []
+    bank = _TABLES
+    bank.reserve(n)
+    for i, b in enumerate(bounds):
+        if b.crashed:
+            lower[i], upper[i] = other_vehicle_reach_bounds(S[i], b, t, position_error_m=pe, speed_error_mps=ve)
+            continue
+        live.append(i)
+        rows.append(b._kernel_row)
+        if b.slip_max_rad > 0.0 and T:
+            psi = abs(float(S[i, 2]))
+            gidx.append(bank.row(_direction_key(b, _np_h(b.heading_max_rad, psi), psi)))
+        else:
+            gidx.append(0)
+    if not live:
+        return lower, upper
+    _pk.reach_live(S, np.array(live, dtype=np.int64), np.array(rows, dtype=np.float64), bank.cos, bank.theta0,
+                   np.array(gidx, dtype=np.int64), t, pe, ve, _SPEED_GRID, lower, upper)
+    return lower, upper
+
+
+def _other_vehicles_reach_bounds_reference(
+    states: Any, bounds: Sequence[OtherVehicleBounds], times_s: Any, *, position_error_m: float = 0.0,
+    speed_error_mps: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`other_vehicles_reach_bounds` vectorised in numpy: the reference of the compiled
+    kernel."""
+    S, t, pe, ve = _many_inputs(states, bounds, times_s, position_error_m, speed_error_mps)
+    n = S.shape[0]
     T = t.shape[0]
     lower = np.empty((n, T, 2))
     upper = np.empty((n, T, 2))

@@ -37,6 +37,7 @@ from typing import Protocol
 import numpy as np
 
 from reach.occupancy import OtherVehicleBounds, other_vehicle_footprint_pad, other_vehicles_reach_bounds
+from reach.solve import predict_kernels as _pk
 from rta.road import Road
 from rta.spec.assumptions import Assumptions
 from rta.world import VehicleState, WorldSet
@@ -241,7 +242,18 @@ def predict_others(world_set: WorldSet, road: Road | _HasRoad, assumptions: Assu
         times_s: increasing times >= 0 relative to the decision.
         blind_lanes: lanes a lane-keeping vehicle may change into unseen
             (:func:`blind_lanes`), applied to the vehicles where ``blind_mask``.
+
+    Compiled (``reach.solve.predict_kernels``, equal to the last bit to the Python reference)
+    while ``reach.solve.kernels`` is enabled.
     """
+    f = _predict_others_compiled if _pk.active() else _predict_others_reference
+    return f(world_set, road, assumptions, times_s, blind_lanes=blind_lanes, blind_mask=blind_mask)
+
+
+def _predict_others_reference(world_set: WorldSet, road: Road | _HasRoad, assumptions: Assumptions,
+                              times_s: np.ndarray, *, blind_lanes: frozenset[int] = frozenset(),
+                              blind_mask: np.ndarray | None = None) -> OthersPrediction:
+    """:func:`predict_others` in Python: the reference of the compiled path."""
     road = _road(road)
     A = assumptions
     world = world_set.nominal
@@ -332,3 +344,71 @@ def predict_others(world_set: WorldSet, road: Road | _HasRoad, assumptions: Assu
     return OthersPrediction(times_s=t, centre_lo=c_lo, centre_hi=c_hi, occ_lo=o_lo, occ_hi=o_hi, speed_lo=v_lo,
                             speed_hi=v_hi, bands=tuple(bands), changing=tuple(changing),
                             bounds=tuple(bnds))
+
+
+#: per Assumptions (by identity, the object kept alive with its entries): bounds_for's results
+_BOUNDS_MEMO: dict[int, tuple[Assumptions, dict[tuple[object, ...], OtherVehicleBounds]]] = {}
+
+
+def _bounds_memo(A: Assumptions) -> dict[tuple[object, ...], OtherVehicleBounds]:
+    got = _BOUNDS_MEMO.get(id(A))
+    if got is None or got[0] is not A:
+        if len(_BOUNDS_MEMO) >= 8:
+            _BOUNDS_MEMO.clear()
+        got = _BOUNDS_MEMO[id(A)] = (A, {})
+    elif len(got[1]) > 4096:
+        got[1].clear()
+    return got[1]
+
+
+def _predict_others_compiled(world_set: WorldSet, road: Road | _HasRoad, assumptions: Assumptions,
+                             times_s: np.ndarray, *, blind_lanes: frozenset[int] = frozenset(),
+                             blind_mask: np.ndarray | None = None) -> OthersPrediction:
+    """:func:`predict_others` with the chain, speeds, push and pads by the kernel
+    ``predict_kernels.chain`` (the bands, the bounds and the kinematic bound as the reference's:
+    ``Assumptions.bounds_for`` memoised, its results frozen values)."""
+    road = _road(road)
+    A = assumptions
+    world = world_set.nominal
+    others = world.others
+    t = np.asarray(times_s, dtype=float).reshape(-1)
+    n, T = len(others), t.shape[0]
+    if n == 0:
+        return _predict_others_reference(world_set, road, A, times_s, blind_lanes=blind_lanes, blind_mask=blind_mask)
+    pe = max(world_set.position_error_m, A.position_error_m)
+    se = max(world_set.speed_error_mps, A.speed_error_mps)
+    memo = _bounds_memo(A)
+    lw = road.lane_width_m
+    bands: list[tuple[float, float]] = []
+    changing: list[bool] = []
+    bnds: list[OtherVehicleBounds] = []
+    states = np.empty((n, 4))
+    for i, o in enumerate(others):
+        blind = blind_lanes if (blind_mask is None or bool(blind_mask[i])) else frozenset()
+        band, ch = y_band(road, o, A, blind)
+        key = (band, math.copysign(1.0, band[0]), math.copysign(1.0, band[1]), ch, o.length_m, o.width_m,
+               o.crashed, lw)
+        b = memo.get(key)
+        if b is None:
+            b = memo[key] = A.bounds_for(band, ch, o.length_m, o.width_m, crashed=o.crashed, lane_width_m=lw)
+        heading = o.heading_rad if o.crashed else min(max(o.heading_rad, -b.heading_max_rad), b.heading_max_rad)
+        states[i] = (o.x_m, o.y_m, heading, o.speed_mps)
+        bands.append(band)
+        changing.append(ch)
+        bnds.append(b)
+    c_lo, c_hi = other_vehicles_reach_bounds(states, bnds, t, position_error_m=pe, speed_error_mps=se)
+    xs = [o.x_m for o in others]
+    V = np.array((xs, [bd[0] for bd in bands], [bd[1] for bd in bands], [o.width_m for o in others],
+                  [o.length_m for o in others], [o.speed_mps for o in others], [o.heading_rad for o in others],
+                  [b.heading_max_rad for b in bnds]), dtype=np.float64)
+    Q = np.array((float(world_set.ego_set.lower[0]) - A.chain_gap_max_m, world.ego.x_m, A.chain_gap_max_m,
+                  A.impact_push_s, A.reverse_speed_max_mps, A.accel_min_mps2, A.accel_max_mps2, A.speed_min_mps,
+                  A.speed_max_mps, se), dtype=np.float64)
+    front = np.array(sorted(range(n), key=lambda k: -xs[k]), dtype=np.int64)
+    back = np.array(sorted(range(n), key=lambda k: xs[k]), dtype=np.int64)
+    v_lo, v_hi = np.empty((n, T)), np.empty((n, T))
+    o_lo, o_hi = np.empty((n, T, 2)), np.empty((n, T, 2))
+    _pk.chain(front, back, V, np.array([o.crashed for o in others], dtype=np.bool_), np.array(t, dtype=np.float64),
+              c_lo, c_hi, Q, v_lo, v_hi, o_lo, o_hi, np.zeros(n, dtype=np.bool_))
+    return OthersPrediction(times_s=t, centre_lo=c_lo, centre_hi=c_hi, occ_lo=o_lo, occ_hi=o_hi, speed_lo=v_lo,
+                            speed_hi=v_hi, bands=tuple(bands), changing=tuple(changing), bounds=tuple(bnds))
