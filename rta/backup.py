@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from reach import CorrelatedInputSet, Zonotope
+from reach.solve.laws import BrakeHeadingLaw
 from rta.constants import POLICY_PERIOD_S
 from rta.controllers.base import ActuatorLimits
 from rta.world import WorldState
@@ -42,30 +43,11 @@ class BrakeInLane:
         return float(a), float(np.clip(d, -self.limits.steering_max_rad, self.limits.steering_max_rad))
 
     def input_set(self, S: Zonotope) -> CorrelatedInputSet:
-        """The backup's commands over the state set ``S`` (sound, see the class docstring)."""
-        c, G = S.center, S.generators
-        p = G.shape[1]
-        rv = float(np.abs(G[3]).sum())
-        v_lo, v_hi = float(c[3]) - rv, float(c[3]) + rv
-        knee = self.brake_mps2 * self.period_s
-        cu = np.zeros(2)
-        Gu = np.zeros((2, p + 1))
-        if v_hi <= knee:
-            cu[0] = -c[3] / self.period_s
-            Gu[0, :p] = -G[3] / self.period_s
-        elif v_lo >= knee:
-            cu[0] = -self.brake_mps2
-        else:
-            # f(v) = min(brake, v / dt) is concave: between its chord over [v_lo, v_hi] and
-            # the chord plus its largest gap (at the knee); a = -f(v) shares v's generators
-            dt, b = self.period_s, self.brake_mps2
-            lam = (b - v_lo / dt) / (v_hi - v_lo)
-            mu = v_lo / dt - lam * v_lo
-            dev = b - (lam * knee + mu)
-            dev = dev + 1e-12 * (1.0 + abs(dev) + b)
-            cu[0] = -(lam * c[3] + mu) - 0.5 * dev
-            Gu[0, :p] = -lam * G[3]
-            Gu[0, p] = 0.5 * dev
-        cu[1] = -self.k_psi * c[2]
-        Gu[1, :p] = -self.k_psi * G[2]
-        return CorrelatedInputSet(Zonotope(cu, Gu), shared=p)
+        """The backup's commands over the state set ``S`` (sound, see the class docstring;
+        :func:`reach.solve.laws.brake_heading_input`)."""
+        return self.law().input_set(S)
+
+    def law(self, first: Zonotope | None = None) -> BrakeHeadingLaw:
+        """The set law as a reach schedule (``first``: period 0's input set), which the reach runs
+        compiled."""
+        return BrakeHeadingLaw(self.brake_mps2, self.k_psi, self.period_s, first)

@@ -125,10 +125,15 @@ class Certifier:
         U0 = first if first is None or isinstance(first, Interval) else Interval([first[0], first[1]],
                                                                                   [first[0], first[1]])
 
-        def inputs(period: int, S: Zonotope) -> Any:
-            if U0 is not None and period == 0:
-                return U0
-            return self.backup.input_set(S)
+        law = getattr(self.backup, "law", None)
+        if law is not None:
+            inputs: Any = law(U0)  # a reach.solve.laws schedule: the reach runs it compiled
+        else:
+
+            def inputs(period: int, S: Zonotope) -> Any:
+                if U0 is not None and period == 0:
+                    return U0
+                return self.backup.input_set(S)
 
         return reach_bicycle(S0, inputs, n, policy_period_s=self.period_s, substeps=self.substeps, params=self.params,
                              order=self.order)

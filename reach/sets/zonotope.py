@@ -65,6 +65,17 @@ class Zonotope:
         z._G = G
         return z
 
+    @classmethod
+    def _adopt(cls, c: np.ndarray, G: np.ndarray) -> Zonotope:
+        """Build around float64 arrays that nothing else holds (made read-only, not copied),
+        for internal use on arrays already known finite."""
+        z = object.__new__(Zonotope)
+        c.setflags(write=False)
+        G.setflags(write=False)
+        z._c = c
+        z._G = G
+        return z
+
     # ------------------------------------------------------------------ protocol
     @property
     def center(self) -> FloatArray:

@@ -56,6 +56,7 @@ from reach.sets.zonotope import Zonotope
 from reach.solve.merge import _merge_template, _reduce_raw, _split_box
 from reach.solve.substep import _augment, _chord_set, _continuous_substep, _euler_substep
 from reach.solve import kernels as _kernels
+from reach.solve.laws import BrakeHeadingLaw
 from reach.solve import substep as _substep
 from reach.solve.substep import _ABS_MARGIN, _BETA_DD_MAX, _REL_MARGIN
 
@@ -181,6 +182,35 @@ def _as_input_set(value: Any, where: str) -> Zonotope:
     return value
 
 
+def _law_flowpipe(c4: np.ndarray, G4: np.ndarray, law: BrakeHeadingLaw, n_periods: int, n_sub: int, dt: float,
+                  prm: BicycleParams, order: float) -> tuple[list[Any], list[Any]] | None:
+    """The step sets and chords of a whole flowpipe under ``law`` in one compiled call
+    (``reach.solve.kernels._flowpipe_kernel``: the Python loop's floats), or None where the
+    compiled path is off or declines (the loop runs)."""
+    k = _kernels.flowpipe_kernel()
+    if k is None:
+        return None
+    first = law.first
+    if first is not None:
+        first = _as_input_set(first, "reach_bicycle (inputs, period 0)")
+        fc, fG = np.ascontiguousarray(first.center, dtype=float), np.ascontiguousarray(first.generators, dtype=float)
+    else:
+        fc, fG = np.zeros(2), np.zeros((2, 0))
+    res = k(c4, np.ascontiguousarray(G4, dtype=float), first is not None, fc, fG, n_periods, n_sub, dt, prm.lr_m,
+            prm.min_speed_mps, prm.max_speed_mps, prm.steering_max_rad, _REL_MARGIN, _ABS_MARGIN,
+            float(_substep._REMAINDER_SCALE), _BETA_DD_MAX, float(order), 8, float(law.brake_mps2),
+            float(law.k_psi), float(law.period_s))
+    if not res[0]:
+        return None
+    _, cin, Gin, pin, cns, Gfull, Gout, pout, _G = res
+    steps, ints = [], []
+    for j in range(n_periods * n_sub):
+        p0 = int(pin[j])
+        ints.append((cin[j], Gin[j, :, :p0], cns[j], Gfull[j, :, : p0 + 5], None))
+        steps.append((cns[j, :4].copy(), np.ascontiguousarray(Gout[j, :4, : int(pout[j])])))
+    return steps, ints
+
+
 def reach_bicycle(
     initial: Zonotope,
     inputs: InputSpec,
@@ -255,7 +285,7 @@ def reach_bicycle(
     if callable(inputs) and not isinstance(inputs, Zonotope):
         if splits != (1, 1):
             raise InvalidInputError(f"{where}: input_splits needs set inputs, got a callable")
-        schedule: list[Any] | Callable[..., Any] = _period_aware(inputs)
+        schedule: list[Any] | Callable[..., Any] = inputs if isinstance(inputs, BrakeHeadingLaw) else _period_aware(inputs)
     elif isinstance(inputs, Zonotope):
         schedule = [_as_input_set(inputs, f"{where} (inputs)")] * n_periods
     elif isinstance(inputs, Sequence) and not isinstance(inputs, (str, bytes)):
@@ -294,6 +324,13 @@ def reach_bicycle(
         G4 = np.array(initial.generators)
         steps = [(c4, G4)]
         ints: list[tuple[Any, ...]] = []
+        if run is None and integration == "euler" and isinstance(inputs, BrakeHeadingLaw):
+            whole = _law_flowpipe(c4, G4, inputs, n_periods, n_sub, dt, prm, order)
+            if whole is not None:
+                steps += whole[0]
+                all_steps.append(steps)
+                all_ints.append(whole[1])
+                continue
         for k in range(n_periods):
             if run is None:
                 state_set = Zonotope._trusted(c4, G4)
@@ -341,7 +378,7 @@ def reach_bicycle(
         all_ints.append(ints)
 
     if len(runs) == 1:
-        step_sets = [Zonotope._trusted(c_, G_) for c_, G_ in all_steps[0]]
+        step_sets = [Zonotope._adopt(c_, G_) for c_, G_ in all_steps[0]]  # fresh copies, held by nothing else
         raw = all_ints[0]
 
         def build() -> list[Zonotope]:

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["AVAILABLE", "COMPILE_S", "enabled", "set_enabled", "ensure_compiled", "warm_up", "self_check",
-           "euler_substep", "period_kernel"]
+           "euler_substep", "period_kernel", "flowpipe_kernel"]
 
 #: whether numba is installed (it is imported, and the kernels compiled, on :func:`warm_up`)
 AVAILABLE = importlib.util.find_spec("numba") is not None
@@ -818,6 +818,93 @@ def _period_kernel(c4: Any, G4: Any, uc: Any, uG: Any, shared: int, n_sub: int, 
     return True, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
 
 
+@_jit
+def _brake_heading_kernel(c: Any, G: Any, brake: float, k_psi: float, period: float) -> tuple[Any, Any]:
+    """``reach.solve.laws.brake_heading_input``, the same operations in the same order."""
+    p = G.shape[1]
+    row = np.empty(p)
+    for j in range(p):
+        row[j] = abs(G[3, j])
+    rv = 0.0 + _pairwise(row, 0, p)
+    v_lo, v_hi = c[3] - rv, c[3] + rv
+    knee = brake * period
+    cu = np.zeros(2)
+    Gu = np.zeros((2, p + 1))
+    if v_hi <= knee:
+        cu[0] = -c[3] / period
+        for j in range(p):
+            Gu[0, j] = -G[3, j] / period
+    elif v_lo >= knee:
+        cu[0] = -brake
+    else:
+        lam = (brake - v_lo / period) / (v_hi - v_lo)
+        mu = v_lo / period - lam * v_lo
+        dev = brake - (lam * knee + mu)
+        dev = dev + 1e-12 * (1.0 + abs(dev) + brake)
+        cu[0] = -(lam * c[3] + mu) - 0.5 * dev
+        for j in range(p):
+            Gu[0, j] = -lam * G[3, j]
+        Gu[0, p] = 0.5 * dev
+    cu[1] = -k_psi * c[2]
+    for j in range(p):
+        Gu[1, j] = -k_psi * G[2, j]
+    return cu, Gu
+
+
+@_jit
+def _flowpipe_kernel(c4: Any, G4: Any, has_first: bool, fc: Any, fG: Any, n_periods: int, n_sub: int, dt: float,
+                     lr: float, vmin: float, vmax: float, smax: float, rel: float, absm: float, rem_scale: float,
+                     dd_max: float, order: float, slack: int, brake: float, k_psi: float,
+                     period: float) -> tuple[bool, Any, Any, Any, Any, Any, Any, Any, Any]:
+    """A whole flowpipe of ``reach_bicycle`` under :class:`reach.solve.laws.BrakeHeadingLaw`
+    (Euler): period 0's input ``(fc, fG)`` when ``has_first`` (independent of the state), the
+    law of each period's start set after (shared with it), then :func:`_period_kernel`'s work.
+    Returns ``(ok, cin, Gin, pin, cn, Gfull, Gout, pout)`` over all ``n_periods * n_sub``
+    sub-steps, padded as :func:`_period_kernel`'s, and the final 4-D ``G``."""
+    N = n_periods * n_sub
+    width = max(G4.shape[1] + fG.shape[1] + 1, int(order * 6)) + 5 * n_sub + 6
+    cin = np.empty((N, 6))
+    Gin = np.empty((N, 6, width))
+    pin = np.zeros(N, dtype=np.int64)
+    cns = np.empty((N, 6))
+    Gfull = np.empty((N, 6, width + 5))
+    Gout = np.empty((N, 6, width))
+    pout = np.zeros(N, dtype=np.int64)
+    cc = c4.copy()
+    GG = np.ascontiguousarray(G4)
+    for k in range(n_periods):
+        if k == 0 and has_first:
+            uc, uG, shared = fc, fG, 0
+        else:
+            uc, uG = _brake_heading_kernel(cc, GG, brake, k_psi, period)
+            shared = GG.shape[1]
+        ok, c, G, ci, Gi, pi, cn, Gf, Go, po, _ = _period_kernel(cc, GG, uc, uG, shared, n_sub, dt, lr, vmin, vmax,
+                                                                 smax, rel, absm, rem_scale, dd_max, order, slack)
+        if not ok:
+            return False, cin, Gin, pin, cns, Gfull, Gout, pout, GG
+        for j in range(n_sub):
+            s = k * n_sub + j
+            p0 = pi[j]
+            pin[s] = p0
+            pr = po[j]
+            pout[s] = pr
+            for i in range(6):
+                cin[s, i] = ci[j, i]
+                cns[s, i] = cn[j, i]
+                for q in range(p0):
+                    Gin[s, i, q] = Gi[j, i, q]
+                for q in range(p0 + 5):
+                    Gfull[s, i, q] = Gf[j, i, q]
+                for q in range(pr):
+                    Gout[s, i, q] = Go[j, i, q]
+        # the next period's start set: G[:4] without its zero columns
+        for i in range(4):
+            cc[i] = c[i]
+        GG = _drop_zero_columns_f(np.ascontiguousarray(G[:4]))
+        GG = np.ascontiguousarray(GG)
+    return True, cin, Gin, pin, cns, Gfull, Gout, pout, GG
+
+
 # ----------------------------------------------------------------------------- switch
 
 
@@ -872,7 +959,7 @@ def self_check() -> bool:
             return False
         if not (np.array_equal(kc, cn) and np.array_equal(kG, Gn) and np.array_equal(kfull, ch[3])):
             return False
-    return _self_check_period()
+    return _self_check_period() and _self_check_law()
 
 
 def warm_up() -> bool:
@@ -926,6 +1013,12 @@ def period_kernel() -> Any:
     return globals()["_period_kernel"]
 
 
+def flowpipe_kernel() -> Any:
+    """The compiled flowpipe under ``reach.solve.laws.BrakeHeadingLaw`` (:func:`_flowpipe_kernel`)
+    while the compiled path is on, else None."""
+    return None if period_kernel() is None else globals()["_flowpipe_kernel"]
+
+
 def _period_reference(c4: np.ndarray, G4: np.ndarray, u: Any, shared: int, n_sub: int, dt: float, prm: Any,
                       order: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """One period as ``reach_bicycle`` runs it in Python: ``(c, G)`` after each sub-step."""
@@ -967,6 +1060,26 @@ def _self_check_period() -> bool:
             for j, (rc, rG) in enumerate(ref):
                 if not (np.array_equal(got[6][j], rc) and np.array_equal(got[8][j, :, :got[9][j]], rG)):
                     return False
+    return True
+
+
+def _self_check_law() -> bool:
+    """Whether the compiled braking law equals ``reach.solve.laws.brake_heading_input`` (all
+    three speed cases: under, over and straddling the knee)."""
+    from reach.solve.laws import brake_heading_input
+
+    rng = np.random.default_rng(7)
+    k = globals()["_brake_heading_kernel"]
+    for v, rv in ((1.0, 0.2), (12.0, 0.3), (2.5, 0.4), (0.0, 0.0), (2.5, 0.0)):
+        for p in (0, 3, 20):
+            G = rng.normal(0.0, 0.05, (4, p))
+            if p:
+                G[3] = rng.normal(0.0, rv / p, p)
+            c = np.array([1.0, 4.0, 0.02, v])
+            rc, rG = brake_heading_input(c, G, 5.0, 0.8, 0.5)
+            kc, kG = k(c, G, 5.0, 0.8, 0.5)
+            if rc.tobytes() != kc.tobytes() or rG.tobytes() != kG.tobytes():
+                return False
     return True
 
 

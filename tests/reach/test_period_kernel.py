@@ -137,3 +137,47 @@ def test_the_flowpipes_of_real_decisions_are_unchanged(monkeypatch: pytest.Monke
             assert a.center.tobytes() == b.center.tobytes() and a.generators.tobytes() == b.generators.tobytes()
         for a, b in zip(fp_c.interval_sets, fp_r.interval_sets, strict=True):
             assert a.center.tobytes() == b.center.tobytes() and a.generators.tobytes() == b.generators.tobytes()
+
+
+def test_the_braking_law_compiled_equals_its_reference() -> None:
+    from reach.solve.laws import brake_heading_input
+
+    rng = np.random.default_rng(11)
+    for _ in range(500):
+        p = int(rng.integers(0, 40))
+        G = rng.normal(0.0, 1.0, (4, p)) * rng.choice([0.0, 1e-6, 0.05, 2.0], size=(4, 1))
+        c = np.array([rng.uniform(0, 100), rng.uniform(-2, 10), rng.normal(0, 0.1),
+                      float(rng.choice([rng.uniform(0, 25), 2.5, 0.0, rng.uniform(2.0, 3.0)]))])
+        brake, k_psi, period = float(rng.choice([5.0, 3.0, 6.5])), float(rng.uniform(0.1, 2.0)), 0.5
+        rc, rG = brake_heading_input(c, G, brake, k_psi, period)
+        kc, kG = kernels._brake_heading_kernel(c, G, brake, k_psi, period)
+        assert rc.tobytes() == kc.tobytes() and rG.tobytes() == kG.tobytes()
+
+
+@pytest.mark.parametrize("first", [None, (3.0, 0.05), (-5.0, -0.1), "box"])
+def test_a_whole_backup_flowpipe_compiled_equals_the_python_loop(monkeypatch: pytest.MonkeyPatch, first) -> None:
+    """The flowpipe under the braking law in one compiled call against the Python loop (the
+    law's Python input sets, the Python sub-steps), from many start sets."""
+    from reach import Interval, reach_bicycle
+    from reach.solve.laws import BrakeHeadingLaw
+
+    rng = np.random.default_rng(3)
+    for _ in range(25):
+        v0 = float(rng.choice([0.0, 0.4, rng.uniform(1, 24), 20.0]))
+        r = [rng.uniform(0, 0.5), rng.uniform(0, 0.5), rng.uniform(0, 0.05), rng.uniform(0, 0.6) if v0 else 0.0]
+        S0 = Interval.from_center_radius([rng.uniform(0, 50), rng.uniform(0, 8), rng.normal(0, 0.05), v0], r)
+        if first == "box":
+            U = Interval([-1.0, -0.05], [2.0, 0.05])
+        else:
+            U = None if first is None else Interval([first[0], first[1]], [first[0], first[1]])
+        law = BrakeHeadingLaw(5.0, 0.8, 0.5, U)
+        n = int(rng.integers(1, 14))
+        fp_c = reach_bicycle(S0, law, n, params=PRM, order=6.0)
+        with monkeypatch.context() as m:
+            m.setattr(kernels, "euler_substep", None)
+            assert kernels.flowpipe_kernel() is None
+            fp_r = reach_bicycle(S0, law, n, params=PRM, order=6.0)
+        for a, b in zip(fp_c.step_sets, fp_r.step_sets, strict=True):
+            assert a.center.tobytes() == b.center.tobytes() and a.generators.tobytes() == b.generators.tobytes()
+        for a, b in zip(fp_c.interval_sets, fp_r.interval_sets, strict=True):
+            assert a.center.tobytes() == b.center.tobytes() and a.generators.tobytes() == b.generators.tobytes()
