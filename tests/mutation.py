@@ -193,8 +193,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "k = 1: recovery's first period with a zero command",
         "rta/certify.py",
-        '            if U0 is not None and period == 0:\n                return U0',
-        '            if U0 is not None and period == 0:\n                return Interval([0.0, 0.0], [0.0, 0.0])',
+        "            inputs: Any = law(U0)  # a reach.solve.laws schedule",
+        "            inputs: Any = law(None if U0 is None else Interval([0.0, 0.0], [0.0, 0.0]))  # a reach.solve.laws schedule",
         ["tests/rta/test_monitor.py", "tests/rta/test_simplex_properties.py"],
     ),
     (
