@@ -183,17 +183,17 @@ def _as_input_set(value: Any, where: str) -> Zonotope:
 
 
 def _law_flowpipe(c4: np.ndarray, G4: np.ndarray, law: BrakeHeadingLaw, n_periods: int, n_sub: int, dt: float,
-                  prm: BicycleParams, order: float) -> tuple[list[Any], list[Any]] | None:
+                  prm: BicycleParams, order: float, kernel: Any = None) -> tuple[list[Any], list[Any]] | None:
     """The step sets and chords of a whole flowpipe under ``law`` in one compiled call
     (``reach.solve.kernels._flowpipe_kernel``: the Python loop's floats), or None where the
     compiled path is off or declines (the loop runs)."""
-    k = _kernels.flowpipe_kernel()
+    k = kernel if kernel is not None else _kernels.flowpipe_kernel()
     if k is None:
         return None
     first = law.first
     if first is not None:
         first = _as_input_set(first, "reach_bicycle (inputs, period 0)")
-        fc, fG = np.ascontiguousarray(first.center, dtype=float), np.ascontiguousarray(first.generators, dtype=float)
+        fc, fG = np.array(first.center, dtype=float), np.array(first.generators, dtype=float, order="C")  # writable: one compiled signature
     else:
         fc, fG = np.zeros(2), np.zeros((2, 0))
     res = k(c4, np.ascontiguousarray(G4, dtype=float), first is not None, fc, fG, n_periods, n_sub, dt, prm.lr_m,

@@ -959,7 +959,7 @@ def self_check() -> bool:
             return False
         if not (np.array_equal(kc, cn) and np.array_equal(kG, Gn) and np.array_equal(kfull, ch[3])):
             return False
-    return _self_check_period() and _self_check_law()
+    return _self_check_period() and _self_check_law() and _self_check_flowpipe()
 
 
 def warm_up() -> bool:
@@ -1079,6 +1079,35 @@ def _self_check_law() -> bool:
             rc, rG = brake_heading_input(c, G, 5.0, 0.8, 0.5)
             kc, kG = k(c, G, 5.0, 0.8, 0.5)
             if rc.tobytes() != kc.tobytes() or rG.tobytes() != kG.tobytes():
+                return False
+    return True
+
+
+def _self_check_flowpipe() -> bool:
+    """Whether a compiled backup flowpipe (:func:`_flowpipe_kernel`) equals the Python loop
+    of ``reach_bicycle`` under the same law (with and without a first-period input): also
+    compiles it here, so that no decision does."""
+    from reach.bicycle.params import BicycleParams
+    from reach.sets.zonotope import Interval
+    from reach.solve import bicycle_reach
+    from reach.solve.laws import BrakeHeadingLaw
+
+    prm = BicycleParams.table2(min_speed_mps=0.0, max_speed_mps=20.0)
+    S0 = Interval.from_center_radius([3.0, 4.0, 0.01, 14.0], [0.2, 0.2, 0.01, 0.3])
+    for first in (None, Interval([1.0, 0.02], [1.0, 0.02])):
+        law = BrakeHeadingLaw(5.0, 0.8, 0.5, first)
+        fast = bicycle_reach._law_flowpipe(np.array(S0.center), np.array(S0.generators), law, 5, 5, 0.1, prm, 6.0,
+                                           kernel=globals()["_flowpipe_kernel"])
+        if fast is None:
+            return False
+        global euler_substep
+        was, euler_substep = euler_substep, None
+        try:
+            ref = bicycle_reach.reach_bicycle(S0, law, 5, params=prm, order=6.0).step_sets[1:]
+        finally:
+            euler_substep = was
+        for (c, G), z in zip(fast[0], ref, strict=True):
+            if c.tobytes() != z.center.tobytes() or G.tobytes() != z.generators.tobytes():
                 return False
     return True
 
