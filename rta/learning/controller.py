@@ -46,6 +46,7 @@ class AttentionPPO:
         self.limits = limits or ActuatorLimits()
         self.bound = bound
         self.weights_path: Path | None = None
+        self._actor: Any = None  # the numpy actor (rta.learning.numpy_actor), read from the policy when first used
 
     @classmethod
     def build_policy(cls) -> Any:
@@ -71,6 +72,9 @@ class AttentionPPO:
         policy.load_state_dict(state)
         ctrl = cls(policy, **kw)
         ctrl.weights_path = p
+        from rta.learning.numpy_actor import NumpyActor
+
+        ctrl._actor = NumpyActor.from_policy(policy)  # the weights read once, at load
         return ctrl
 
     @classmethod
@@ -95,6 +99,19 @@ class AttentionPPO:
         return ctrl
 
     def normalized_action(self, world: WorldState) -> np.ndarray:
+        """The deterministic action (the tanh of the actor's mean) in [-1, 1]: the actor in
+        numpy (:class:`~rta.learning.numpy_actor.NumpyActor`, its weights read from
+        ``self.policy`` once, again when they change in place), within 1e-6 of the torch
+        forward (:meth:`normalized_action_torch`)."""
+        actor = self._actor
+        if actor is None or actor.stale():
+            from rta.learning.numpy_actor import NumpyActor
+
+            actor = self._actor = NumpyActor.from_policy(self.policy)
+        return actor(observe(world, self.target_lane))
+
+    def normalized_action_torch(self, world: WorldState) -> np.ndarray:
+        """:meth:`normalized_action` through the torch module (training's forward)."""
         import torch
 
         obs = torch.as_tensor(observe(world, self.target_lane)[None])

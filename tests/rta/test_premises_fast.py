@@ -160,3 +160,54 @@ def test_the_adversarial_worlds_give_the_same_floats() -> None:
         run_adversarial()
     assert cap.count > 100
     assert not cap.differ, [d[0] for d in cap.differ]
+
+
+def _perturbed(expected: premises.Expectation, world, spec, j: int):
+    """Worlds with one vehicle moved to either side of each premise's threshold (the centre's
+    x, the speed, the occupancy's y edges, the heading, each lane's centre): the screen's edges."""
+    from rta.world import WorldState
+
+    p = expected.prediction
+    pairs, _ = ref._match(expected, world)
+    for i, k in pairs[:: max(1, len(pairs) // 5)]:
+        o = world.others[i]
+        lo, hi = p.centre_lo[k, j], p.centre_hi[k, j]
+        moves: list[dict[str, float]] = []
+        for d in (-1e-7, 1e-7, 1e-3, 0.5):
+            t = ref._TOL + d
+            moves += [{"x_m": float(lo[0]) - t}, {"x_m": float(hi[0]) + t},
+                      {"speed_mps": float(p.speed_lo[k, j]) - t}, {"speed_mps": float(p.speed_hi[k, j]) + t},
+                      {"y_m": float(p.occ_lo[k, j, 1]) + o.width_m / 2 - t},
+                      {"y_m": float(p.occ_hi[k, j, 1]) - o.width_m / 2 + t},
+                      {"x_m": float(p.occ_lo[k, j, 0]) + o.length_m / 2 - t}]
+        moves += [{"heading_rad": h} for h in (-0.3, -0.05, 0.05, 0.3)]
+        moves += [{"y_m": spec.lane_center(ln) + dy} for ln in range(spec.lanes) for dy in (-1.5, 0.0, 1.5)]
+        moves += [{"x_m": world.ego.x_m + dx, "y_m": world.ego.y_m + dy} for dx in (-6.0, 3.0, 8.0) for dy in (-3.0, 3.0)]
+        for mv in moves:
+            others = list(world.others)
+            others[i] = dataclasses.replace(o, **mv)
+            yield WorldState(world.ego, tuple(others), time_s=world.time_s)
+
+
+def test_worlds_at_each_premises_edge_give_the_same_floats() -> None:
+    """Every captured check's world with one vehicle moved to either side of a threshold (a
+    screen that missed a violation, or read the wrong column, differs here)."""
+    with compared() as cap:
+        cap.keep = True
+        run_episodes((0,), steps=12)
+    found: set[str] = set()
+    n = 0
+    for (expected, world, spec), kw in cap.calls["check"][::2]:
+        if expected is None:
+            continue
+        j = ref._column(expected, world, kw.get("elapsed_s"))
+        if j is None:
+            continue
+        for w in _perturbed(expected, world, spec, j):
+            got, want = premises.check(expected, w, spec, **kw), ref.check(expected, w, spec, **kw)
+            assert same(got, want), (got, want)
+            assert same(premises.prior(expected, w, spec, frozenset(), got), ref.prior(expected, w, spec, frozenset(), want))
+            found |= {v.premise for v in want}
+            n += 1
+    assert n > 500
+    assert {"longitudinal", "speed", "footprint", "band"} <= found, found
