@@ -52,8 +52,10 @@ def test_features_and_actions_shapes(ppo: AttentionPPO) -> None:
 
 @pytest.mark.parametrize("loader", ["load_shield", "load_default"])
 def test_the_action_is_sb3s_deterministic_action(loader: str) -> None:
-    """``normalized_action`` runs the actor alone: the same floats as SB3's whole forward pass
-    (actor, critic, distribution) with ``deterministic=True``, on traffic drawn at random."""
+    """``normalized_action`` runs the actor alone (numpy, ``rta.learning.numpy_actor``): SB3's
+    whole forward pass (actor, critic, distribution) with ``deterministic=True`` within 1e-6 (its
+    float32 sums run in BLAS's order), and the torch path (``normalized_action_torch``) its very
+    floats, on traffic drawn at random."""
     ctrl = getattr(AttentionPPO, loader)()
     rng = np.random.default_rng(3)
     for _ in range(25):
@@ -72,7 +74,9 @@ def test_the_action_is_sb3s_deterministic_action(loader: str) -> None:
         )
         with torch.no_grad():
             full, _, _ = ctrl.policy(torch.as_tensor(observe(w, ctrl.target_lane)[None]), deterministic=True)
-        assert np.array_equal(ctrl.normalized_action(w), np.asarray(full[0].numpy(), dtype=np.float64))
+        sb3 = np.asarray(full[0].numpy(), dtype=np.float64)
+        assert np.array_equal(ctrl.normalized_action_torch(w), sb3)
+        assert np.max(np.abs(ctrl.normalized_action(w) - sb3)) <= 1e-6
 
 
 def test_weights_only_round_trip(tmp_path, ppo: AttentionPPO) -> None:
