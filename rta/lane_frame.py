@@ -136,13 +136,16 @@ class ArcFrame:
             s2 = 0.5 * self.length + self.direction * self.radius * a_hi
             progress = (min(s1, s2), max(s1, s2))
         inv_rho = (1.0 / rho_max, 1.0 / rho_min)
-        inv_rho2 = isq(inv_rho)
         d = float(self.direction)
-        # r = d (R - rho): r_x = -d dx / rho; theta = phi + const: th_x = -dy / rho^2, th_y = dx / rho^2
-        r_x = iscale(-d, imul(dx, inv_rho))
-        r_y = iscale(-d, imul(dy, inv_rho))
-        th_x = iscale(-1.0, imul(dy, inv_rho2))
-        th_y = imul(dx, inv_rho2)
+        # polar partials (phi over the box's angular span, tighter than d_x / rho products):
+        # r = d (R - rho): r_x = -d cos(phi), r_y = -d sin(phi); theta = phi + const:
+        # th_x = -sin(phi) / rho, th_y = cos(phi) / rho
+        phi = (phi_c + span[0], phi_c + span[1])
+        cphi, sphi = icos(phi), isin(phi)
+        r_x = iscale(-d, cphi)
+        r_y = iscale(-d, sphi)
+        th_x = iscale(-1.0, imul(sphi, inv_rho))
+        th_y = imul(cphi, inv_rho)
         k = d / self.radius
         z: Ival = (0.0, 0.0)
         r = (d * (self.radius - rho_max), d * (self.radius - rho_min)) if d > 0 else \
