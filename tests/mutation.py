@@ -41,8 +41,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "never silent: the prior keeps bounding a vehicle the check reports",
         "rta/spec/premises.py",
-        "        if i in reported or (o.vehicle_id >= 0 and o.vehicle_id in excluded):\n",
-        "        if False:\n",
+        "            if not (i in reported or (others[i].vehicle_id >= 0 and others[i].vehicle_id in excluded))]\n",
+        "            if True]\n",
         ["tests/rta/test_premises.py::test_the_prior_bounds_only_vehicles_whose_premises_held"],
     ),
     (
@@ -214,8 +214,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "footprint premise: a change toward the ego's lane excused",
         "rta/spec/premises.py",
-        "        if not _may_enter(world, i, k, spec, expected, -1, j):\n            sides.append(olo[1] - cy.min())\n",
-        "        if False:\n            sides.append(olo[1] - cy.min())\n",
+        "    if not _may_enter(world, i, k, spec, expected, -1, j, scene):\n        sides.append(olo[1] - cy.min())\n",
+        "    if False:\n        sides.append(olo[1] - cy.min())\n",
         ["tests/rta/test_premises.py"],
     ),
     (
@@ -337,9 +337,9 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "runtime premise check: the band never reported",
         "rta/spec/premises.py",
-        "        if float(p.times_s[j]) <= expected.period_s + 1e-6 and "
+        "    if float(p.times_s[j]) <= expected.period_s + 1e-6 and "
         "not any(a - _TOL <= o.y_m <= b + _TOL for a, b in ivals):\n",
-        "        if False:\n",
+        "    if False:\n",
         ["tests/rta/test_premises.py"],
     ),
     (

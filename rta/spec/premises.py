@@ -26,165 +26,33 @@ declared lane-change freedom of a lane-keeping vehicle); at the next decision
   not in the model, reported here; ``amount`` is the distance ahead (m);
 * at the start (:func:`check_start`): ``"reversing"`` (a speed below 0) and
   ``"crashed-inside"`` (a crashed vehicle overlapping another).
+
+The check's records are in :mod:`rta.spec.premise_types`, :class:`Prior` in
+:mod:`rta.spec.prior`, what it reads of a world in :mod:`rta.spec.premise_scene` and its
+vectorised screen in :mod:`rta.spec.premise_screen`; every public name is importable from here.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rta.spec.assumptions import Assumptions
-from rta.spec.prediction import OthersPrediction, PredictionContext
-from rta.world import WorldSet, WorldState
 from rta.constants import SUBSTEPS_PER_PERIOD
+from rta.spec.assumptions import Assumptions
+from rta.spec.premise_scene import _may_enter, _Scene, _scene, _seen_lanes
+from rta.spec.premise_screen import _screen
+from rta.spec.premise_types import _TOL, Expectation, PremiseViolation
+from rta.spec.prediction import PredictionContext
+from rta.spec.prior import Prior
+from rta.world import WorldSet, WorldState
 
 if TYPE_CHECKING:
     from rta.spec.safety import SafetySpec
 
 __all__ = ["PremiseViolation", "Expectation", "Prior", "expect", "check", "check_start", "prior"]
-
-_TOL = 1e-6
-
-
-@dataclass(frozen=True)
-class PremiseViolation:
-    """One observed violation of a premise.
-
-    Attributes:
-        vehicle: index into ``world.others``.
-        premise: ``"longitudinal"``, ``"speed"``, ``"footprint"``, ``"band"``, ``"cut-in"``, ``"reversing"`` or
-            ``"crashed-inside"``.
-        amount: by how much (m, m/s or m/s², see ``detail``).
-        detail: what was predicted and what came.
-    """
-
-    vehicle: int
-    premise: str
-    amount: float
-    detail: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"vehicle": self.vehicle, "premise": self.premise, "amount": round(float(self.amount), 4),
-                "detail": self.detail}
-
-
-@dataclass(frozen=True)
-class Expectation:
-    """What the model predicts for every other vehicle after a decision, at the times of
-    ``prediction.times_s`` (relative to the decision, made at world time ``time_s``).
-
-    ``ids``: each vehicle's identity (:attr:`~rta.world.VehicleState.vehicle_id`, ``-1`` when
-    the world carries none); the check matches vehicles by it.
-    """
-
-    prediction: OthersPrediction
-    y_allowed: tuple[tuple[tuple[float, float], ...], ...]
-    ego_lanes: frozenset[int]
-    n_others: int
-    seen_m: float = 3.0  # a deciding vehicle sees the ego in a lane within this of its centre
-    ids: tuple[int, ...] = ()
-    time_s: float = 0.0
-    period_s: float = 0.5
-    tail_lo: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
-    tail_hi: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
-
-
-@dataclass(frozen=True)
-class Prior:
-    """What the prediction of the certificate in force still bounds of each vehicle at a later
-    decision, made ``offset_s`` after it, given that the premise check held for the vehicle at
-    every observation since (:func:`prior`). A sound bound under the assumptions: the earlier
-    prediction contains every run the model allows from then, and the later one every run from
-    now, so a vehicle's occupancy lies in both (:meth:`clip`), and in the earlier standing-tail
-    region too (:meth:`tail`). Only the sides the model bounds are kept: ``x`` on both, ``y``
-    except toward a lane the vehicle may enter (:func:`_may_enter`), where ``lo``/``hi`` are
-    ``-inf``/``+inf``. This makes the prediction made at a later decision nest in the one the
-    certificate rests on.
-
-    Attributes:
-        offset_s, dt_s: this decision's time after the prior's, and the sub-step.
-        lo, hi: shape (n, T, 2): occupancy bounds at ``k dt_s`` after this decision (the earlier
-            prediction, itself clipped by its own prior).
-        tail_lo, tail_hi: shape (n, T, 2): the earlier standing-tail regions: the vehicle's
-            occupancy at every time after ``k dt_s`` (:attr:`Expectation.tail_lo`).
-    """
-
-    offset_s: float
-    dt_s: float
-    lo: np.ndarray = dataclasses.field(repr=False)
-    hi: np.ndarray = dataclasses.field(repr=False)
-    tail_lo: np.ndarray = dataclasses.field(repr=False)
-    tail_hi: np.ndarray = dataclasses.field(repr=False)
-
-    _memo: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
-
-    def _index(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self._lookup(times_s)[:2]
-
-    def _lookup(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, int, int] | None]:
-        """``(k, ok, cols, run)`` of ``times_s``: each time's column and whether it is one, the
-        columns of those that are, and ``run = (r0, r1, c0)`` when those are the times
-        ``r0:r1`` and their columns run on from ``c0`` (slices: the same elements as the masks,
-        read faster); memoised per grid (a decision asks for the same few)."""
-        t = np.asarray(times_s, dtype=float)
-        key = (t.shape, t.tobytes())
-        got = self._memo.get(key)
-        if got is None:
-            k = np.rint(t / self.dt_s).astype(int)
-            ok = (np.abs(k * self.dt_s - times_s) <= 1e-6) & (k >= 0) & (k < self.lo.shape[1])
-            k = np.where(ok, k, 0)
-            cols = k[ok]
-            run = None
-            if ok.ndim == 1 and cols.shape[0]:
-                rows = np.flatnonzero(ok)
-                n = rows.shape[0]
-                if rows[-1] - rows[0] + 1 == n and np.array_equal(cols, cols[0] + np.arange(n)):
-                    run = (int(rows[0]), int(rows[-1]) + 1, int(cols[0]))
-            for arr in (k, ok, cols):
-                arr.flags.writeable = False
-            got = (k, ok, cols, run)
-            self._memo[key] = got
-        return got
-
-    def clip(self, i: int, times_s: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Vehicle ``i``'s occupancy boxes ``lo``/``hi`` (shape (T, 2) at ``times_s`` after this
-        decision) intersected with the earlier prediction where it covers those times (new
-        arrays; an empty intersection is kept as it comes: the model then excludes the vehicle
-        there)."""
-        if i >= self.lo.shape[0]:
-            return lo, hi
-        k, ok, cols, run = self._lookup(times_s)
-        if run is not None:
-            r0, r1, c0 = run
-            a_lo, a_hi = self.lo[i, c0:c0 + r1 - r0], self.hi[i, c0:c0 + r1 - r0]
-            if r0 == 0 and r1 == ok.shape[0] and lo.dtype == hi.dtype == a_lo.dtype == np.float64 \
-                    and lo.shape == a_lo.shape and hi.shape == a_hi.shape:
-                return np.maximum(lo, a_lo), np.minimum(hi, a_hi)  # (new arrays, the same values)
-            lo = lo.copy()
-            hi = hi.copy()
-            lo[r0:r1] = np.maximum(lo[r0:r1], a_lo)
-            hi[r0:r1] = np.minimum(hi[r0:r1], a_hi)
-            return lo, hi
-        lo = lo.copy()
-        hi = hi.copy()
-        lo[ok] = np.maximum(lo[ok], self.lo[i, cols])
-        hi[ok] = np.minimum(hi[ok], self.hi[i, cols])
-        return lo, hi
-
-    def tail(self, i: int, t_stop_s: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """The earlier certificate's standing-tail region of vehicle ``i`` for every time after
-        ``t_stop_s`` (after this decision), as ``(lo, hi)`` over (x, y); ``None`` where it does
-        not cover the time."""
-        if i >= self.lo.shape[0]:
-            return None
-        k, ok = self._index(np.array([t_stop_s]))[:2]
-        if not ok[0]:
-            return None
-        return self.tail_lo[i, int(k[0])], self.tail_hi[i, int(k[0])]
 
 
 def prior(expected: Expectation | None, world: WorldState, spec: SafetySpec,
@@ -366,59 +234,6 @@ def check(expected: Expectation | None, world: WorldState, spec: SafetySpec, *,
     return tuple(out)
 
 
-# A bound on how far the screen's corners (a closed form) may lie from VehicleState.corners()
-# (a product of matrices), relative to the magnitudes involved: rounding is some 1e-16 of them
-_SCREEN_MARGIN = 1e-9
-
-
-def _screen(expected: Expectation, world: WorldState, spec: SafetySpec, pairs: list[tuple[int, int]],
-            j: int) -> list[bool]:
-    """For each pair, whether :func:`_check_vehicle` may report the vehicle: every premise's
-    test at once over the vehicles (numpy), exact where it is the check's own arithmetic (the
-    centre's x, the speed, the band, the cut-in lane's skip) and a superset where the check
-    reads the footprint's corners (their extent in closed form, widened by a margin far above
-    rounding). A vehicle not flagged has no violation; a flagged one is checked as before."""
-    p = expected.prediction
-    others = world.others
-    m = len(pairs)
-    rows = np.fromiter((i for i, _ in pairs), dtype=np.intp, count=m)
-    cols = np.fromiter((k for _, k in pairs), dtype=np.intp, count=m)
-    st = np.array([(others[i].x_m, others[i].y_m, others[i].heading_rad, others[i].speed_mps, others[i].length_m,
-                    others[i].width_m) for i in rows.tolist()], dtype=float).reshape(m, 6)
-    x, y, h, v, ln, wd = st.T
-    clo, chi = p.centre_lo[cols, j], p.centre_hi[cols, j]
-    flag = (x < clo[:, 0] - _TOL) | (x > chi[:, 0] + _TOL)  # "longitudinal"
-    flag |= (v < p.speed_lo[cols, j] - _TOL) | (v > p.speed_hi[cols, j] + _TOL)  # "speed"
-    # "footprint": any side over (the check takes the maximum of a subset of them)
-    c, s = np.abs(np.cos(h)), np.abs(np.sin(h))
-    ex, ey = ln / 2 * c + wd / 2 * s, ln / 2 * s + wd / 2 * c
-    olo, ohi = p.occ_lo[cols, j], p.occ_hi[cols, j]
-    margin = _SCREEN_MARGIN * (1.0 + np.abs(x) + np.abs(y) + ln + wd + np.abs(olo).sum(axis=1) + np.abs(ohi).sum(axis=1))
-    lim = _TOL - margin
-    with np.errstate(invalid="ignore", over="ignore"):
-        flag |= ~((olo[:, 0] - (x - ex) <= lim) & ((x + ex) - ohi[:, 0] <= lim)
-                  & (olo[:, 1] - (y - ey) <= lim) & ((y + ey) - ohi[:, 1] <= lim))
-    # "band" (then the check goes on to the next vehicle)
-    if float(p.times_s[j]) <= expected.period_s + 1e-6:
-        yl = y.tolist()
-        out_band = [not any(a - _TOL <= yl[r] <= b + _TOL for a, b in expected.y_allowed[k]) for r, (_, k) in
-                    enumerate(pairs)]
-        flag |= np.array(out_band, dtype=bool)
-    # "cut-in": a lane the ego occupied and is seen in, not in the vehicle's band and occupancy,
-    # that its footprint may reach, with its front past the ego's rear
-    lanes = sorted(expected.ego_lanes & _scene(world, spec).seen(expected.seen_m))
-    if lanes:
-        ego = world.ego
-        band = np.array([p.bands[k] for k in cols.tolist()], dtype=float).reshape(m, 2)
-        w2 = spec.lane_width_m / 2
-        past = ~(x + ln / 2 <= ego.x_m - ego.length_m / 2)
-        for lane in lanes:
-            lc = spec.lane_center(lane)
-            skip = ((band[:, 0] - _TOL <= lc) & (lc <= band[:, 1] + _TOL)
-                    & (olo[:, 1] - _TOL <= lc) & (lc <= ohi[:, 1] + _TOL))
-            reach = ((y + ey) > lc - w2 + _TOL - margin) & ((y - ey) < lc + w2 - _TOL + margin)
-            flag |= ~skip & reach & past
-    return flag.tolist()
 
 
 def _check_vehicle(expected: Expectation, world: WorldState, spec: SafetySpec, i: int, k: int, j: int,
@@ -508,100 +323,6 @@ def _check_vehicle(expected: Expectation, world: WorldState, spec: SafetySpec, i
             )
             break
 
-
-def _seen_lanes(world: WorldState, spec: SafetySpec, seen_m: float) -> frozenset[int]:
-    """The lanes the ego occupies and is seen in by a deciding vehicle: its footprint overlaps
-    the lane and its centre is within ``seen_m`` of the lane's centre (highway-env's
-    ``neighbour_vehicles``: ``on_lane`` with a 1 m margin)."""
-    ego = world.ego
-    return frozenset(ln for ln in spec.lanes_covered(ego.y_m - ego.width_m / 2, ego.y_m + ego.width_m / 2)
-                     if abs(ego.y_m - spec.lane_center(ln)) <= seen_m)
-
-
-def _directly_ahead(world: WorldState, i: int, spec: SafetySpec, lane: int) -> bool:
-    """Whether vehicle ``i`` entering ``lane`` would be directly ahead of the ego there (its
-    front past the ego's rear, no other vehicle between): the position MOBIL refuses while the
-    ego moves."""
-    return _scene(world, spec).directly_ahead(i, lane)
-
-
-class _Scene:
-    """What the premise functions read of one observed world, memoised: each other vehicle's
-    lane (``spec.lane_of``), the directly-ahead verdicts, the lanes the ego is seen in. A
-    world is immutable: the last one's scene serves every call on it (the check against each
-    prediction, the prior)."""
-
-    __slots__ = ("world", "spec", "_ahead_x", "_seen")
-
-    def __init__(self, world: WorldState, spec: SafetySpec) -> None:
-        self.world, self.spec = world, spec
-        self._ahead_x: dict[int, float] | None = None
-        self._seen: dict[float, frozenset[int]] = {}
-
-    def seen(self, seen_m: float) -> frozenset[int]:
-        got = self._seen.get(seen_m)
-        if got is None:
-            got = self._seen[seen_m] = _seen_lanes(self.world, self.spec, seen_m)
-        return got
-
-    def directly_ahead(self, i: int, lane: int) -> bool:
-        """:func:`_directly_ahead`: no vehicle ``q`` in ``lane`` with ``ego.x < q.x < o.x`` is
-        the nearest vehicle ahead of the ego in that lane not being before ``o`` (``q = o``
-        never is: the inequality is strict)."""
-        world = self.world
-        o, ego = world.others[i], world.ego
-        if o.x_m + o.length_m / 2 <= ego.x_m - ego.length_m / 2:
-            return False
-        if self._ahead_x is None:
-            nearest: dict[int, float] = {}
-            lane_of = self.spec.lane_of
-            ex = ego.x_m
-            for q in world.others:
-                if ex < q.x_m:
-                    ln = lane_of(q.y_m)
-                    if q.x_m < nearest.get(ln, math.inf):
-                        nearest[ln] = q.x_m
-            self._ahead_x = nearest
-        return not self._ahead_x.get(lane, math.inf) < o.x_m
-
-
-_last_scene: list[_Scene] = []
-
-
-def _scene(world: WorldState, spec: SafetySpec) -> _Scene:
-    """The scene of ``world`` under ``spec``: the last one made when it is the same world."""
-    if _last_scene and _last_scene[0].world is world and _last_scene[0].spec is spec:
-        return _last_scene[0]
-    sc = _Scene(world, spec)
-    _last_scene[:] = [sc]
-    return sc
-
-
-def _may_enter(world: WorldState, i: int, k: int, spec: SafetySpec, expected: Expectation, side: int,
-               j: int | None = None, scene: _Scene | None = None) -> bool:
-    """Whether the declared model lets vehicle ``i`` (``k`` in the expectation) start a change
-    toward ``side`` (-1: lower y, +1: higher y) beyond its band: an allowed interval reaches past
-    the band there, and the lane there is not one the ego occupies with ``i`` directly ahead of
-    it (``"cut-in"``). So the side toward the ego's lane is always checked for a vehicle ahead
-    of the ego: a vehicle that reverses in the middle of a change swings its front to the side
-    away from the lane it steers to (``steering_control``'s heading command changes sign with
-    the speed), outside the model, and is reported. ``j``: the prediction's column; the lane
-    that its occupancy's edge lies in counts too (an occupancy nested in an earlier
-    certificate's, :class:`Prior`, may stop short of a lane its band covers)."""
-    p = expected.prediction
-    band = p.bands[k]
-    edge = band[0] if side < 0 else band[1]
-    if not any((a < edge - _TOL) if side < 0 else (b > edge + _TOL) for a, b in expected.y_allowed[k][1:]):
-        return False
-    ego_lanes = expected.ego_lanes
-    sc = _scene(world, spec) if scene is None else scene
-    ahead = [lane for lane in ego_lanes if sc.directly_ahead(i, lane)]
-    if not ahead:
-        return True  # (no lane there can be one: the lanes need not be looked up)
-    lanes = {spec.lane_of(edge + side * spec.lane_width_m / 2)}
-    if j is not None:
-        lanes.add(spec.lane_of(float(p.occ_lo[k, j, 1] if side < 0 else p.occ_hi[k, j, 1])))
-    return lanes.isdisjoint(ahead)
 
 
 def check_start(world: WorldState) -> tuple[PremiseViolation, ...]:
