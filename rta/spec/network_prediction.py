@@ -1,47 +1,16 @@
 """The other vehicles predicted on any road network (:class:`rta.road_network.NetworkRoad`): each
-vehicle's footprint over time windows ``[t_k, t_{k+1}]`` as sound shapely polygons, carried
-along its lanes, their successors and the lanes a lane change may enter.
+vehicle's footprint over time windows ``[t_k, t_{k+1}]`` as sound shapely polygons along its lanes,
+their successors and the lanes a lane change may enter (docs/roads.md has the model, each
+constant's source and the conformance; :mod:`rta.spec.network_premises` checks it at runtime).
 
-Per vehicle (a :class:`NetworkVehicle`: centre, heading, speed, footprint, highway-env's
-``lane_index``, crashed) and window:
-
-* **start lanes**: highway-env's ``lane_index`` (the closest lane, weighted with the heading) and
-  every lane whose region, widened by ``start_margin_m``, holds the centre with a heading within
-  ``start_heading_max_rad`` of the lane's: highway-env recomputes ``lane_index`` as the closest
-  lane at every step, so where lanes overlap (a junction's fan of lanes, a roundabout entry) the
-  vehicle may follow a lane that is not the one reported, or jump between them without a graph
-  transition; every such lane starts a branch;
-* **travel**: the path length over ``[0, t]`` lies in ``[P_lo(t), P_hi(t)]``
-  (``reach.other_vehicle_reach_bounds`` with its speed and acceleration bounds, along a heading
-  of 0: the 1-D travel bounds), less ``reverse_speed_max_mps`` per second once the vehicle may
-  have stopped (IDM reverses within its jam distance);
-* **progress along the lane graph**: the lane coordinate grows by at most ``g_hi P_hi`` and at
-  least ``g_lo P_lo`` (``g_hi = max R / (R - r_in)`` over the circular lanes reached, the centre
-  at most ``r_in`` inside the centre line; ``g_lo`` the cosine of ``direction_max_rad`` times the
-  least ``R / (R + r_out)``), from ``s0`` on each start lane; past a lane's end (highway-env's
-  ``follow_road`` switches from ``length - 2.5 m``) on **every** successor (the route is not read:
-  ``RoadNetwork.next_lane`` with any route picks one of ``NetworkRoad.successors``), each lane
-  kept ``junction_slack_m`` past its end and each successor from ``-junction_slack_m``;
-* **laterally**: each lane covered across its whole region widened by ``lane_margin_m`` (lane
-  keeping, a lane change's overshoot, the offsets at lane switches); with ``lane_changes`` a lane
-  change into ``NetworkRoad.lane_change_targets`` at any time (MOBIL decides every
-  ``LANE_CHANGE_DELAY`` on a timer the observer does not see), the ``k``-th one once the centre
-  can have moved the lateral distance to that lane at ``lateral_speed_max_mps``;
-* **the centre's disc**: the centre stays within ``max(P_hi, reverse t)`` of where it was;
-* **the footprint**: each piece (a lane's ``[s_a, s_b] x [r_lo, r_hi]``, cut where the lane
-  heading turns by ``2 heading_step_rad``) as the convex hull of its sampled edges (the chord
-  error added: 0 on a straight lane, the sagitta on a circular one, ``h^2 |A| w^2 / 8`` on a sine
-  lane), Minkowski-summed with the footprint rotated by at most ``heading_deviation_max_rad``
-  from the lane heading (the box of ``reach.occupancy``'s half extents, cut by the footprint's
-  circumscribed disc);
-* a **crashed** vehicle (``a = -v``, steering 0) slides along its heading by at most
-  ``|v0| min(t, 1 s)`` (``reach.other_vehicle_reach_bounds``' crashed model), plus
-  ``impact_push_max_m`` (another vehicle may still hit it).
-
-A vehicle that crashes inside a window leaves the model from then on (it slides straight off a
-curved lane): the premise is that no other vehicle crashes within the window, reported by the
-conformance test. Straight, circular and sine lanes are read (the lanes of every highway-env
-environment but the poly-lane ones); a window reaching a poly lane is refused.
+* start lanes: ``lane_index``, every lane near the centre with a close heading, a fan's lanes;
+* travel: ``reach``'s 1-D bounds (less reversing once stopped) along the lane graph, on every
+  successor (the route is not read);
+* laterally (``steering_control``): a band ``[min(r0, -tol), max(r0, tol)]`` around the followed
+  lane's centre (:func:`lane_tolerance`), lane changes into ``lane_change_targets`` within
+  :func:`lateral_reach` of the centre, successors from the predecessor's band;
+* the footprint turned by at most :func:`heading_bound` (per piece, from its largest offset);
+* a crashed vehicle slides along its heading by ``|v0| min(t, 1 s)`` plus ``impact_push_max_m``.
 """
 
 from __future__ import annotations
@@ -58,8 +27,10 @@ from reach.errors import InvalidInputError
 from reach.occupancy import OtherVehicleBounds, other_vehicle_reach_bounds
 from rta.lane_polygons import EPS_M, sine_margin
 from rta.road_network import LaneId, NetworkLane, NetworkRoad
+from rta.spec.network_premises import curvature, footprint_corners, heading_bound, lane_tolerance, lateral_reach
 
-__all__ = ["NetworkVehicle", "NetworkBounds", "predict_on_network", "vehicle_pieces", "footprint_corners"]
+__all__ = ["NetworkVehicle", "NetworkBounds", "predict_on_network", "predict_on_network_detail", "vehicle_pieces",
+           "footprint_corners"]
 
 #: highway-env's ``follow_road`` switches once past ``length - VEHICLE_LENGTH / 2``
 _SWITCH_M = 2.5
@@ -92,10 +63,15 @@ class NetworkBounds:
     accel_max_mps2: float = 6.0
     speed_max_mps: float = 40.0 + 6.0 * 0.1
     reverse_speed_max_mps: float = 3.6
-    lane_margin_m: float = 0.5
-    heading_deviation_max_rad: float = 0.9
+    lane_tolerance_m: float = 0.3
     direction_max_rad: float = 1.2
-    lateral_speed_max_mps: float = 12.0
+    lateral_speed_scale: float = 1.0
+    heading_gain_per_s: float = 5.0
+    lateral_gain_per_s: float = 1.0 / 0.6
+    heading_ref_max_rad: float = math.pi / 4
+    steering_max_rad: float = math.pi / 3
+    pursuit_s: float = 0.1
+    curve_offset_scale: float = 1.0
     lane_changes: bool = True
     start_margin_m: float = 0.5
     start_heading_max_rad: float = math.pi / 2
@@ -107,32 +83,20 @@ class NetworkBounds:
     speed_error_mps: float = 0.0
 
     def __post_init__(self) -> None:
+        def bad(name: str, want: str) -> None:
+            raise InvalidInputError(f"NetworkBounds: expected {name} {want}, got {getattr(self, name)!r}")
         for name, v in self.__dict__.items():
-            if name == "lane_changes":
-                continue
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise InvalidInputError(f"NetworkBounds: expected {name} a finite number, got {v!r}")
-        if not self.accel_min_mps2 <= 0.0 <= self.accel_max_mps2:
-            raise InvalidInputError(f"NetworkBounds: expected accel_min <= 0 <= accel_max, got "
-                                    f"{self.accel_min_mps2}, {self.accel_max_mps2}")
-        for name in ("speed_max_mps", "reverse_speed_max_mps", "lane_margin_m", "lateral_speed_max_mps",
-                     "start_margin_m", "junction_slack_m", "fan_window_m", "impact_push_max_m", "position_error_m",
-                     "speed_error_mps"):
-            if getattr(self, name) < 0:
-                raise InvalidInputError(f"NetworkBounds: expected {name} >= 0, got {getattr(self, name)}")
-        for name in ("heading_deviation_max_rad", "direction_max_rad", "start_heading_max_rad"):
-            if not 0.0 <= getattr(self, name) <= math.pi:
-                raise InvalidInputError(f"NetworkBounds: expected 0 <= {name} <= pi, got {getattr(self, name)}")
+            if name != "lane_changes" and (isinstance(v, bool) or not isinstance(v, (int, float))
+                                           or not math.isfinite(v)):
+                bad(name, "a finite number")
+            elif name.startswith("accel_min") and v > 0 or name.startswith("accel_max") and v < 0:
+                bad(name, "of the sign that keeps 0 inside [accel_min, accel_max]")
+            elif name.endswith("_rad") and name != "heading_step_rad" and not 0.0 <= v <= math.pi:
+                bad(name, "in [0, pi]")
+            elif not name.startswith(("accel", "lane_changes")) and v < 0:
+                bad(name, ">= 0")
         if not 0.0 < self.heading_step_rad <= 0.5:
-            raise InvalidInputError(f"NetworkBounds: expected 0 < heading_step_rad <= 0.5, got "
-                                    f"{self.heading_step_rad}")
-
-
-def footprint_corners(x: float, y: float, heading: float, length: float, width: float) -> np.ndarray:
-    """The 4 corners of a vehicle's footprint (highway-env's ``polygon``: the rectangle)."""
-    c, s = math.cos(heading), math.sin(heading)
-    q = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float) * [length / 2, width / 2]
-    return np.array([x, y]) + q @ np.array([[c, s], [-s, c]])
+            bad("heading_step_rad", "in (0, 0.5]")
 
 
 def _wrap(a: float) -> float:
@@ -172,9 +136,13 @@ def _siblings(road: NetworkRoad) -> dict[LaneId, set[LaneId]]:
     return out
 
 
+def _h0(v: NetworkVehicle, ln: NetworkLane, s: float) -> float:
+    return abs(_wrap(v.heading_rad - ln.heading_at(min(max(s, 0.0), ln.length_m))))
+
+
 def _start_lanes(v: NetworkVehicle, road: NetworkRoad, b: NetworkBounds,
-                 siblings: dict[LaneId, set[LaneId]]) -> list[tuple[LaneId, float, float]]:
-    """``(lane, s0, r0)`` of every start lane (see the module docstring)."""
+                 siblings: dict[LaneId, set[LaneId]]) -> list[tuple[LaneId, float, float, float]]:
+    """``(lane, s0, r0, h0)`` of every start lane (see the module docstring)."""
     xy = np.array([v.x_m, v.y_m])
     out: dict[LaneId, tuple[LaneId, float, float]] = {}
     for lid, ln in road.lanes.items():
@@ -183,13 +151,13 @@ def _start_lanes(v: NetworkVehicle, road: NetworkRoad, b: NetworkBounds,
         near = abs(r) <= ln.width_at(min(max(s, 0.0), ln.length_m)) / 2 + m and -m <= s <= ln.length_m + m
         ok = near and abs(_wrap(v.heading_rad - ln.heading_at(s))) <= b.start_heading_max_rad
         if ok or (v.lane_index is not None and tuple(v.lane_index) == lid):
-            out[lid] = (lid, s, r)
-    for lid, s, _ in list(out.values()):  # early on a lane of a fan: any lane of the fan
+            out[lid] = (lid, s, r, _h0(v, ln, s))
+    for lid, s, _, _ in list(out.values()):  # early on a lane of a fan: any lane of the fan
         if s <= b.fan_window_m:
             for m in siblings[lid]:
                 if m not in out:
                     sm, rm = road.lane(m).local_coordinates(xy)
-                    out[m] = (m, sm, rm)
+                    out[m] = (m, sm, rm, _h0(v, road.lane(m), sm))
     if not out:
         raise InvalidInputError(f"predict_on_network: expected vehicle {v.vehicle_id} near a lane of the road, "
                                 f"got centre ({v.x_m:.2f}, {v.y_m:.2f}) off every lane")
@@ -202,7 +170,7 @@ def _geometry_factors(road: NetworkRoad, b: NetworkBounds) -> tuple[float, float
     for ln in road.lanes.values():
         if ln.kind == "CircularLane":
             R = float(ln.geometry.radius)
-            r = ln.width_m / 2 + b.lane_margin_m + b.position_error_m
+            r = 1.5 * ln.width_m + b.position_error_m  # a lane-change piece reaches a lane width
             g_hi = max(g_hi, R / max(R - r, 1e-3))
             g_lo = min(g_lo, R / (R + r))
         elif ln.kind == "SineLane":
@@ -214,59 +182,80 @@ def _map_s(src: NetworkLane, dst: NetworkLane, s: float) -> float:
     return dst.local_coordinates(src.position(s, 0.0))[0]
 
 
-def _lateral_gap(src: NetworkLane, dst: NetworkLane, s: float, r_side: float) -> float:
-    """The lateral distance from ``r_side`` (toward ``dst``) on ``src`` to ``dst``'s widened region."""
-    _, off = src.local_coordinates(dst.position(_map_s(src, dst, s), 0.0))
-    return max(0.0, abs(off) - dst.width_m / 2 - r_side)
+def _band_in(src: NetworkLane, dst: NetworkLane, s_pts: Sequence[float], r_lo: float, r_hi: float) -> tuple[float, float]:
+    """The offsets in ``dst``'s frame of ``src``'s points ``(s, r_lo)``, ``(s, r_hi)`` over ``s_pts``."""
+    rs = [dst.local_coordinates(src.position(s, r))[1] for s in s_pts for r in (r_lo, r_hi)]
+    return min(rs), max(rs)
 
 
 def vehicle_pieces(v: NetworkVehicle, road: NetworkRoad, b: NetworkBounds, t0: float, t1: float,
-                   travel: tuple[float, float, float], starts: list[tuple[LaneId, float, float]],
-                   g: tuple[float, float]) -> dict[LaneId, list[float]]:
-    """The lane pieces ``lane -> [s_a, s_b, r_lo, r_hi]`` the centre may be in over ``[t0, t1]``:
-    ``travel = (P_lo over the window, P_hi at t1, lateral reach at t1)``."""
+                   travel: tuple[float, float, float], starts: list[tuple[LaneId, float, float, float]],
+                   g: tuple[float, float], v_hi: float = 40.0) -> dict[LaneId, list[float]]:
+    """The lane pieces ``lane -> [s_a, s_b, r_lo, r_hi, h0]`` the centre may be in over ``[t0, t1]``
+    (``h0``: the heading now against the lane's, carried across switches): ``travel = (P_lo over the
+    window, P_hi at t1, lateral reach at t1)``, ``starts``: ``(lane, s0, r0, h0)``."""
     p_lo, p_hi, lat = travel
     g_lo, g_hi = g
     sig_lo = g_lo * p_lo if p_lo >= 0 else g_hi * p_lo
     sig_hi = g_hi * p_hi
-    pe, m, slack = b.position_error_m, b.lane_margin_m, b.junction_slack_m
+    pe, slack = b.position_error_m, b.junction_slack_m
+    tols: dict[LaneId, float] = {}
+
+    def tol(lid: LaneId) -> float:
+        if lid not in tols:
+            tols[lid] = lane_tolerance(road.lane(lid), b, v_hi) + pe
+        return tols[lid]
+
     pieces: dict[LaneId, list[float]] = {}
-    queue: list[tuple[LaneId, float, float, float, float, float]] = []
-    for lid, s0, r0 in starts:
-        hw = road.lane(lid).width_m / 2 + m
-        queue.append((lid, s0 + sig_lo - pe, s0 + sig_hi + pe, min(r0 - pe, -hw), max(r0 + pe, hw), 0.0))
     used: dict[LaneId, float] = {}
+    roads = {lid[:2] for lid, *_ in starts}
+    queue: list[tuple[LaneId, float, float, float, float, float, float]] = []
+    for lid, s0, r0, h0 in starts:
+        lo = max(min(r0 - pe, -tol(lid)), r0 - pe - lat)
+        hi = min(max(r0 + pe, tol(lid)), r0 + pe + lat)
+        queue.append((lid, s0 + sig_lo - pe, s0 + sig_hi + pe, lo, hi, h0, 0.0))
     while queue:
-        lid, a, bb, r_lo, r_hi, lat_used = queue.pop()
+        lid, a, bb, r_lo, r_hi, h0, lat_used = queue.pop()
         ln = road.lane(lid)
         got = pieces.get(lid)
-        tol = 1e-6 + 2 * pe
-        if got is not None and got[0] <= a + tol and bb <= got[1] + tol and got[2] <= r_lo + tol \
-                and r_hi <= got[3] + tol and used[lid] <= lat_used + tol:
+        tl = 1e-6 + 2 * pe
+        if got is not None and got[0] <= a + tl and bb <= got[1] + tl and got[2] <= r_lo + tl \
+                and r_hi <= got[3] + tl and h0 <= got[4] + tl and used[lid] <= lat_used + tl:
             continue
         if got is not None:
             a, bb, r_lo, r_hi = min(a, got[0]), max(bb, got[1]), min(r_lo, got[2]), max(r_hi, got[3])
-            lat_used = min(lat_used, used[lid])
+            h0, lat_used = max(h0, got[4]), min(lat_used, used[lid])
         succ = road.successors(lid)
         L = ln.length_m
         top = min(bb, L + slack) if succ else bb
         if a <= top:
-            pieces[lid] = [a, top, r_lo, r_hi]
+            pieces[lid] = [a, top, r_lo, r_hi, h0]
             used[lid] = lat_used
         if succ and bb > L - _SWITCH_M:
+            s_pts = sorted({max(L - _SWITCH_M, a), max(min(top, L), a), max(top, a)})
             for nxt in succ:
-                hw = road.lane(nxt).width_m / 2 + m
-                queue.append((nxt, max(a - L, -slack), bb - L, min(r_lo, -hw), max(r_hi, hw), lat_used))
-        if b.lane_changes and a <= top:
+                dst = road.lane(nxt)
+                lo, hi = _band_in(ln, dst, s_pts, r_lo, r_hi)
+                jump = abs(_wrap(dst.heading_at(0.0) - ln.heading_at(L)))
+                queue.append((nxt, max(a - L, -slack), bb - L, min(lo, -tol(nxt)), max(hi, tol(nxt)), h0 + jump,
+                              lat_used))
+        if b.lane_changes and a <= top and lat_used < lat:
             lo_s, hi_s = max(a, 0.0), min(max(top, 0.0), L)
+            mid = (lo_s + hi_s) / 2
             for j in road.lane_change_targets(lid):
                 dst = road.lane(j)
-                need = lat_used + _lateral_gap(ln, dst, (lo_s + hi_s) / 2, 0.0)
-                if need > lat:
-                    continue
+                lo, hi = _band_in(ln, dst, [mid], r_lo, r_hi)
+                rem = lat - lat_used
+                near = lo if lo > 0 else hi if hi < 0 else 0.0
+                jlo, jhi = (max(near - rem, -tol(j)), hi) if near > 0 else (lo, min(near + rem, tol(j)))
+                if j[:2] in roads:  # the start road: within the lateral reach of the centre now
+                    r0j = dst.local_coordinates((v.x_m, v.y_m))[1]
+                    jlo, jhi = max(jlo, r0j - lat - pe), min(jhi, r0j + lat + pe)
+                    if jlo > jhi:
+                        continue
                 ja, jb = sorted((_map_s(ln, dst, a), _map_s(ln, dst, top)))
-                hw = dst.width_m / 2 + m
-                queue.append((j, ja - pe, jb + pe, -hw, hw, need))
+                turn = abs(_wrap(dst.heading_at(_map_s(ln, dst, mid)) - ln.heading_at(mid)))
+                queue.append((j, ja - pe, jb + pe, jlo, jhi, h0 + turn, lat_used + max(0.0, abs(near) - dst.width_m / 2)))
     return {k: p for k, p in pieces.items() if p[0] <= p[1]}
 
 
@@ -301,8 +290,9 @@ def _offset_shape(v: NetworkVehicle, heading: float, dev: float, margin: float) 
 
 
 def _piece_shapes(v: NetworkVehicle, ln: NetworkLane, piece: list[float], b: NetworkBounds,
-                  cap: Polygon) -> list[Polygon]:
-    a, bb, r_lo, r_hi = piece
+                  cap: Polygon, speeds: tuple[float, float]) -> list[Polygon]:
+    a, bb, r_lo, r_hi, h0 = piece
+    dev = heading_bound(h0, max(abs(r_lo), abs(r_hi)), curvature(ln), b, *speeds)
     _check_kind(ln)
     if ln.kind == "CircularLane":
         step = 2 * b.heading_step_rad * float(ln.geometry.radius)
@@ -329,9 +319,9 @@ def _piece_shapes(v: NetworkVehicle, ln: NetworkLane, piece: list[float], b: Net
             curv = abs(float(ln.geometry.amplitude)) * float(ln.geometry.pulsation) ** 2
             turn += curv * (sb - sa) / sub / 2
         margin = _chunk_margin(ln, (sb - sa) / sub, max(abs(r_lo), abs(r_hi))) + b.position_error_m + EPS_M
-        K = _offset_shape(v, mid, min(b.heading_deviation_max_rad + turn, math.pi / 2), margin)
-        hv = np.asarray(hull.exterior.coords)[:-1] if hull.geom_type == "Polygon" else \
-            np.asarray(hull.convex_hull.exterior.coords)[:-1]
+        K = _offset_shape(v, mid, min(dev + turn, math.pi / 2), margin)
+        ch = hull.convex_hull  # a segment or a point where the band is one offset wide
+        hv = np.asarray(ch.exterior.coords)[:-1] if ch.geom_type == "Polygon" else np.asarray(ch.coords)
         out.append(MultiPoint((hv[:, None, :] + K[None, :, :]).reshape(-1, 2)).convex_hull)
     return out
 
@@ -357,36 +347,54 @@ def predict_on_network(vehicles: Sequence[NetworkVehicle], road: NetworkRoad, bo
     """Per vehicle, per window ``[times[k], times[k+1]]`` (times from the observation, increasing,
     ``times[0] >= 0``): a polygon holding its footprint at every time of the window (see the
     module docstring for the model and its premises)."""
+    return [[w for w, _ in wins] for wins in predict_on_network_detail(vehicles, road, bounds, times)]
+
+
+def predict_on_network_detail(vehicles: Sequence[NetworkVehicle], road: NetworkRoad, bounds: NetworkBounds,
+                              times: Sequence[float]) -> list[list[tuple[Polygon, dict[LaneId, list[float]]]]]:
+    """:func:`predict_on_network` with each window's lane pieces (``lane -> [s_a, s_b, r_lo, r_hi,
+    h0]``; empty for a crashed vehicle), which the premise check reads to name what was left."""
     t = np.asarray(times, dtype=float).reshape(-1)
     if t.shape[0] < 2 or np.any(t < 0) or np.any(np.diff(t) <= 0):
         raise InvalidInputError(f"predict_on_network: expected >= 2 increasing times >= 0, got {t.tolist()}")
     if not isinstance(road, NetworkRoad) or not isinstance(bounds, NetworkBounds):
         raise InvalidInputError("predict_on_network: expected a NetworkRoad and NetworkBounds, got "
                                 f"{type(road).__name__}, {type(bounds).__name__}")
-    g = _geometry_factors(road, bounds)
+    b = bounds
+    g = _geometry_factors(road, b)
     fans = _siblings(road)
-    out: list[list[Polygon]] = []
+    out: list[list[tuple[Polygon, dict[LaneId, list[float]]]]] = []
     for v in vehicles:
         if v.crashed:
-            out.append(_crashed_windows(v, bounds, t))
+            out.append([(w, {}) for w in _crashed_windows(v, b, t)])
             continue
-        p_lo, p_hi = _travel(v, bounds, t)
-        starts = _start_lanes(v, road, bounds, fans)
+        p_lo, p_hi = _travel(v, b, t)
+        starts = _start_lanes(v, road, b, fans)
+        v_top = min(v.speed_mps + b.speed_error_mps + b.accel_max_mps2 * float(t[-1]),
+                    max(b.speed_max_mps, v.speed_mps + b.speed_error_mps))
+        near = {lid for lid, *_ in starts}
+        near |= {n for lid in list(near) for n in (*road.successors(lid), *road.lane_change_targets(lid))}
+        k_max = max(curvature(road.lane(lid)) for lid in near)
+        off = max(road.lane(lid).width_m + lane_tolerance(road.lane(lid), b, v_top) for lid in near) + b.position_error_m
+        lat_t = lateral_reach(v, b, t, min(max(h for *_, h in starts), math.pi / 2), k_max, off)
         wins = []
         for k in range(t.shape[0] - 1):
             lo_w = float(min(p_lo[k], p_lo[k + 1]))
             hi_w = float(p_hi[k + 1])
-            rad = max(hi_w, bounds.reverse_speed_max_mps * float(t[k + 1]), 0.0) + bounds.position_error_m
+            rad = max(hi_w, b.reverse_speed_max_mps * float(t[k + 1]), 0.0) + b.position_error_m
             ang = np.linspace(0.0, 2 * math.pi, 48, endpoint=False)
             cap = Polygon(np.array([v.x_m, v.y_m]) + (rad + EPS_M) / math.cos(math.pi / 48)
                           * np.column_stack([np.cos(ang), np.sin(ang)]))
-            lat = min(bounds.lateral_speed_max_mps * float(t[k + 1]), hi_w)
-            pieces = vehicle_pieces(v, road, bounds, float(t[k]), float(t[k + 1]), (lo_w, hi_w, lat), starts, g)
-            shapes = [s for lid, pc in pieces.items() for s in _piece_shapes(v, road.lane(lid), pc, bounds, cap)]
+            v_hi = min(v.speed_mps + b.speed_error_mps + b.accel_max_mps2 * float(t[k + 1]),
+                       max(b.speed_max_mps, v.speed_mps + b.speed_error_mps))
+            speeds = (v.speed_mps - b.speed_error_mps + b.accel_min_mps2 * float(t[k + 1]), v_hi)
+            lat = min(float(lat_t[k + 1]), max(hi_w, b.reverse_speed_max_mps * float(t[k + 1])))
+            pieces = vehicle_pieces(v, road, b, float(t[k]), float(t[k + 1]), (lo_w, hi_w, lat), starts, g, v_hi)
+            shapes = [s for lid, pc in pieces.items() for s in _piece_shapes(v, road.lane(lid), pc, b, cap, speeds)]
             # the footprint now, whatever the lanes say (the window's first instant)
             if k == 0:
                 shapes.append(MultiPoint(footprint_corners(v.x_m, v.y_m, v.heading_rad, v.length_m + 2 * EPS_M,
                                                            v.width_m + 2 * EPS_M)).convex_hull)
-            wins.append(unary_union(shapes))
+            wins.append((unary_union(shapes), pieces))
         out.append(wins)
     return out

@@ -28,11 +28,12 @@ def _idm(env):
 
 def _assert_inside(r, what):
     assert r["checked"] > 0, what
-    assert r["outside"] == 0, (what, r["outside"], r["checked"], r["worst"])
+    assert r["outside"] == 0, (what, r["outside"], r["checked"], r["kinds"], r["worst"])
+    assert r["crash_reported"] == r["crash_outside"], what  # a crash inside a window: reported
 
 
 @pytest.mark.parametrize("name", ENVS)
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow)])
 def test_highway_env_vehicles_stay_in_the_prediction(name: str, seed: int) -> None:
     r = campaign(name, seed, 6)
     _assert_inside(r, (name, seed))
@@ -139,9 +140,34 @@ def _skewed(env):
         u.road.vehicles.append(v)
 
 
-def test_a_skewed_vehicle_stays_in_the_prediction_and_fails_without_the_heading_deviation() -> None:
+def _force_changes(env, k):
+    """At steps 2 and 9 every IDM vehicle that may change lanes starts a change into a side lane
+    (what MOBIL does when its timer fires): the lateral bound's worst case, at two phases."""
+    u = env.unwrapped
+    if k not in (2, 9):
+        return
+    for v in _idm(env):
+        sides = [j for j in u.road.network.side_lanes(v.lane_index)
+                 if u.road.network.get_lane(j).is_reachable_from(v.position)]
+        if sides and v.lane_index == v.target_lane_index and abs(v.speed) >= 1:
+            v.target_lane_index = sides[k % len(sides)]
+
+
+def test_forced_lane_changes_stay_in_the_prediction_and_a_quarter_of_the_lateral_bound_fails() -> None:
+    """The derived lateral bound holds the forced changes; it is loose (0.4 of it: 1 step outside,
+    0.5: none on these runs), so the break is a quarter: outside, every step reported lateral."""
+    for name in ("exit-v0", "merge-v0"):
+        _assert_inside(campaign(name, 0, 4, hook=_force_changes), name)
+    r = campaign("exit-v0", 0, 4, hook=_force_changes, bounds=NetworkBounds(lateral_speed_scale=0.25))
+    assert r["outside"] > 0 and r["reported"] == r["outside"] == r["kinds"]["lateral"], r["kinds"]
+
+
+def test_a_skewed_vehicle_stays_in_the_prediction_and_fails_without_the_heading_bound(monkeypatch) -> None:
+    import rta.spec.network_prediction as npd
     _assert_inside(campaign("exit-v0", 0, 3, setup=_skewed), "skewed")
-    assert campaign("exit-v0", 0, 3, setup=_skewed, bounds=NetworkBounds(heading_deviation_max_rad=0.0))["outside"] > 0
+    monkeypatch.setattr(npd, "heading_bound", lambda *a: 0.0)
+    r = campaign("exit-v0", 0, 3, setup=_skewed)
+    assert r["outside"] > 0 and r["reported"] == r["outside"]
 
 
 def test_dropping_the_successors_fails(monkeypatch) -> None:
@@ -160,4 +186,4 @@ def test_inputs_are_checked() -> None:
     with pytest.raises(InvalidInputError):
         predict_on_network([dataclasses.replace(v, x_m=5000.0)], road, NetworkBounds(), [0.0, 1.0])
     with pytest.raises(InvalidInputError):
-        NetworkBounds(lane_margin_m=-1.0)
+        NetworkBounds(lane_tolerance_m=-1.0)
