@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from reach.errors import InvalidInputError
 from rta.constants import LANE_WIDTH_M, LANES
 
@@ -67,3 +69,20 @@ class Road:
         lo = 0 if not math.isfinite(a) or a < 0 else min(math.floor(a), self.lanes)
         hi = self.lanes - 1 if not math.isfinite(b) or b > self.lanes else max(math.floor(b), -1)
         return set(range(max(lo, 0), min(hi, self.lanes - 1) + 1))
+
+    def lanes_covered_ranges(self, y_lo: np.ndarray, y_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`lanes_covered` of many bands at once, as index ranges: arrays ``(first, last)``
+        with ``lanes_covered(y_lo[j], y_hi[j]) == set(range(first[j], last[j] + 1))`` (empty
+        where ``first > last``); the same arithmetic, elementwise."""
+        w = self.lane_width_m
+        a = (np.asarray(y_lo, dtype=float) + w / 2) / w
+        b = (np.asarray(y_hi, dtype=float) + w / 2) / w - 1e-12
+        with np.errstate(invalid="ignore"):
+            fa = np.where(np.isfinite(a), np.floor(np.where(np.isfinite(a), a, 0.0)), 0.0)
+            fb = np.where(np.isfinite(b), np.floor(np.where(np.isfinite(b), b, 0.0)), 0.0)
+            lo = np.where(~np.isfinite(a) | (a < 0), 0, np.minimum(fa, self.lanes))
+            hi = np.where(~np.isfinite(b) | (b > self.lanes), self.lanes - 1, np.maximum(fb, -1))
+        first = np.maximum(lo, 0).astype(np.int64)
+        last = np.minimum(hi, self.lanes - 1).astype(np.int64)
+        return first, last
+

@@ -141,11 +141,18 @@ def blind_lanes(road: Road, H_lo: np.ndarray, H_hi: np.ndarray, C_lo: np.ndarray
     lane's centre: other vehicles deciding a lane change do not see the ego there."""
     far = road.lane_width_m / 2 + assumptions.lane_visibility_margin_m
     out: set[int] = set()
-    for j in range(H_lo.shape[0]):
-        for lane in road.lanes_covered(float(H_lo[j, 1]), float(H_hi[j, 1])):
-            cl = road.lane_center(lane)
-            if max(abs(float(C_lo[j, 1]) - cl), abs(float(C_hi[j, 1]) - cl)) > far:
-                out.add(lane)
+    if H_lo.shape[0] == 0:
+        return frozenset(out)
+    first, last = road.lanes_covered_ranges(H_lo[:, 1], H_hi[:, 1])
+    c_lo, c_hi = np.asarray(C_lo[:, 1], dtype=float), np.asarray(C_hi[:, 1], dtype=float)
+    for lane in range(int(first.min()), int(last.max()) + 1):
+        at = (first <= lane) & (lane <= last)
+        if not at.any():
+            continue
+        cl = road.lane_center(lane)
+        d_lo, d_hi = np.abs(c_lo[at] - cl), np.abs(c_hi[at] - cl)
+        if np.any(np.where(d_hi > d_lo, d_hi, d_lo) > far):  # Python's max(d_lo, d_hi), elementwise
+            out.add(lane)
     return frozenset(out)
 
 

@@ -304,17 +304,18 @@ class SafetySpec:
         H_lo, H_hi = ego_occupancy_hulls(step_sets, ego.length_m, ego.width_m)
         # R1: the road (the interval hull is exact in y: the y-support of the occupancy)
         first: Violation | None = None
-        for j in range(len(step_sets)):
+        off = np.nonzero((H_lo[:, 1] < self.road_y_min_m) | (H_hi[:, 1] > self.road_y_max_m))[0]
+        if off.size:
+            j = int(off[0])
             y_lo, y_hi = float(H_lo[j, 1]), float(H_hi[j, 1])
-            if y_lo < self.road_y_min_m or y_hi > self.road_y_max_m:
-                over = max(self.road_y_min_m - y_lo, y_hi - self.road_y_max_m)
-                first = Violation(j, float(times[j]), -1, "off-road", -float(over), 0.0)
-                break
+            over = max(self.road_y_min_m - y_lo, y_hi - self.road_y_max_m)
+            first = Violation(j, float(times[j]), -1, "off-road", -float(over), 0.0)
         horizon = first.step if first is not None else len(step_sets)
         all_lo = H_lo.min(axis=0)
         all_hi = H_hi.max(axis=0)
         ego_rear0 = float(world_set.ego_set.lower[0]) - ego.length_m / 2
         ego_lanes0 = self.road.lanes_covered(float(H_lo[0, 1]), float(H_hi[0, 1]))
+        el_first, el_last = self.road.lanes_covered_ranges(H_lo[:, 1], H_hi[:, 1])
         n = 0
         se = max(world_set.speed_error_mps, A.speed_error_mps)
         pe = max(world_set.position_error_m, A.position_error_m)
@@ -327,18 +328,22 @@ class SafetySpec:
                           for o, box in zip(world.others, world_set.other_sets, strict=True)], dtype=bool)
         pred = self.predict(world_set, A, np.asarray(times, dtype=float), blind, front, context)
         prior = world_set.prior  # the certificate in force still bounds the others (premises.Prior)
+        c = self.clearance_m
+        if world.others:
+            # R2's skip for every vehicle at once: its occupancy never within the clearance of
+            # the ego's in x over the horizon (before the nesting: it only narrows the boxes)
+            apart = ((pred.occ_lo[:, :, 0].min(axis=1) - all_hi[0] > c)
+                     | (all_lo[0] - pred.occ_hi[:, :, 0].max(axis=1) > c))
         for i, o in enumerate(world.others):
             band = pred.bands[i]
             if front[i]:
-                # R2: ahead or beside. Skipped when its occupancy never comes within the
-                # clearance of the ego's occupancy in x over the horizon
+                # R2: ahead or beside
+                if apart[i]:
+                    continue
                 o_lo, o_hi = pred.occ_lo[i], pred.occ_hi[i]
-                if o_lo[:, 0].min() - all_hi[0] > self.clearance_m or all_lo[0] - o_hi[:, 0].max() > self.clearance_m:
-                    continue  # (before the nesting: it only narrows the boxes)
                 if prior is not None:
                     o_lo, o_hi = prior.clip(i, pred.times_s, o_lo, o_hi)
                 n += 1
-                c = self.clearance_m
                 near = np.nonzero(
                     (o_lo[:horizon, 0] - H_hi[:horizon, 0] <= c) & (H_lo[:horizon, 0] - o_hi[:horizon, 0] <= c)
                     & (o_lo[:horizon, 1] - H_hi[:horizon, 1] <= c) & (H_lo[:horizon, 1] - o_hi[:horizon, 1] <= c)
@@ -357,18 +362,18 @@ class SafetySpec:
                 if f_lanes & ego_lanes0:
                     continue
                 n += 1
+                if not f_lanes or horizon == 0:
+                    continue
                 # checked where the ego's occupancy enters the lane (the first sub-step that
                 # overlaps it after one that does not); from then on the follower is
                 # responsible (RSS; the ego brakes at most ego_brake_mps2, rule R4). The entry
                 # happened after the previous sub-step: its rear there (lower bound; speeds are
                 # >= 0) against the follower's front at this one, the lower speed of the two
-                inside = False
-                for j in range(horizon):
-                    now = bool(f_lanes & self.road.lanes_covered(float(H_lo[j, 1]), float(H_hi[j, 1])))
-                    entering = now and not inside
-                    inside = now
-                    if not entering:
-                        continue
+                f_lo, f_hi = min(f_lanes), max(f_lanes)
+                now = (el_first[:horizon] <= f_hi) & (el_last[:horizon] >= f_lo) & (el_first[:horizon] <= el_last[:horizon])
+                entering = now.copy()
+                entering[1:] &= ~now[:-1]
+                for j in np.nonzero(entering)[0].tolist():
                     jp = max(j - 1, 0)
                     S, Sp = step_sets[j].interval_hull(), step_sets[jp].interval_hull()
                     v_e_min = max(min(float(S.lower[3]), float(Sp.lower[3])), 0.0)
@@ -410,7 +415,7 @@ class SafetySpec:
         o_lo, o_hi = np.asarray(oh.lower, dtype=float), np.asarray(oh.upper, dtype=float)
         c = self.clearance_m
         t_stop = float(pred.times_s[-1])
-        for i in np.nonzero(front)[0].tolist():
+        for i in _tail_candidates(pred, far, front, o_lo, o_hi, c):
             x_inf = min(pred.occ_lo[i, -1, 0], far[0][i, 0])  # a crashed vehicle may still roll back
             lo = np.array([x_inf, min(pred.occ_lo[i, -1, 1], far[0][i, 1])])
             hi = np.array([x_inf + 1e6, max(pred.occ_hi[i, -1, 1], far[1][i, 1])])
@@ -427,3 +432,19 @@ class SafetySpec:
                 return Violation(step, t_stop, i, "standing", gap, self.clearance_m)
         return None
 
+
+def _tail_candidates(pred: Any, far: tuple[np.ndarray, np.ndarray], front: np.ndarray, o_lo: np.ndarray,
+                     o_hi: np.ndarray, c: float) -> list[int]:
+    """The front vehicles whose standing-tail region (:meth:`SafetySpec._standing_tail`, before the
+    nesting, which only narrows it) comes within ``c`` of the standing ego's box along each axis the
+    tail tests: the others are skipped there. All at once, Python's min/max elementwise."""
+    F = np.nonzero(front)[0]
+    if F.size == 0:
+        return []
+    a, b = pred.occ_lo[F, -1, 0], far[0][F, 0]
+    x_inf = np.where(b < a, b, a)
+    a, b = pred.occ_lo[F, -1, 1], far[0][F, 1]
+    y_lo = np.where(b < a, b, a)
+    a, b = pred.occ_hi[F, -1, 1], far[1][F, 1]
+    y_hi = np.where(b > a, b, a)
+    return F[~((x_inf - o_hi[0] > c) | (y_lo - o_hi[1] > c) | (o_lo[1] - y_hi > c))].tolist()
