@@ -183,10 +183,11 @@ def _as_input_set(value: Any, where: str) -> Zonotope:
 
 
 def _law_flowpipe(c4: np.ndarray, G4: np.ndarray, law: BrakeHeadingLaw, n_periods: int, n_sub: int, dt: float,
-                  prm: BicycleParams, order: float, kernel: Any = None) -> tuple[list[Any], list[Any]] | None:
-    """The step sets and chords of a whole flowpipe under ``law`` in one compiled call
-    (``reach.solve.kernels._flowpipe_kernel``: the Python loop's floats), or None where the
-    compiled path is off or declines (the loop runs)."""
+                  prm: BicycleParams, order: float, kernel: Any = None,
+                  chords: bool = False) -> tuple[list[Any], list[Any] | None] | None:
+    """The step sets (and with ``chords`` the chord data) of a whole flowpipe under ``law`` in
+    one compiled call (``reach.solve.kernels._flowpipe_kernel``: the Python loop's floats), or
+    None where the compiled path is off or declines (the loop runs)."""
     k = kernel if kernel is not None else _kernels.flowpipe_kernel()
     if k is None:
         return None
@@ -199,15 +200,17 @@ def _law_flowpipe(c4: np.ndarray, G4: np.ndarray, law: BrakeHeadingLaw, n_period
     res = k(c4, np.ascontiguousarray(G4, dtype=float), first is not None, fc, fG, n_periods, n_sub, dt, prm.lr_m,
             prm.min_speed_mps, prm.max_speed_mps, prm.steering_max_rad, _REL_MARGIN, _ABS_MARGIN,
             float(_substep._REMAINDER_SCALE), _BETA_DD_MAX, float(order), 8, float(law.brake_mps2),
-            float(law.k_psi), float(law.period_s))
+            float(law.k_psi), float(law.period_s), chords)
     if not res[0]:
         return None
     _, cin, Gin, pin, cns, Gfull, Gout, pout, _G = res
-    steps, ints = [], []
+    steps = [(cns[j, :4].copy(), np.ascontiguousarray(Gout[j, :4, : int(pout[j])])) for j in range(n_periods * n_sub)]
+    if not chords:
+        return steps, None
+    ints = []
     for j in range(n_periods * n_sub):
         p0 = int(pin[j])
         ints.append((cin[j], Gin[j, :, :p0], cns[j], Gfull[j, :, : p0 + 5], None))
-        steps.append((cns[j, :4].copy(), np.ascontiguousarray(Gout[j, :4, : int(pout[j])])))
     return steps, ints
 
 
@@ -329,7 +332,19 @@ def reach_bicycle(
             if whole is not None:
                 steps += whole[0]
                 all_steps.append(steps)
-                all_ints.append(whole[1])
+                # the chords only when the interval sets are asked for: the same call again
+                c0, G0 = np.array(c4), np.array(G4)
+
+                def chords_of(c0: np.ndarray = c0, G0: np.ndarray = G0, law: BrakeHeadingLaw = inputs) -> list[Any]:
+                    again = _law_flowpipe(np.array(c0), np.array(G0), law, n_periods, n_sub, dt, prm, order, chords=True)
+                    if again is not None and again[1] is not None:
+                        return again[1]
+                    # the compiled path was switched off since: the Python loop (the same floats)
+                    fp = reach_bicycle(Zonotope._trusted(c0, G0), law, n_periods, policy_period_s=T, substeps=n_sub,
+                                       params=prm, order=order)
+                    return [("built", fp.interval_sets)]
+
+                all_ints.append(chords_of)  # type: ignore[arg-type]
                 continue
         for k in range(n_periods):
             if run is None:
@@ -382,8 +397,11 @@ def reach_bicycle(
         raw = all_ints[0]
 
         def build() -> list[Zonotope]:
+            chords = raw() if callable(raw) else raw
+            if chords and isinstance(chords[0][0], str):  # ("built", sets): the Python loop made them
+                return list(chords[0][1])
             out = []
-            for chord in raw:
+            for chord in chords:
                 ci, Gi = _chord_set(chord)
                 out.append(Zonotope._trusted(ci[:4], _reduce_raw(ci[:4], Gi[:4], order)))
             return out

@@ -766,18 +766,60 @@ def _reduce_f_kernel(G: Any, order: float, slack: int) -> Any:
 
 
 @_jit
+def _period_into(c4: Any, G4: Any, uc: Any, uG: Any, shared: int, n_sub: int, dt: float, lr: float, vmin: float,
+                 vmax: float, smax: float, rel: float, absm: float, rem_scale: float, dd_max: float, order: float,
+                 slack: int, at: int, chords: bool, cin: Any, Gin: Any, pin: Any, cns: Any, Gfull: Any, Gout: Any,
+                 pout: Any) -> tuple[bool, Any, Any]:
+    """One policy period of ``reach.solve.bicycle_reach.reach_bicycle`` (Euler) written into the
+    padded arrays from row ``at``: the input's augmentation, then ``n_sub`` sub-steps, each
+    reduced to ``order`` with ``slack``; the reduced sets ``Gout[k, :, :pout[k]]`` and centres
+    ``cns[k]``, and with ``chords`` the sub-steps' inputs ``(cin, Gin[k, :, :pin[k]])`` and
+    un-dropped results ``Gfull[k, :, :pin[k] + 5]`` (the chord data). Returns ``(ok, c, G)``
+    of the last sub-step (6-D; ``G`` Fortran-ordered); ``ok`` False where a sub-step's kernel
+    declines (the caller runs the period in Python) or a set is not finite."""
+    c, G = _augment_kernel(c4, G4, uc, uG, shared, smax, rel, absm, dd_max)
+    for k in range(n_sub):
+        p0 = G.shape[1]
+        for i in range(6):
+            if not math.isfinite(c[i]):
+                return False, c, G
+            for j in range(p0):
+                if not math.isfinite(G[i, j]):
+                    return False, c, G
+        ok, cn, Gf, Gn = _euler_substep_kernel(c, G, dt, lr, vmin, vmax, rel, absm, rem_scale, True)
+        if not ok:
+            return False, c, G
+        for i in range(6):
+            for j in range(Gn.shape[1]):
+                if not math.isfinite(Gn[i, j]):
+                    return False, c, G
+        Gr = _reduce_f_kernel(Gn, order, slack)
+        r = at + k
+        pin[r] = p0
+        pr = Gr.shape[1]
+        pout[r] = pr
+        for i in range(6):
+            cns[r, i] = cn[i]
+            for j in range(pr):
+                Gout[r, i, j] = Gr[i, j]
+        if chords:
+            for i in range(6):
+                cin[r, i] = c[i]
+                for j in range(p0):
+                    Gin[r, i, j] = G[i, j]
+                for j in range(p0 + 5):
+                    Gfull[r, i, j] = Gf[i, j]
+        c, G = cn, Gr
+    return True, c, G
+
+
+@_jit
 def _period_kernel(c4: Any, G4: Any, uc: Any, uG: Any, shared: int, n_sub: int, dt: float, lr: float, vmin: float,
                    vmax: float, smax: float, rel: float, absm: float, rem_scale: float, dd_max: float,
                    order: float, slack: int) -> tuple[bool, Any, Any, Any, Any, Any, Any, Any, Any, Any, Any]:
-    """One policy period of ``reach.solve.bicycle_reach.reach_bicycle`` (Euler): the input's
-    augmentation, then ``n_sub`` sub-steps, each reduced to ``order`` with ``slack``. Returns
-    ``(ok, c, G)`` of the last sub-step (6-D; ``G`` Fortran-ordered), the sub-steps' inputs
-    ``(cin, Gin, pin)``, their un-dropped results ``(cn, Gfull)`` (the chord data) and the
-    reduced sets ``(Gout, pout)``, padded to the widest: ``Gin[k, :, :pin[k]]`` and
-    ``Gout[k, :, :pout[k]]``; ``Gfull[k]`` has ``pin[k] + 5`` columns. ``ok`` False where a
-    sub-step's kernel declines (the caller runs the period in Python) or a set is not finite."""
-    c, G = _augment_kernel(c4, G4, uc, uG, shared, smax, rel, absm, dd_max)
-    width = G.shape[1] + 5 * n_sub + 6
+    """One policy period (:func:`_period_into`) into fresh arrays, chords included: returns
+    ``(ok, c, G, cin, Gin, pin, cn, Gfull, Gout, pout, _)``."""
+    width = G4.shape[1] + uG.shape[1] + 1 + 5 * n_sub + 6
     cin = np.zeros((n_sub, 6))
     Gin = np.zeros((n_sub, 6, width))
     pin = np.zeros(n_sub, dtype=np.int64)
@@ -785,37 +827,9 @@ def _period_kernel(c4: Any, G4: Any, uc: Any, uG: Any, shared: int, n_sub: int, 
     Gfull = np.zeros((n_sub, 6, width + 5))
     Gout = np.zeros((n_sub, 6, width))
     pout = np.zeros(n_sub, dtype=np.int64)
-    for k in range(n_sub):
-        p0 = G.shape[1]
-        for i in range(6):
-            if not math.isfinite(c[i]):
-                return False, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
-            for j in range(p0):
-                if not math.isfinite(G[i, j]):
-                    return False, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
-        ok, cn, Gf, Gn = _euler_substep_kernel(c, G, dt, lr, vmin, vmax, rel, absm, rem_scale, True)
-        if not ok:
-            return False, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
-        for i in range(6):
-            for j in range(Gn.shape[1]):
-                if not math.isfinite(Gn[i, j]):
-                    return False, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
-        Gr = _reduce_f_kernel(Gn, order, slack)
-        pin[k] = p0
-        for i in range(6):
-            cin[k, i] = c[i]
-            cns[k, i] = cn[i]
-            for j in range(p0):
-                Gin[k, i, j] = G[i, j]
-            for j in range(p0 + 5):
-                Gfull[k, i, j] = Gf[i, j]
-        pr = Gr.shape[1]
-        pout[k] = pr
-        for i in range(6):
-            for j in range(pr):
-                Gout[k, i, j] = Gr[i, j]
-        c, G = cn, Gr
-    return True, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
+    ok, c, G = _period_into(c4, G4, uc, uG, shared, n_sub, dt, lr, vmin, vmax, smax, rel, absm, rem_scale, dd_max,
+                            order, slack, 0, True, cin, Gin, pin, cns, Gfull, Gout, pout)
+    return ok, c, G, cin, Gin, pin, cns, Gfull, Gout, pout, np.zeros(0)
 
 
 @_jit
@@ -854,54 +868,45 @@ def _brake_heading_kernel(c: Any, G: Any, brake: float, k_psi: float, period: fl
 @_jit
 def _flowpipe_kernel(c4: Any, G4: Any, has_first: bool, fc: Any, fG: Any, n_periods: int, n_sub: int, dt: float,
                      lr: float, vmin: float, vmax: float, smax: float, rel: float, absm: float, rem_scale: float,
-                     dd_max: float, order: float, slack: int, brake: float, k_psi: float,
-                     period: float) -> tuple[bool, Any, Any, Any, Any, Any, Any, Any, Any]:
+                     dd_max: float, order: float, slack: int, brake: float, k_psi: float, period: float,
+                     chords: bool) -> tuple[bool, Any, Any, Any, Any, Any, Any, Any, Any]:
     """A whole flowpipe of ``reach_bicycle`` under :class:`reach.solve.laws.BrakeHeadingLaw`
     (Euler): period 0's input ``(fc, fG)`` when ``has_first`` (independent of the state), the
-    law of each period's start set after (shared with it), then :func:`_period_kernel`'s work.
-    Returns ``(ok, cin, Gin, pin, cn, Gfull, Gout, pout)`` over all ``n_periods * n_sub``
-    sub-steps, padded as :func:`_period_kernel`'s, and the final 4-D ``G``."""
+    law of each period's start set after (shared with it), each period by :func:`_period_into`.
+    Returns ``(ok, cin, Gin, pin, cn, Gfull, Gout, pout, G)`` over all ``n_periods * n_sub``
+    sub-steps, padded as :func:`_period_into`'s (the chord arrays empty unless ``chords``),
+    and the final 4-D ``G``."""
     N = n_periods * n_sub
-    width = max(G4.shape[1] + fG.shape[1] + 1, int(order * 6)) + 5 * n_sub + 6
-    cin = np.empty((N, 6))
-    Gin = np.empty((N, 6, width))
-    pin = np.zeros(N, dtype=np.int64)
+    width = max(G4.shape[1] + max(fG.shape[1], 1) + 1, int(order * 6)) + 5 * n_sub + 6
     cns = np.empty((N, 6))
-    Gfull = np.empty((N, 6, width + 5))
     Gout = np.empty((N, 6, width))
+    pin = np.zeros(N, dtype=np.int64)
     pout = np.zeros(N, dtype=np.int64)
+    if chords:
+        cin = np.empty((N, 6))
+        Gin = np.empty((N, 6, width))
+        Gfull = np.empty((N, 6, width + 5))
+    else:
+        cin = np.empty((0, 6))
+        Gin = np.empty((0, 6, width))
+        Gfull = np.empty((0, 6, width + 5))
     cc = c4.copy()
     GG = np.ascontiguousarray(G4)
     for k in range(n_periods):
         if k == 0 and has_first:
-            uc, uG, shared = fc, fG, 0
+            ok, c, G = _period_into(cc, GG, fc, fG, 0, n_sub, dt, lr, vmin, vmax, smax, rel, absm, rem_scale,
+                                    dd_max, order, slack, 0, chords, cin, Gin, pin, cns, Gfull, Gout, pout)
         else:
             uc, uG = _brake_heading_kernel(cc, GG, brake, k_psi, period)
-            shared = GG.shape[1]
-        ok, c, G, ci, Gi, pi, cn, Gf, Go, po, _ = _period_kernel(cc, GG, uc, uG, shared, n_sub, dt, lr, vmin, vmax,
-                                                                 smax, rel, absm, rem_scale, dd_max, order, slack)
+            ok, c, G = _period_into(cc, GG, uc, uG, GG.shape[1], n_sub, dt, lr, vmin, vmax, smax, rel, absm,
+                                    rem_scale, dd_max, order, slack, k * n_sub, chords, cin, Gin, pin, cns, Gfull,
+                                    Gout, pout)
         if not ok:
             return False, cin, Gin, pin, cns, Gfull, Gout, pout, GG
-        for j in range(n_sub):
-            s = k * n_sub + j
-            p0 = pi[j]
-            pin[s] = p0
-            pr = po[j]
-            pout[s] = pr
-            for i in range(6):
-                cin[s, i] = ci[j, i]
-                cns[s, i] = cn[j, i]
-                for q in range(p0):
-                    Gin[s, i, q] = Gi[j, i, q]
-                for q in range(p0 + 5):
-                    Gfull[s, i, q] = Gf[j, i, q]
-                for q in range(pr):
-                    Gout[s, i, q] = Go[j, i, q]
         # the next period's start set: G[:4] without its zero columns
         for i in range(4):
             cc[i] = c[i]
-        GG = _drop_zero_columns_f(np.ascontiguousarray(G[:4]))
-        GG = np.ascontiguousarray(GG)
+        GG = np.ascontiguousarray(_drop_zero_columns_f(np.ascontiguousarray(G[:4])))
     return True, cin, Gin, pin, cns, Gfull, Gout, pout, GG
 
 
@@ -1097,7 +1102,7 @@ def _self_check_flowpipe() -> bool:
     for first in (None, Interval([1.0, 0.02], [1.0, 0.02])):
         law = BrakeHeadingLaw(5.0, 0.8, 0.5, first)
         fast = bicycle_reach._law_flowpipe(np.array(S0.center), np.array(S0.generators), law, 5, 5, 0.1, prm, 6.0,
-                                           kernel=globals()["_flowpipe_kernel"])
+                                           kernel=globals()["_flowpipe_kernel"], chords=True)
         if fast is None:
             return False
         global euler_substep

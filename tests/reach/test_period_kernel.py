@@ -181,3 +181,22 @@ def test_a_whole_backup_flowpipe_compiled_equals_the_python_loop(monkeypatch: py
             assert a.center.tobytes() == b.center.tobytes() and a.generators.tobytes() == b.generators.tobytes()
         for a, b in zip(fp_c.interval_sets, fp_r.interval_sets, strict=True):
             assert a.center.tobytes() == b.center.tobytes() and a.generators.tobytes() == b.generators.tobytes()
+
+
+def test_the_interval_sets_of_a_compiled_flowpipe_asked_after_the_switch_is_off(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The chords of a compiled backup flowpipe are computed when the interval sets are first
+    asked for; with the compiled path switched off by then, the Python loop gives them: the
+    same sets either way."""
+    from reach import Interval, reach_bicycle
+    from reach.solve.laws import BrakeHeadingLaw
+
+    S0 = Interval.from_center_radius([0.0, 4.0, 0.01, 15.0], [0.3, 0.3, 0.02, 0.3])
+    law = BrakeHeadingLaw(5.0, 0.8, 0.5, Interval([1.0, 0.05], [1.0, 0.05]))
+    a = reach_bicycle(S0, law, 6, params=PRM, order=6.0)
+    b = reach_bicycle(S0, law, 6, params=PRM, order=6.0)
+    ref_sets = a.interval_sets
+    with monkeypatch.context() as m:
+        m.setattr(kernels, "euler_substep", None)
+        late = b.interval_sets
+    for x, y in zip(ref_sets, late, strict=True):
+        assert x.center.tobytes() == y.center.tobytes() and x.generators.tobytes() == y.generators.tobytes()
