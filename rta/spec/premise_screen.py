@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rta.spec.premise_scene import _scene
+from rta.spec.premise_scene import _expected_arrays, _scene
 from rta.spec.premise_types import _TOL
 from rta.world import WorldState
 
@@ -30,13 +30,12 @@ def _screen(expected: Expectation, world: WorldState, spec: SafetySpec, pairs: l
     the check reads the footprint's corners (their extent in closed form, widened by a margin far
     above rounding). A vehicle not flagged has no violation; a flagged one is checked as before."""
     p = expected.prediction
-    others = world.others
     m = len(pairs)
     rows = np.fromiter((i for i, _ in pairs), dtype=np.intp, count=m)
     cols = np.fromiter((k for _, k in pairs), dtype=np.intp, count=m)
-    st = np.array([(others[i].x_m, others[i].y_m, others[i].heading_rad, others[i].speed_mps, others[i].length_m,
-                    others[i].width_m) for i in rows.tolist()], dtype=float).reshape(m, 6)
-    x, y, h, v, ln, wd = st.T
+    scene = _scene(world, spec)
+    arr = _expected_arrays(expected)
+    x, y, h, v, ln, wd = scene.state()[rows].T
     clo, chi = p.centre_lo[cols, j], p.centre_hi[cols, j]
     flag = (x < clo[:, 0] - _TOL) | (x > chi[:, 0] + _TOL)  # "longitudinal"
     flag |= (v < p.speed_lo[cols, j] - _TOL) | (v > p.speed_hi[cols, j] + _TOL)  # "speed"
@@ -51,16 +50,15 @@ def _screen(expected: Expectation, world: WorldState, spec: SafetySpec, pairs: l
                   & (olo[:, 1] - (y - ey) <= lim) & ((y + ey) - ohi[:, 1] <= lim))
     # "band" (then the check goes on to the next vehicle)
     if float(p.times_s[j]) <= expected.period_s + 1e-6:
-        yl = y.tolist()
-        out_band = [not any(a - _TOL <= yl[r] <= b + _TOL for a, b in expected.y_allowed[k]) for r, (_, k) in
-                    enumerate(pairs)]
-        flag |= np.array(out_band, dtype=bool)
+        # (each allowed interval's a - _TOL and b + _TOL, NaN past a vehicle's own: no test holds)
+        yy = y[:, None]
+        flag |= ~((arr["a_lo"][cols] <= yy) & (yy <= arr["b_hi"][cols])).any(axis=1)
     # "cut-in": a lane the ego occupied and is seen in, not in the vehicle's band and occupancy,
     # that its footprint may reach, with its front past the ego's rear
-    lanes = sorted(expected.ego_lanes & _scene(world, spec).seen(expected.seen_m))
+    lanes = sorted(expected.ego_lanes & scene.seen(expected.seen_m))
     if lanes:
         ego = world.ego
-        band = np.array([p.bands[k] for k in cols.tolist()], dtype=float).reshape(m, 2)
+        band = arr["bands"][cols]
         w2 = spec.lane_width_m / 2
         past = ~(x + ln / 2 <= ego.x_m - ego.length_m / 2)
         for lane in lanes:

@@ -59,3 +59,16 @@ class Expectation:
     tail_lo: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
     tail_hi: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
 
+    # what the check reads of the expectation at every observation, made once
+    # (rta.spec.premise_scene._expected_arrays)
+    _memo: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
+
+
+
+def _memo(expected: Expectation) -> dict:
+    """``expected._memo`` (made where an expectation came without one: unpickled from before it)."""
+    memo = expected.__dict__.get("_memo")
+    if memo is None:
+        memo = {}
+        object.__setattr__(expected, "_memo", memo)
+    return memo

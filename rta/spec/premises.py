@@ -42,9 +42,9 @@ import numpy as np
 
 from rta.constants import SUBSTEPS_PER_PERIOD
 from rta.spec.assumptions import Assumptions
-from rta.spec.premise_scene import _may_enter, _Scene, _scene, _seen_lanes
+from rta.spec.premise_scene import _expected_arrays, _interval_row, _may_enter, _Scene, _scene, _seen_lanes
 from rta.spec.premise_screen import _screen
-from rta.spec.premise_types import _TOL, Expectation, PremiseViolation
+from rta.spec.premise_types import _TOL, Expectation, PremiseViolation, _memo
 from rta.spec.prediction import PredictionContext
 from rta.spec.prior import Prior
 from rta.world import WorldSet, WorldState
@@ -72,25 +72,41 @@ def prior(expected: Expectation | None, world: WorldState, spec: SafetySpec,
     reported = {v.vehicle for v in (check(expected, world, spec) if violations is None else violations)}
     p = expected.prediction
     n, T = len(world.others), p.times_s.shape[0] - j
-    lo = np.full((n, T, 2), -np.inf)
-    hi = np.full((n, T, 2), np.inf)
-    tail_lo = np.full((n, T, 2), -np.inf)
-    tail_hi = np.full((n, T, 2), np.inf)
     others = world.others
     keep = [(i, k) for i, k in pairs
             if not (i in reported or (others[i].vehicle_id >= 0 and others[i].vehicle_id in excluded))]
+    if len(keep) == n:
+        # every vehicle kept (its rows in order): the earlier boxes as they are (copies)
+        cols = np.fromiter((k for _, k in keep), dtype=np.intp, count=n)
+        rows = np.arange(n)
+        lo, hi = p.occ_lo[cols, j:], p.occ_hi[cols, j:]
+        tail_lo, tail_hi = expected.tail_lo[cols, j:], expected.tail_hi[cols, j:]
+    else:
+        lo = np.full((n, T, 2), -np.inf)
+        hi = np.full((n, T, 2), np.inf)
+        tail_lo = np.full((n, T, 2), -np.inf)
+        tail_hi = np.full((n, T, 2), np.inf)
     if keep:
-        rows = np.fromiter((i for i, _ in keep), dtype=np.intp, count=len(keep))
-        cols = np.fromiter((k for _, k in keep), dtype=np.intp, count=len(keep))
-        lo[rows], hi[rows] = p.occ_lo[cols, j:], p.occ_hi[cols, j:]
-        tail_lo[rows], tail_hi[rows] = expected.tail_lo[cols, j:], expected.tail_hi[cols, j:]
+        if len(keep) != n:
+            rows = np.fromiter((i for i, _ in keep), dtype=np.intp, count=len(keep))
+            cols = np.fromiter((k for _, k in keep), dtype=np.intp, count=len(keep))
+            lo[rows], hi[rows] = p.occ_lo[cols, j:], p.occ_hi[cols, j:]
+            tail_lo[rows], tail_hi[rows] = expected.tail_lo[cols, j:], expected.tail_hi[cols, j:]
+        # x is bounded on both sides; y except toward a lane the vehicle may enter
+        # (_may_enter of every kept vehicle at once: its band's reach past a side, then, for
+        # a vehicle directly ahead of the ego in a lane the ego occupied, its own verdict)
         scene = _scene(world, spec)
-        for i, k in keep:
-            # x is bounded on both sides; y except toward a lane the vehicle may enter
-            if _may_enter(world, i, k, spec, expected, -1, j, scene):
-                lo[i, :, 1] = tail_lo[i, :, 1] = -np.inf
-            if _may_enter(world, i, k, spec, expected, +1, j, scene):
-                hi[i, :, 1] = tail_hi[i, :, 1] = np.inf
+        arr = _expected_arrays(expected)
+        ahead = np.zeros(n, dtype=bool)
+        for lane in expected.ego_lanes:
+            ahead |= scene.ahead(lane)
+        ahead_k = ahead[rows]
+        for side, ext, b, fill in ((-1, arr["ext_lo"], lo, tail_lo), (+1, arr["ext_hi"], hi, tail_hi)):
+            may = ext[cols]
+            for r in np.flatnonzero(may & ahead_k).tolist():
+                may[r] = _may_enter(world, keep[r][0], keep[r][1], spec, expected, side, j, scene)
+            sel = rows[may]
+            b[sel, :, 1] = fill[sel, :, 1] = -np.inf if side < 0 else np.inf
     dt = float(p.times_s[1] - p.times_s[0]) if p.times_s.shape[0] > 1 else expected.period_s
     return Prior(float(p.times_s[j]), dt, lo, hi, tail_lo, tail_hi)
 
@@ -131,10 +147,11 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
         if run is not None:
             r0, r1, c0 = run
             c1 = c0 + r1 - r0
-            occ_lo[:mo, r0:r1] = np.maximum(occ_lo[:mo, r0:r1], ws_prior.lo[:mo, c0:c1])
-            occ_hi[:mo, r0:r1] = np.minimum(occ_hi[:mo, r0:r1], ws_prior.hi[:mo, c0:c1])
-            tail_lo[:m, r0:r1] = np.maximum(tail_lo[:m, r0:r1], ws_prior.tail_lo[:m, c0:c1])
-            tail_hi[:m, r0:r1] = np.minimum(tail_hi[:m, r0:r1], ws_prior.tail_hi[:m, c0:c1])
+            # (in place: the same maxima and minima, no temporaries)
+            np.maximum(occ_lo[:mo, r0:r1], ws_prior.lo[:mo, c0:c1], out=occ_lo[:mo, r0:r1])
+            np.minimum(occ_hi[:mo, r0:r1], ws_prior.hi[:mo, c0:c1], out=occ_hi[:mo, r0:r1])
+            np.maximum(tail_lo[:m, r0:r1], ws_prior.tail_lo[:m, c0:c1], out=tail_lo[:m, r0:r1])
+            np.minimum(tail_hi[:m, r0:r1], ws_prior.tail_hi[:m, c0:c1], out=tail_hi[:m, r0:r1])
         else:
             occ_lo[:mo, ok] = np.maximum(occ_lo[:mo, ok], ws_prior.lo[:mo, cols])
             occ_hi[:mo, ok] = np.minimum(occ_hi[:mo, ok], ws_prior.hi[:mo, cols])
@@ -148,47 +165,63 @@ def expect(world_set: WorldSet, spec: SafetySpec, assumptions: Assumptions, peri
     ego_lanes = _seen_lanes(world, spec, seen)
     tol = A.lane_tolerance_m + A.position_error_m
     allowed = []
-    beside: dict[tuple[float, float], list[tuple[float, float]]] = {}  # per band (vehicles share a few)
+    rows = []  # each vehicle's _interval_row (the check's arrays, made here once per band)
+    beside: dict[tuple[float, float], tuple] = {}  # per band (vehicles share a few)
+    alone: dict[tuple[float, float], tuple] = {}
     for i, o in enumerate(world.others):
         band = pred.bands[i]
+        key = (band[0], band[1])
         if o.crashed:
             allowed.append((band,))
+            row = alone.get(key)
+            if row is None:
+                row = alone[key] = _interval_row(band, (band,))
+            rows.append(row)
             continue
         # MOBIL may start a change at any time (a changing vehicle, once in its target lane,
         # may decide again at once): it leaves its band toward a lane next to one of its
         # band's lanes (into a lane the ego occupies only under MOBIL's criterion: "cut-in")
-        key = (band[0], band[1])
-        extra = beside.get(key)
-        if extra is None:
+        got = beside.get(key)
+        if got is None:
             extra = []
             own = spec.lanes_covered(band[0], band[1])
             for ln in sorted({m for k in own for m in (k - 1, k + 1)} - own):
                 if 0 <= ln < spec.lanes:
                     extra.append((min(band[0], spec.lane_center(ln) - tol), max(band[1], spec.lane_center(ln) + tol)))
-            beside[key] = extra
-        allowed.append((band, *extra))
-    return Expectation(pred, tuple(allowed), ego_lanes, len(world.others), seen,
-                       tuple(o.vehicle_id for o in world.others), float(world.time_s), float(period_s),
-                       tail_lo, tail_hi)
+            got = beside[key] = (extra, _interval_row(band, (band, *extra)))
+        allowed.append((band, *got[0]))
+        rows.append(got[1])
+    out = Expectation(pred, tuple(allowed), ego_lanes, len(world.others), seen,
+                      tuple(o.vehicle_id for o in world.others), float(world.time_s), float(period_s),
+                      tail_lo, tail_hi)
+    _expected_arrays(out, rows)
+    return out
 
 
 def _match(expected: Expectation, world: WorldState) -> tuple[list[tuple[int, int]], list[PremiseViolation]]:
     """Pairs ``(index now, index in the expectation)`` of the same vehicles — by identity when
     both worlds carry unique identities, else by index when the counts agree — and the
-    violations for vehicles that appeared or vanished (or a count that changed unmatched)."""
+    violations for vehicles that appeared or vanished (or a count that changed unmatched).
+    Memoised for the last world matched (new lists each call)."""
+    memo = _memo(expected)
+    got = memo.get("match")
+    if got is None or got[0] is not world:
+        got = memo["match"] = (world, *_match_new(expected, world))
+    return list(got[1]), list(got[2])
+
+
+def _match_new(expected: Expectation, world: WorldState) -> tuple[list[tuple[int, int]], list[PremiseViolation]]:
     now = [o.vehicle_id for o in world.others]
-    then = list(expected.ids)
-    ided = (len(then) == expected.n_others and all(v >= 0 for v in now + then)
-            and len(set(now)) == len(now) and len(set(then)) == len(then))
-    if ided:
-        where = {v: j for j, v in enumerate(then)}
+    where = _expected_arrays(expected)["where"]
+    if where is not None and all(v >= 0 for v in now) and len(set(now)) == len(now):
         pairs = [(i, where[v]) for i, v in enumerate(now) if v in where]
         out = [PremiseViolation(i, "appeared", 0.0, f"vehicle {v} was not on the road at the previous decision: "
                                                    "no prediction covers it")
                for i, v in enumerate(now) if v not in where]
-        gone = sorted(set(then) - set(now))
-        out += [PremiseViolation(-1, "vanished", 0.0, f"vehicle {v} left the road since the previous decision")
-                for v in gone]
+        if len(pairs) != len(where):
+            gone = sorted(set(expected.ids) - set(now))
+            out += [PremiseViolation(-1, "vanished", 0.0, f"vehicle {v} left the road since the previous decision")
+                    for v in gone]
         return pairs, out
     if len(world.others) != expected.n_others:
         return [], [PremiseViolation(-1, "count", float(len(world.others) - expected.n_others),

@@ -211,3 +211,35 @@ def test_worlds_at_each_premises_edge_give_the_same_floats() -> None:
             n += 1
     assert n > 500
     assert {"longitudinal", "speed", "footprint", "band"} <= found, found
+
+
+def test_the_memoised_arrays_give_the_same_floats_however_made() -> None:
+    """The check and the prior on an expectation whose arrays are made by ``expect``, made
+    again from its intervals (an expectation made elsewhere), with a vehicle given a fourth
+    allowed interval (wider rows) or none of its own band's neighbours, and on a world checked
+    a second time (the memoised match): each the reference's; the scene's directly-ahead
+    verdicts of every vehicle at once the per-vehicle ones."""
+    from rta.spec import premise_scene
+
+    with compared() as cap:
+        cap.keep = True
+        run_episodes((0,), steps=12)
+    n = 0
+    for (expected, world, spec), kw in cap.calls["check"]:
+        if expected is None:
+            continue
+        iv = list(expected.y_allowed)
+        wide = ((-50.0, -40.0), *iv[0], (40.0, 50.0)) if len(iv[0]) == 3 else (*iv[0], (-50.0, -40.0), (40.0, 50.0))
+        variants = [expected, dataclasses.replace(expected), dataclasses.replace(expected, y_allowed=(wide, *iv[1:])),
+                    dataclasses.replace(expected, y_allowed=tuple((ivals[0],) for ivals in iv))]
+        for e in variants:
+            for _ in range(2):
+                got, want = premises.check(e, world, spec, **kw), ref.check(e, world, spec, **kw)
+                assert same(got, want), (got, want)
+                assert same(premises.prior(e, world, spec, frozenset(), got), ref.prior(e, world, spec, frozenset(), want))
+                n += 1
+        scene = premise_scene._scene(world, spec)
+        for lane in range(spec.lanes):
+            assert scene.ahead(lane).tolist() == [ref._directly_ahead(world, i, spec, lane)
+                                                  for i in range(len(world.others))]
+    assert n > 50
