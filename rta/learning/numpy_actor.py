@@ -40,6 +40,14 @@ class NumpyActor:
             raise ValueError(f"NumpyActor: embedding {self.embed} is not a multiple of {heads} heads")
         self.head_dim = self.embed // heads
         self.scale = 1.0 / np.sqrt(float(self.head_dim))
+        # each MLP's (W.T, b) in order, and the attention's input projection split into its
+        # query and key-value parts (contiguous copies of the slices: the same products)
+        self._layers = {name: self._read_layers(name) for name in ("ego", "oth", "pi")}
+        E = self.embed
+        if "in.WT" in w:
+            self._wq = np.ascontiguousarray(w["in.WT"][:, :E])
+            self._wkv = np.ascontiguousarray(w["in.WT"][:, E:])
+            self._bq, self._bkv = w["in.b"][:E].copy(), w["in.b"][E:].copy()
 
     @classmethod
     def from_policy(cls, policy: Any) -> NumpyActor:
@@ -82,12 +90,18 @@ class NumpyActor:
         """Whether a parameter read was changed in place since (a training step, ``load_state_dict``)."""
         return any(int(p._version) != v for p, v in zip(self._source, self._versions, strict=True))
 
-    def _mlp(self, name: str, x: np.ndarray) -> np.ndarray:
+    def _read_layers(self, name: str) -> list[tuple[np.ndarray, np.ndarray]]:
         w = self._w
-        n = 0
-        while f"{name}{n}.WT" in w:
-            x = np.maximum(x @ w[f"{name}{n}.WT"] + w[f"{name}{n}.b"], 0.0)
-            n += 1
+        out = []
+        while f"{name}{len(out)}.WT" in w:
+            out.append((w[f"{name}{len(out)}.WT"], w[f"{name}{len(out)}.b"]))
+        return out
+
+    def _mlp(self, name: str, x: np.ndarray) -> np.ndarray:
+        for wt, b in self._layers[name]:
+            x = x @ wt
+            x += b
+            np.maximum(x, 0.0, out=x)  # (in place: the same floats)
         return x
 
     def features(self, obs: np.ndarray) -> np.ndarray:
@@ -100,9 +114,8 @@ class NumpyActor:
         o = self._mlp("oth", others[present])  # (P, E): the absent rows are masked out
         kv = np.concatenate([e, o], axis=0)  # (1 + P, E)
         E, H, D = self.embed, self.heads, self.head_dim
-        win, bin_ = w["in.WT"], w["in.b"]
-        q = e[0] @ win[:, :E] + bin_[:E]  # (E,)
-        kvp = kv @ win[:, E:] + bin_[E:]  # (1 + P, 2E)
+        q = e[0] @ self._wq + self._bq  # (E,)
+        kvp = kv @ self._wkv + self._bkv  # (1 + P, 2E)
         k, v = kvp[:, :E], kvp[:, E:]
         qh = q.reshape(H, D)
         kh = k.reshape(-1, H, D)

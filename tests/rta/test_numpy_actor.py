@@ -1,7 +1,8 @@
 """The attention PPO's actor in numpy (``rta.learning.numpy_actor``), the one the monitor runs:
 within 1e-6 of the torch forward (SB3's whole deterministic forward) on every shipped
 checkpoint, on random observations and on the observations of real episodes; the decisions
-of an episode through the monitor the same whichever forward runs."""
+of an episode through the monitor the same whichever forward runs; and the same floats as the
+numpy actor as it was (``_reference``: its forward before its layers were read once)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,39 @@ def _sb3(ctrl: AttentionPPO, obs: np.ndarray) -> np.ndarray:
     with torch.no_grad():
         full, _, _ = ctrl.policy(torch.as_tensor(obs[None]), deterministic=True)
     return np.asarray(full[0].numpy(), dtype=np.float64)
+
+
+def _reference(actor: NumpyActor, obs: np.ndarray, features: bool = False) -> np.ndarray:
+    """The numpy actor's forward as it was (rta/learning/numpy_actor.py at 1dadf9d), on its
+    weights: the action, or the features ``[ego embedding, attention output]``."""
+    w = actor._w
+
+    def mlp(name: str, x: np.ndarray) -> np.ndarray:
+        n = 0
+        while f"{name}{n}.WT" in w:
+            x = np.maximum(x @ w[f"{name}{n}.WT"] + w[f"{name}{n}.b"], 0.0)
+            n += 1
+        return x
+
+    obs = np.asarray(obs, dtype=np.float32).astype(np.float64)
+    e = mlp("ego", obs[:1])
+    others = obs[1:]
+    o = mlp("oth", others[others[:, 0] > 0.5])
+    kv = np.concatenate([e, o], axis=0)
+    E, H, D = actor.embed, actor.heads, actor.head_dim
+    win, bin_ = w["in.WT"], w["in.b"]
+    q = e[0] @ win[:, :E] + bin_[:E]
+    kvp = kv @ win[:, E:] + bin_[E:]
+    qh, kh, vh = q.reshape(H, D), kvp[:, :E].reshape(-1, H, D), kvp[:, E:].reshape(-1, H, D)
+    s = np.einsum("hd,nhd->hn", qh, kh) * actor.scale
+    s = np.exp(s - s.max(axis=1, keepdims=True))
+    a = s / s.sum(axis=1, keepdims=True)
+    att = np.einsum("hn,nhd->hd", a, vh).reshape(E)
+    feats = np.concatenate([e[0], att @ w["out.WT"] + w["out.b"]])
+    if features:
+        return feats
+    h = mlp("pi", feats[None])
+    return np.tanh(h[0] @ w["act.WT"] + w["act.b"]).astype(np.float32).astype(np.float64)
 
 
 def _random_obs(rng: np.random.Generator) -> np.ndarray:
@@ -67,6 +101,30 @@ def test_real_observations_within_1e6(ctrl: AttentionPPO) -> None:
     assert len(observations) >= 30
     d = max(np.abs(ctrl._actor(o) - _sb3(ctrl, o)).max() for o in observations)
     assert d <= TOL, d
+    # the same floats as the actor as it was, to the bit
+    assert all(np.array_equal(ctrl._actor(o), _reference(ctrl._actor, o)) for o in observations)
+
+
+def test_the_same_floats_as_the_actor_as_it_was(ctrl: AttentionPPO) -> None:
+    """Every action the bit of the forward as it was, on random observations (every count of
+    present vehicles, absent rows zero or garbage), and the features before the action layer's
+    rounding too."""
+    actor = ctrl._actor
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        o = _random_obs(rng)
+        assert np.array_equal(actor(o), _reference(actor, o))
+        assert np.array_equal(actor.features(o), _reference(actor, o, features=True))
+        assert np.array_equal(actor._mlp("pi", actor.features(o)[None]),
+                              _reference_pi(actor, _reference(actor, o, features=True)))
+
+
+def _reference_pi(actor: NumpyActor, feats: np.ndarray) -> np.ndarray:
+    w = actor._w
+    x = feats[None]
+    for n in range(2):
+        x = np.maximum(x @ w[f"pi{n}.WT"] + w[f"pi{n}.b"], 0.0)
+    return x
 
 
 def test_normalized_action_is_the_numpy_actor_and_follows_the_weights() -> None:
