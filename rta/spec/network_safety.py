@@ -84,8 +84,30 @@ class NetworkSafetySpec:
 
     @cached_property
     def drivable(self) -> Any:
-        """``road.drivable_inner`` closed by 1e-5 m (the joints' slivers filled)."""
-        return self.road.drivable_inner.buffer(_CLOSE_M).buffer(-_CLOSE_M)
+        """``road.drivable_inner`` with, for every pair of touching concentric side arcs (the
+        ring's lanes), the inner polygon of their joint band (one ``CircularLane`` from the inner
+        lane's inner edge to the outer's outer edge: the lenses the two inner polygons leave along
+        the shared edge are in it), closed by 1e-5 m (the joints' slivers filled)."""
+        import copy
+
+        from rta.lane_polygons import lane_polygons
+        bands = []
+        for lid, ln in self.road.lanes.items():
+            j = (lid[0], lid[1], lid[2] + 1)
+            if ln.kind != "CircularLane" or j not in self.road.lanes or self.road.lane(j).kind != "CircularLane":
+                continue
+            a, b = ln.geometry, self.road.lane(j).geometry
+            same = (np.allclose(a.center, b.center) and a.start_phase == b.start_phase
+                    and a.end_phase == b.end_phase and a.direction == b.direction)
+            gap = abs(b.radius - a.radius)
+            if not same or gap > (ln.width_m + self.road.lane(j).width_m) / 2 + 1e-9:
+                continue
+            lo = min(a.radius - ln.width_m / 2, b.radius - self.road.lane(j).width_m / 2)
+            hi = max(a.radius + ln.width_m / 2, b.radius + self.road.lane(j).width_m / 2)
+            band = copy.deepcopy(a)  # the same arc, its radius and width the band's
+            band.radius, band.width = (lo + hi) / 2, hi - lo
+            bands.append(lane_polygons("CircularLane", band, ln.tolerance_m, f"{lid!r}+{j!r}")[1])
+        return unary_union([self.road.drivable_inner, *bands]).buffer(_CLOSE_M).buffer(-_CLOSE_M)
 
     def footprint(self, Z: Zonotope) -> Polygon:
         """The ego's footprint over the set ``Z`` (``reach.ego_occupancy``'s polygon)."""

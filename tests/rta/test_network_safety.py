@@ -319,3 +319,55 @@ def test_lane_window_is_sound() -> None:
                 bad += sum(not (w.s_lo - 1e-9 <= ln.local_coordinates(p)[0] <= w.s_hi + 1e-9) for p in pts)
     env.close()
     assert checked > 500 and bad == 0
+
+
+def test_sampled_safe_verdicts_replay_without_a_hit() -> None:
+    """(c) on sampled start states with traffic (merge-v0: the ego at 10-20 m/s on the main
+    road's right lane, a follower 25-110 m behind at 5-30 m/s, a leader 60-150 m ahead at 0-25 m/s;
+    roundabout-v0: the ego on the ring at 4-10 m/s, a follower behind it on its segment): every
+    state the check calls safe, replayed with the concrete backup in the environment and 8 s
+    standing, ends with no hit and on the road."""
+    rng = np.random.default_rng(7)
+    safe = bad = total = 0
+    for k in range(14):
+        env = _env("merge-v0")
+        u = env.unwrapped
+        road = NetworkRoad.from_env(env)
+        spec = NetworkSafetySpec(road)
+        ego = u.vehicle
+        ln = u.road.network.get_lane(("a", "b", 1))
+        s0 = 120.0
+        ego.position, ego.heading, ego.speed = ln.position(s0, rng.uniform(-0.3, 0.3)), 0.0, rng.uniform(10, 20)
+        ego.on_state_update()
+        u.road.vehicles = [ego,
+                           IDMVehicle.make_on_lane(u.road, ("a", "b", 1), longitudinal=s0 - rng.uniform(25, 110),
+                                                   speed=rng.uniform(5, 30)),
+                           IDMVehicle.make_on_lane(u.road, ("a", "b", 1), longitudinal=s0 + rng.uniform(60, 150),
+                                                   speed=rng.uniform(0, 25))]
+        bk, fp = _flowpipe(road, ego)
+        total += 1
+        if _check(spec, env, fp).ok:
+            safe += 1
+            bad += _replay(spec, env, bk, (len(fp.step_sets) - 1) // 15) is not None
+        env.close()
+    for k in range(8):
+        env = _env("roundabout-v0")
+        u = env.unwrapped
+        road = NetworkRoad.from_env(env)
+        spec = NetworkSafetySpec(road)
+        ego = u.vehicle
+        lane = ("se", "ex", int(rng.integers(2)))
+        ln = u.road.network.get_lane(lane)
+        s0 = 16.0
+        ego.position, ego.heading, ego.speed = ln.position(s0, 0.0), ln.heading_at(s0), rng.uniform(4, 10)
+        ego.on_state_update()
+        u.road.vehicles = [ego, IDMVehicle.make_on_lane(u.road, lane, longitudinal=rng.uniform(0, 4),
+                                                        speed=rng.uniform(1, 6))]
+        bk, fp = _flowpipe(road, ego)
+        total += 1
+        if _check(spec, env, fp).ok:
+            safe += 1
+            bad += _replay(spec, env, bk, (len(fp.step_sets) - 1) // 15) is not None
+        env.close()
+    print(f"\nsampled starts: {safe} / {total} safe, {bad} of them hit or off-road in the replay")
+    assert safe >= 5 and bad == 0
