@@ -250,6 +250,13 @@ class OtherVehicleBounds:
                 float(self.y_max_m) if has_y else math.nan, 1.0 if has_y else 0.0,  # type: ignore[arg-type]
                 1.0 if self.slip_max_rad > 0.0 else 0.0)
 
+    @cached_property
+    def _steering_key(self) -> tuple[Any, ...]:
+        """:func:`_direction_key`'s arguments after the heading, with ``heading_from_steering``
+        and a heading now (once per instance)."""
+        return (self.slip_max_rad, self.heading_gain_per_s, self.lateral_gain_per_s, self.heading_ref_max_rad,
+                self.lateral_offset_max_m, self.length_m, True)
+
 
 _SPEED_GRID = np.linspace(0.0, 60.0, 1201)  # 0.05 m/s
 
@@ -484,6 +491,35 @@ def _many_inputs(states: Any, bounds: Sequence[OtherVehicleBounds], times_s: Any
     return S, t, pe, ve
 
 
+def _checked_fast(states: Any, bounds: Sequence[OtherVehicleBounds], times_s: Any, position_error_m: Any,
+                  speed_error_mps: Any) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """:func:`_many_inputs` of inputs it passes as they are (float64 arrays ``(n, 4)`` and
+    ``(T,)``, finite increasing times >= 0, finite errors >= 0: the same arrays' values, the
+    same floats) with a few array tests; anything else by :func:`_many_inputs` (its errors)."""
+    if (type(states) is np.ndarray and type(times_s) is np.ndarray and states.dtype == np.float64
+            and times_s.dtype == np.float64 and states.ndim == 2 and states.shape[1] == 4 and times_s.ndim == 1
+            and len(bounds) == states.shape[0] and type(position_error_m) is float
+            and type(speed_error_mps) is float and 0.0 <= position_error_m < math.inf
+            and 0.0 <= speed_error_mps < math.inf):
+        t = times_s
+        # increasing (a NaN fails a comparison), from >= 0, to < inf: finite
+        if t.shape[0] == 0 or (0.0 <= float(t[0]) and float(t[-1]) < math.inf and bool((t[1:] >= t[:-1]).all())):
+            return states, t, position_error_m, speed_error_mps
+    return _many_inputs(states, bounds, times_s, position_error_m, speed_error_mps)
+
+
+def _steering_headings(psi: np.ndarray) -> list[float] | None:
+    """``_direction_key``'s rounded heading ``min(ceil(|psi| / 0.01 - 1e-12) * 0.01, pi/2 - 1e-9)``
+    of every heading at once (``np.ceil`` is ``math.ceil`` as a float; Python's ``min``), or
+    None where one is not finite (``math.ceil`` raises there: the per-vehicle path)."""
+    a = np.abs(psi)
+    if not np.isfinite(a).all():
+        return None
+    q = (np.ceil(a / 0.01 - 1e-12) + 0.0) * 0.01  # + 0.0: math.ceil's int 0, never -0.0
+    cap = math.pi / 2 - 1e-9
+    return np.where(cap < q, cap, q).tolist()
+
+
 def _np_h(heading_max: float, psi: float) -> float:
     """``np.minimum(np.maximum(heading_max, psi), pi / 2)`` of two floats (NaN propagates, a tie
     takes the second operand): the reference's ``h`` of one vehicle."""
@@ -538,7 +574,7 @@ def _other_vehicles_reach_bounds_compiled(
     """:func:`other_vehicles_reach_bounds` by the kernel ``predict_kernels.reach_live`` (crashed
     vehicles by the one-vehicle reference, as in the reference; the direction tables by
     :func:`_direction_table`, shared by equal keys)."""
-    S, t, pe, ve = _many_inputs(states, bounds, times_s, position_error_m, speed_error_mps)
+    S, t, pe, ve = _checked_fast(states, bounds, times_s, position_error_m, speed_error_mps)
     S = np.array(S, dtype=np.float64, order="C")
     t = np.array(t, dtype=np.float64)
     n, T = S.shape[0], t.shape[0]
@@ -549,6 +585,8 @@ def _other_vehicles_reach_bounds_compiled(
     gidx: list[int] = []
     bank = _TABLES
     bank.reserve(n)
+    hs = _steering_headings(S[:, 2]) if T else None
+    got = bank.rows.get
     for i, b in enumerate(bounds):
         if b.crashed:
             lower[i], upper[i] = other_vehicle_reach_bounds(S[i], b, t, position_error_m=pe, speed_error_mps=ve)
@@ -556,8 +594,13 @@ def _other_vehicles_reach_bounds_compiled(
         live.append(i)
         rows.append(b._kernel_row)
         if b.slip_max_rad > 0.0 and T:
-            psi = abs(float(S[i, 2]))
-            gidx.append(bank.row(_direction_key(b, _np_h(b.heading_max_rad, psi), psi)))
+            if hs is not None and b.heading_from_steering:
+                key = (hs[i], *b._steering_key)  # _direction_key(b, ., psi), its heading rounded up at once
+                r = got(key)
+                gidx.append(bank.row(key) if r is None else r)
+            else:
+                psi = abs(float(S[i, 2]))
+                gidx.append(bank.row(_direction_key(b, _np_h(b.heading_max_rad, psi), psi)))
         else:
             gidx.append(0)
     if not live:

@@ -196,12 +196,22 @@ class WorldSet:
                 f"WorldSet.around: expected non-negative errors, got {position_m}, {heading_rad}, {speed_mps}"
             )
         r = np.array([position_m, position_m, heading_rad, speed_mps], dtype=np.float64)
-        # the states are finite by VehicleState's validation: the boxes need no re-checking
-        return cls(
-            nominal=world,
-            ego_set=Interval._trusted_bounds(world.ego.state - r, world.ego.state + r),
-            other_sets=tuple(Interval._trusted_bounds(o.state - r, o.state + r) for o in world.others),
-        )
+        # the states are finite by VehicleState's validation: the boxes need no re-checking.
+        # One array for every vehicle: the same elementwise bounds as each state -+ r, the
+        # boxes rows of one block (Interval._from_rows)
+        vs = (world.ego, *world.others)
+        S = np.array([(v.x_m, v.y_m, v.heading_rad, v.speed_mps) for v in vs], dtype=np.float64)
+        lo, hi = S - r, S + r
+        boxes = Interval._from_rows(lo, hi)
+        out = cls(nominal=world, ego_set=boxes[0], other_sets=boxes[1:])
+        if len(vs) > 1:
+            rad = 0.5 * (hi[1:] - lo[1:])  # every box's radius (Interval.radius), elementwise
+            if np.isfinite(rad).all():
+                # the cached errors as their properties compute them (a max of finite floats
+                # does not depend on the order)
+                out.__dict__["position_error_m"] = float(np.maximum(rad[:, 0], rad[:, 1]).max())
+                out.__dict__["speed_error_mps"] = float(rad[:, 3].max())
+        return out
 
     @functools.cached_property
     def position_error_m(self) -> float:

@@ -378,10 +378,37 @@ class Interval(Zonotope):
         lo = np.array(lo, dtype=np.float64)
         hi = np.array(hi, dtype=np.float64)
         c = 0.5 * (lo + hi)
-        G = np.diag(0.5 * (hi - lo))
-        for a in (lo, hi, c, G):
+        for a in (lo, hi, c):
             a.setflags(write=False)
-        self._lo, self._hi, self._c, self._G = lo, hi, c, G
+        self._lo, self._hi, self._c = lo, hi, c
+
+    def __getattr__(self, name: str) -> Any:
+        # the generator matrix ``diag(0.5 * (hi - lo))``, built on first read (most boxes are
+        # only ever read as bounds): an unset slot reads as missing, and lands here once
+        if name == "_G":
+            G = np.diag(0.5 * (self._hi - self._lo))
+            G.setflags(write=False)
+            self._G = G
+            return G
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @classmethod
+    def _from_rows(cls, lo: np.ndarray, hi: np.ndarray) -> tuple[Interval, ...]:
+        """One box per row of ``lo``/``hi`` (float64, shape ``(m, n)``, ``lo <= hi``, finite),
+        the same boxes as ``_trusted_bounds(lo[i], hi[i])``: its rows (read-only copies of
+        the two arrays, so every box's bounds and centre are views into one block)."""
+        lo = np.array(lo, dtype=np.float64)
+        hi = np.array(hi, dtype=np.float64)
+        c = 0.5 * (lo + hi)
+        for a in (lo, hi, c):
+            a.setflags(write=False)
+        out = []
+        new = object.__new__
+        for i in range(lo.shape[0]):
+            box = new(Interval)
+            box._lo, box._hi, box._c = lo[i], hi[i], c[i]
+            out.append(box)
+        return tuple(out)
 
     @classmethod
     def _trusted_bounds(cls, lo: np.ndarray, hi: np.ndarray) -> Interval:
@@ -412,8 +439,8 @@ class Interval(Zonotope):
 
     @property
     def radius(self) -> FloatArray:
-        """Half-widths, shape ``(n,)``."""
-        return np.diag(self._G).copy()
+        """Half-widths, shape ``(n,)`` (the generators' diagonal, ``0.5 * (hi - lo)``)."""
+        return 0.5 * (self._hi - self._lo)
 
     def __repr__(self) -> str:
         return f"Interval(lower={self._lo.tolist()}, upper={self._hi.tolist()})"

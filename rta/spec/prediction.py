@@ -29,7 +29,6 @@ computes it once per (blind lanes, sub-step, start) on a shared grid and serves 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Protocol
@@ -165,9 +164,18 @@ def prediction_grid(dt_s: float, substeps: int, t0_s: float = 0.0) -> np.ndarray
 
 
 def _prefix(p: OthersPrediction, T: int) -> OthersPrediction:
-    return dataclasses.replace(p, times_s=p.times_s[:T], centre_lo=p.centre_lo[:, :T], centre_hi=p.centre_hi[:, :T],
-                               occ_lo=p.occ_lo[:, :T], occ_hi=p.occ_hi[:, :T], speed_lo=p.speed_lo[:, :T],
-                               speed_hi=p.speed_hi[:, :T])
+    return OthersPrediction(p.times_s[:T], p.centre_lo[:, :T], p.centre_hi[:, :T], p.occ_lo[:, :T], p.occ_hi[:, :T],
+                            p.speed_lo[:, :T], p.speed_hi[:, :T], p.bands, p.changing, p.bounds)
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.allclose(a, b, rtol=0, atol=1e-9)`` of two float arrays of one shape: its
+    ``|a - b| <= atol + 0 * |b| & isfinite(b) | (a == b)`` is ``|a - b| <= 1e-9 | (a == b)`` (a
+    non-finite ``b`` fails the first term unless equal), equal values first."""
+    if bool((a == b).all()):
+        return True
+    with np.errstate(invalid="ignore"):
+        return bool(((np.abs(a - b) <= 1e-9) | (a == b)).all())
 
 
 class PredictionContext:
@@ -190,10 +198,14 @@ class PredictionContext:
         self.grid_substeps = int(grid_substeps)
         self._grids: dict[tuple[frozenset[int], float, float], OthersPrediction] = {}
         self._far: dict[tuple[frozenset[int], bytes], tuple[np.ndarray, np.ndarray]] = {}
+        #: (grid key, the times' bytes) -> (the grid's prediction, its prefix): a prefix served
+        #: again while its grid is the one memoised (the check's answer depends on nothing else)
+        self._served: dict[tuple[tuple[frozenset[int], float, float], bytes], tuple[OthersPrediction,
+                                                                                  OthersPrediction]] = {}
 
     def serves(self, world_set: WorldSet, assumptions: Assumptions) -> bool:
         """Whether this context memoises predictions of ``world_set`` under ``assumptions``."""
-        return world_set is self.world_set and assumptions == self.assumptions
+        return world_set is self.world_set and (assumptions is self.assumptions or assumptions == self.assumptions)
 
     def prefix(self, times: np.ndarray, blind: frozenset[int], front: np.ndarray) -> OthersPrediction:
         """The prediction at ``times`` (increasing, from ``times[0]``), the blind-lane extension
@@ -204,14 +216,22 @@ class PredictionContext:
         dt = float(times[1] - times[0])
         key = (blind, round(dt, 12), float(times[0]))
         p = self._grids.get(key)
-        if p is None or p.times_s.shape[0] < times.shape[0] or \
-                not np.allclose(p.times_s[: times.shape[0]], times, rtol=0, atol=1e-9):
-            grid = prediction_grid(dt, max(self.grid_substeps, times.shape[0]), float(times[0]))
-            if not np.allclose(grid[: times.shape[0]], times, rtol=0, atol=1e-9):
+        T = times.shape[0]
+        memo = (key, times.tobytes()) if times.dtype == np.float64 and times.ndim == 1 else None
+        if p is not None and memo is not None:
+            got = self._served.get(memo)
+            if got is not None and got[0] is p:
+                return got[1]
+        if p is None or p.times_s.shape[0] < T or not _close(p.times_s[:T], times):
+            grid = prediction_grid(dt, max(self.grid_substeps, T), float(times[0]))
+            if not _close(grid[:T], times):
                 return predict_others(ws, self.road, A, times, blind_lanes=blind, blind_mask=front)
             p = predict_others(ws, self.road, A, grid, blind_lanes=blind, blind_mask=front)
             self._grids[key] = p
-        return _prefix(p, times.shape[0])
+        out = _prefix(p, T)
+        if memo is not None:
+            self._served[memo] = (p, out)
+        return out
 
     def far(self, pred: OthersPrediction, blind: frozenset[int], front: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The footprint boxes ``(lo, hi)``, shape ``(n, 2)``, at ``STANDING_TAIL_S``: from the
@@ -386,36 +406,40 @@ def _predict_others_compiled(world_set: WorldSet, road: Road | _HasRoad, assumpt
     se = max(world_set.speed_error_mps, A.speed_error_mps)
     memo = _bounds_memo(A)
     lw = road.lane_width_m
-    bands: list[tuple[float, float]] = []
-    changing: list[bool] = []
+    # x, y, heading, speed, length, width of every vehicle (float64, as the reference's arrays)
+    X = np.array([(o.x_m, o.y_m, o.heading_rad, o.speed_mps, o.length_m, o.width_m) for o in others],
+                 dtype=np.float64).T
+    crashed = [o.crashed for o in others]
+    none: frozenset[int] = frozenset()
+    got = [y_band(road, o, A, blind_lanes if (blind_mask is None or bool(blind_mask[i])) else none)
+           for i, o in enumerate(others)]
+    bands, changing = [g[0] for g in got], [g[1] for g in got]
     bnds: list[OtherVehicleBounds] = []
-    states = np.empty((n, 4))
-    for i, o in enumerate(others):
-        blind = blind_lanes if (blind_mask is None or bool(blind_mask[i])) else frozenset()
-        band, ch = y_band(road, o, A, blind)
-        key = (band, math.copysign(1.0, band[0]), math.copysign(1.0, band[1]), ch, o.length_m, o.width_m,
-               o.crashed, lw)
+    cs = math.copysign
+    for band, ch, o in zip(bands, changing, others, strict=True):
+        key = (band, cs(1.0, band[0]), cs(1.0, band[1]), ch, o.length_m, o.width_m, o.crashed, lw)
         b = memo.get(key)
         if b is None:
             b = memo[key] = A.bounds_for(band, ch, o.length_m, o.width_m, crashed=o.crashed, lane_width_m=lw)
-        heading = o.heading_rad if o.crashed else min(max(o.heading_rad, -b.heading_max_rad), b.heading_max_rad)
-        states[i] = (o.x_m, o.y_m, heading, o.speed_mps)
-        bands.append(band)
-        changing.append(ch)
         bnds.append(b)
+    H, HM = X[2], np.array([b.heading_max_rad for b in bnds], dtype=np.float64)
+    cr = np.array(crashed, dtype=np.bool_)
+    # min(max(h, -h_max), h_max) of Python (the first operand on a tie), a crashed one's h as it is
+    h = np.where(-HM > H, -HM, H)
+    h = np.where(cr, H, np.where(HM < h, HM, h))
+    states = np.ascontiguousarray(np.stack((X[0], X[1], h, X[3]), axis=1))
     c_lo, c_hi = other_vehicles_reach_bounds(states, bnds, t, position_error_m=pe, speed_error_mps=se)
-    xs = [o.x_m for o in others]
-    V = np.array((xs, [bd[0] for bd in bands], [bd[1] for bd in bands], [o.width_m for o in others],
-                  [o.length_m for o in others], [o.speed_mps for o in others], [o.heading_rad for o in others],
-                  [b.heading_max_rad for b in bnds]), dtype=np.float64)
+    BL = np.array(bands, dtype=np.float64).reshape(n, 2)
+    V = np.stack((X[0], BL[:, 0], BL[:, 1], X[5], X[4], X[3], H, HM))
     Q = np.array((float(world_set.ego_set.lower[0]) - A.chain_gap_max_m, world.ego.x_m, A.chain_gap_max_m,
                   A.impact_push_s, A.reverse_speed_max_mps, A.accel_min_mps2, A.accel_max_mps2, A.speed_min_mps,
                   A.speed_max_mps, se), dtype=np.float64)
-    front = np.array(sorted(range(n), key=lambda k: -xs[k]), dtype=np.int64)
-    back = np.array(sorted(range(n), key=lambda k: xs[k]), dtype=np.int64)
+    # the reference's stable sorts by -x and by x
+    front = np.argsort(-X[0], kind="stable").astype(np.int64)
+    back = np.argsort(X[0], kind="stable").astype(np.int64)
     v_lo, v_hi = np.empty((n, T)), np.empty((n, T))
     o_lo, o_hi = np.empty((n, T, 2)), np.empty((n, T, 2))
-    _pk.chain(front, back, V, np.array([o.crashed for o in others], dtype=np.bool_), np.array(t, dtype=np.float64),
+    _pk.chain(front, back, V, cr, np.array(t, dtype=np.float64),
               c_lo, c_hi, Q, v_lo, v_hi, o_lo, o_hi, np.zeros(n, dtype=np.bool_))
     return OthersPrediction(times_s=t, centre_lo=c_lo, centre_hi=c_hi, occ_lo=o_lo, occ_hi=o_hi, speed_lo=v_lo,
                             speed_hi=v_hi, bands=tuple(bands), changing=tuple(changing), bounds=tuple(bnds))
