@@ -261,8 +261,9 @@ class NetworkMonitor:
         while True:
             v = self.spec.check(fp, pred.vehicles, pred.polygons(), standing_tail=stopped, obstacles=world.obstacles,
                                 prediction_times=pred.times, tail_regions=regions)
-            bad = v.violation
-            if v.ok or bad is None or not 0 <= bad.vehicle < n or bad.kind == "standing" or not pred.refine(bad.vehicle):
+            bad = v.violation  # a disc's violation: that vehicle's polygons, then again
+            if (v.ok or bad is None or not 0 <= bad.vehicle < n or bad.kind == "standing"
+                    or not pred.refine(bad.vehicle)):
                 break
         if v.ok and not stopped:
             return False, Verdict(False, None, v.checked_vehicles), fp
