@@ -23,7 +23,7 @@ certificate the backup drives uncertified, and the decision says so (``guarantee
 
 **The prediction**, once per decision, over windows of one period up to the longest flowpipe of
 the decision: per vehicle first the disc its speed bound allows (centre path length at most
-``max(P_hi(t), reverse t)``, plus half the footprint's diagonal), refined to
+``P_hi(t) + reverse t``, plus half the footprint's diagonal), refined to
 ``predict_on_network``'s polygons only for a vehicle a check finds too close. A disc holds the
 polygon (both hold every footprint the speed bounds allow), and the check is monotone in the
 occupancies, so a verdict that holds with a disc holds with the polygon. The expectation kept
@@ -141,7 +141,8 @@ class LazyPrediction:
         ang = np.linspace(0.0, 2 * math.pi, 32, endpoint=False)
         out = []
         for k in range(len(t) - 1):
-            rad = max(float(np.max(p_hi[: k + 2])), b.reverse_speed_max_mps * float(t[k + 1]), 0.0) + half
+            # the centre's path: forward at most P_hi, then back at most the reversing bound
+            rad = max(float(np.max(p_hi[: k + 2])), 0.0) + b.reverse_speed_max_mps * float(t[k + 1]) + half
             out.append((Polygon(np.array([v.x_m, v.y_m]) + rad / math.cos(math.pi / 32)
                                 * np.column_stack([np.cos(ang), np.sin(ang)])), {}))
         return out
