@@ -213,4 +213,14 @@ def support(env: Any) -> Support:
     except InvalidInputError as e:
         action_ok = False
         reasons.append(f"SimplexShield: {e}")
+    if not road_ok:
+        # the first monitor on other roads (rta.network_monitor): merge-v0 and roundabout-v0
+        from rta.highway.network_shield import _check_env
+
+        try:
+            _check_env(getattr(env, "unwrapped", env))
+            reasons.append("rta.highway.network_shield.NetworkShield models this road (docs/roads.md: its guarantee "
+                           "and what is not yet certified)")
+        except (InvalidInputError, UnknownOptionError) as e:
+            reasons.append(f"{e}")
     return Support(road_ok, action_ok, "; ".join(reasons) or None, kinds)
