@@ -29,10 +29,11 @@ settings.register_profile(
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
-@pytest.fixture
+@pytest.fixture(autouse=True)
 def vehicle_classes_restored():
     """highway-env's intersection env sets IDMVehicle's class parameters (``DISTANCE_WANTED``,
-    ``COMFORT_ACC_MAX``, ``COMFORT_ACC_MIN``) for the whole process: put them back after."""
+    ``COMFORT_ACC_MAX``, ``COMFORT_ACC_MIN``) for the whole process: put them back after every
+    test (autouse: a test building any highway-env environment leaves the classes as it found them)."""
     from highway_env.vehicle.behavior import IDMVehicle
     from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
     from highway_env.vehicle.kinematics import Vehicle
