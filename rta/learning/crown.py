@@ -34,6 +34,7 @@ drawn by hypothesis, and against auto_LiRPA where it is installed (``benchmarks/
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -76,9 +77,36 @@ class Layer:
     hi: float = 1.0
 
 
+_LAYERS: weakref.WeakKeyDictionary[Any, tuple[tuple[Any, ...], list[Layer]]] = weakref.WeakKeyDictionary()
+
+
+def _weights_key(module: Any) -> tuple[Any, ...]:
+    """What the layers of ``module`` are read from: each parameter's identity, storage and
+    in-place version (an optimizer step bumps it), so a changed weight is read again."""
+    return tuple((id(p), p.data_ptr(), p._version, tuple(p.shape)) for p in module.parameters())
+
+
 def layers_of(module: Any) -> list[Layer]:
-    """The layers of a torch module (``Sequential``, possibly nested), as float64 arrays. A
-    layer of another kind is an :class:`InvalidInputError` naming it."""
+    """The layers of a torch module (``Sequential``, possibly nested), as float64 arrays (read
+    once per module and weights: kept while its parameters are unchanged, read-only). A layer of
+    another kind is an :class:`InvalidInputError` naming it."""
+    try:
+        key = _weights_key(module)
+        hit = _LAYERS.get(module)
+    except (TypeError, AttributeError):  # not weak-referenceable (or not a torch module): read every time
+        return _read_layers(module)
+    if hit is not None and hit[0] == key:
+        return list(hit[1])
+    out = _read_layers(module)
+    for layer in out:
+        for a in (layer.W, layer.b):
+            if a is not None:
+                a.setflags(write=False)
+    _LAYERS[module] = (key, out)
+    return list(out)
+
+
+def _read_layers(module: Any) -> list[Layer]:
     import torch.nn as nn
 
     out: list[Layer] = []

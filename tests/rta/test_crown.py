@@ -137,3 +137,28 @@ def test_closed_loop_reach_through_a_network_contains_the_held_control_solutions
         assert np.all(x >= np.asarray(box.lower) - 1e-9) and np.all(x <= np.asarray(box.upper) + 1e-9), k
     ratio = (np.asarray(box.upper) - np.asarray(box.lower)) / (x.max(0) - x.min(0))
     assert np.all(ratio < 1.2), ratio  # measured 1.00-1.03 on immrax's benchmark (docs/neural_bounds.md)
+
+
+def test_layers_are_read_once_and_again_when_a_weight_changes() -> None:
+    """``layers_of`` keeps a module's float64 layers while its weights are unchanged (read-only
+    arrays), and reads them again after an in-place update (an optimizer's step) or a new
+    parameter."""
+    import torch
+
+    from rta.learning.crown import layers_of
+
+    m = torch.nn.Sequential(torch.nn.Linear(3, 4), torch.nn.ReLU(), torch.nn.Linear(4, 2))
+    a = layers_of(m)
+    assert layers_of(m)[0].W is a[0].W  # the same arrays: read once
+    with pytest.raises(ValueError):
+        a[0].W[0, 0] = 1.0  # read-only
+    with torch.no_grad():
+        m[0].weight.add_(1.0)
+    b = layers_of(m)
+    assert np.array_equal(b[0].W, m[0].weight.detach().double().numpy()) and not np.array_equal(b[0].W, a[0].W)
+    m[2].bias = torch.nn.Parameter(torch.zeros(2))
+    assert np.array_equal(layers_of(m)[2].b, np.zeros(2))
+    torch.optim.SGD(m.parameters(), lr=0.1).zero_grad()
+    m(torch.ones(1, 3)).sum().backward()
+    torch.optim.SGD(m.parameters(), lr=0.1).step()
+    assert np.array_equal(layers_of(m)[0].W, m[0].weight.detach().double().numpy())
