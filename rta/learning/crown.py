@@ -81,8 +81,7 @@ _LAYERS: weakref.WeakKeyDictionary[Any, tuple[tuple[Any, ...], list[Layer]]] = w
 
 
 def _weights_key(module: Any) -> tuple[Any, ...]:
-    """What the layers of ``module`` are read from: each parameter's identity, storage and
-    in-place version (an optimizer step bumps it), so a changed weight is read again."""
+    """Each parameter's identity, storage and in-place version (an optimizer step bumps it)."""
     return tuple((id(p), p.data_ptr(), p._version, tuple(p.shape)) for p in module.parameters())
 
 
@@ -98,10 +97,8 @@ def layers_of(module: Any) -> list[Layer]:
     if hit is not None and hit[0] == key:
         return list(hit[1])
     out = _read_layers(module)
-    for layer in out:
-        for a in (layer.W, layer.b):
-            if a is not None:
-                a.setflags(write=False)
+    for a in [x for layer in out for x in (layer.W, layer.b) if x is not None]:
+        a.setflags(write=False)
     _LAYERS[module] = (key, out)
     return list(out)
 
