@@ -43,7 +43,8 @@ def test_lanes_covered_ranges_is_lanes_covered() -> None:
         road = Road(lanes, 4.0)
         a = np.concatenate([rng.uniform(-10, 30, 3000), rng.choice([-2.0, 2.0, 6.0, 10.0], 1000)
                             + rng.choice([0.0, 1e-13, -1e-13, 1e-9], 1000), specials])
-        b = a + np.concatenate([rng.choice([0.0, 1e-12, 4.0, 8.0], 2000), rng.uniform(0, 10, 2000), [1.0] * 5])
+        # the bands ending exactly on lane edges (the edge's epsilon) and just beside them
+        b = a + np.concatenate([rng.uniform(0, 10, 3000), rng.choice([0.0, 1e-12, 4.0, 8.0], 1000), [1.0] * 5])
         first, last = road.lanes_covered_ranges(a, b)
         for j in range(a.shape[0]):
             assert set(range(int(first[j]), int(last[j]) + 1)) == road.lanes_covered(float(a[j]), float(b[j]))
